@@ -1,0 +1,1 @@
+"""Experiments: benchmarks, sweeps, reports and their results."""

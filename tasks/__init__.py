@@ -1,0 +1,1 @@
+"""MJX environments of the paper's tasks (section 4, appendix B), Brax `Env` interface."""

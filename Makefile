@@ -3,7 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test bench
+.PHONY: install test bench scripted figures
+TASK ?= blockfit
 
 install: $(VENV)/.installed
 
@@ -18,3 +19,9 @@ test: install
 
 bench: install
 	$(PY) -m experiments.bench
+
+scripted: install
+	$(PY) -m tasks.scripted --task $(TASK) --starts 64
+
+figures: install
+	$(PY) -m experiments.figures

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import objctrl
@@ -44,17 +45,47 @@ def bench_compose(batch: int = 4096, n_controllers: int = 40) -> dict:
             "compile_s": round(compile_s, 3), "selections_per_s": batch / seconds}
 
 
+def bench_env(task: str, batch: int, repeats: int = 5) -> dict:
+    """Batched `step_selection` with random selections: policy and physics steps/s."""
+    from tasks import block
+
+    env = block.make(task)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    configs = jnp.arange(batch) % env.num_configs
+    reset = jax.jit(jax.vmap(env.reset_to))
+    step = jax.jit(jax.vmap(env.step_selection))
+    start = time.perf_counter()
+    state = jax.block_until_ready(reset(keys, configs))
+    reset_compile_s = time.perf_counter() - start
+    orders = jax.random.randint(jax.random.PRNGKey(1), (batch, 3), 0, env.num_controllers)
+    step_compile_s, seconds = time_call(step, state, orders, repeats=repeats)
+    physics_per_step = env.config.control_steps * env.config.substeps
+    return {"name": f"{task}-env", "batch": batch, "reset_compile_s": round(reset_compile_s, 2),
+            "step_compile_s": round(step_compile_s, 2),
+            "env_steps_per_s": batch / seconds,
+            "physics_steps_per_s": batch * physics_per_step / seconds}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--tasks", nargs="*", default=["blockfit", "blockpush"])
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]
+    batches = (1024, 4096, 16384) if device.platform == "gpu" else (1, 64, 1024)
     results = [bench_compose()]
-    for r in results:
-        print(f"{r['name']}: {r['selections_per_s']:.3g} composed selections/s "
-              f"({r['batch']} banks x {r['controllers']} controllers, "
-              f"compile {r['compile_s']} s) on {device.device_kind}")
+    print(f"compose: {results[0]['selections_per_s']:.3g} composed selections/s "
+          f"({results[0]['batch']} banks x {results[0]['controllers']} controllers, "
+          f"compile {results[0]['compile_s']} s) on {device.device_kind}")
+    for task in args.tasks:
+        for batch in batches:
+            r = bench_env(task, batch)
+            results.append(r)
+            print(f"{r['name']} x{batch}: {r['env_steps_per_s']:.3g} env steps/s, "
+                  f"{r['physics_steps_per_s']:.3g} physics steps/s (compile reset "
+                  f"{r['reset_compile_s']} s, step {r['step_compile_s']} s) on "
+                  f"{device.device_kind}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     name = device.device_kind.replace(" ", "_")
     (args.out / f"{name}.json").write_text(json.dumps(

@@ -1,0 +1,413 @@
+"""Block Fit and Block Push in MJX (paper section 4, appendices A.1, B.1-B.2).
+
+The world is a table seen from above (z up). The robot is a square block on joints
+(slide x, slide y, hinge z) driven by task-space impedance (objctrl.impedance) toward the
+composed delta target; walls are static boxes whose geometry is per-env data gathered from
+the split's layouts by configuration id, so one compiled program steps every
+configuration. Block Push adds a smaller block that slides on the table with friction and
+falls (ending the episode) when its centre, or the robot's, passes the ledge.
+
+The contact wrench on the robot is read from the simulation: the constraint force on the
+robot's own three world-aligned dofs (`qfrc_constraint`), which for this joint layout is
+exactly the net contact force and torque on the block. It is available under every MJX
+implementation. `EndEffectorState.force` is the force the robot exerts (its negative), so
+a force controller with f_d = 10 along -v pushes into a wall with normal v.
+
+One policy step runs T control steps; each control step rebuilds the controller bank from
+the state, composes the selection (or, for EE-Space, aims at the pose chosen at the policy
+step), and holds the resulting torques for `substeps` physics steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from objctrl import controllers as ctrl
+from objctrl import geometry, impedance
+from objctrl.compose import compose, init_carry
+from tasks import block_layouts
+from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+
+FIT_CONTROLLERS = ("pos-normal", "pos-error", "force-normal", "rot-x-normal", "rot-y-normal")
+PUSH_CONTROLLERS = FIT_CONTROLLERS + ("pos-side", "curl-corner")
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockConfig:
+    """A block task's physics, controllers and rewards; defaults are Block Fit's.
+
+    Controller gains and caps are the paper's Table 3, K_S and T its Table 4, except the
+    force gains: Table 3's K_f = 1, K_I = 0 closes a force loop of gain K_S K_f = 1000
+    around MJX's stiff contact, which bounces the block off the wall (measured: +-1 cm,
+    force 0 or 500 N). The block uses the integral form the paper adds for the Franka:
+    K_f = 2e-4 m/N (0.2 / K_S) and K_I = 1e-4 (the paper's Franka value), which holds
+    10 +- 0.5 N (tests/test_block.py). Episode
+    length: 40 policy steps (8 s) lets the scripted policy finish Fit from the farthest
+    start with margin, Push needs 60 (12 s) for its three phases.
+    """
+
+    task: str = "blockfit"
+    split: str = "train"
+    timestep: float = 0.01
+    substeps: int = 2  # physics steps per control step
+    control_steps: int = 10  # T (Table 4)
+    episode_length: int = 40  # policy steps
+    solver_iterations: int = 8  # 4 let a block pushed at D_x into a slot wall escape
+    solver_ls_iterations: int = 8
+    robot_mass: float = 10.0
+    stiffness: float = 1000.0  # K_S (Table 4), N/m; K_D is critical for the mass
+    rotation_stiffness: float = 200.0  # N m/rad: enough torque to turn against wall contact
+    friction: float = 0.2  # sliding friction of every contact
+    position_cap: float = 1.0  # D_x (m)
+    force_cap: float = 0.5  # D_f
+    rotation_cap_deg: float = 90.0  # D_R
+    position_gain: float = 1.0  # K_x
+    force_gain: float = 2e-4  # K_f (see above)
+    force_integral_gain: float = 1e-4  # K_I
+    force_target: float = 10.0  # f_d (appendix A.1)
+    pushed_mass: float = 1.0
+    pushed_friction: float = 5.0  # table friction on the pushed block (N, N m)
+    success_distance: float = 0.16
+    success_angle_deg: float = 5.0
+    success_bonus: float = 1000.0
+    alive_penalty: float = 0.1
+
+    def __post_init__(self):
+        if self.task not in ("blockfit", "blockpush"):
+            raise ValueError(f"unknown block task {self.task!r}")
+        for name in ("timestep", "robot_mass", "stiffness", "rotation_stiffness",
+                     "position_cap", "force_cap", "rotation_cap_deg", "pushed_mass"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("substeps", "control_steps", "episode_length", "solver_iterations",
+                     "solver_ls_iterations"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+
+
+def blockfit_config(**overrides) -> BlockConfig:
+    return BlockConfig(**overrides)
+
+
+def blockpush_config(**overrides) -> BlockConfig:
+    """Block Push: Table 3's D_x = 0.5, D_f = 0.1, D_R = 120 deg; appendix B.2 rewards."""
+    defaults = dict(task="blockpush", episode_length=60, position_cap=0.5, force_cap=0.1,
+                    rotation_cap_deg=120.0, success_distance=0.05, success_bonus=200.0)
+    return BlockConfig(**{**defaults, **overrides})
+
+
+def scene_xml(config: BlockConfig, walls: int) -> str:
+    """MJCF of the robot block, `walls` wall boxes (placed per env) and the pushed block."""
+    wall_geoms = "\n".join(
+        f'<geom name="wall{i}" type="box" size="1 {WALL_HALF_THICKNESS} 0.1" pos="0 0 0" '
+        f'rgba="0.5 0.5 0.5 1"/>' for i in range(walls))
+    h = ROBOT_HALF_SIZE
+    pushed = ""
+    if config.task == "blockpush":
+        f, s = config.pushed_friction, PUSHED_HALF_SIZE
+        pushed = f"""
+    <body name="pushed" pos="0 0 0">
+      <joint name="px" type="slide" axis="1 0 0" frictionloss="{f}" damping="2"/>
+      <joint name="py" type="slide" axis="0 1 0" frictionloss="{f}" damping="2"/>
+      <joint name="pyaw" type="hinge" axis="0 0 1" frictionloss="{f * s}" damping="0.02"/>
+      <geom name="pushed" type="box" size="{s} {s} 0.08" mass="{config.pushed_mass}"
+            rgba="0.8 0.2 0.2 1"/>
+    </body>"""
+    return f"""
+<mujoco model="{config.task}">
+  <option timestep="{config.timestep}" gravity="0 0 0" iterations="{config.solver_iterations}"
+          ls_iterations="{config.solver_ls_iterations}"/>
+  <default><geom friction="{config.friction} 0.005 0.0001"/></default>
+  <worldbody>
+    {wall_geoms}
+    <body name="robot" pos="0 0 0">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="y" type="slide" axis="0 1 0"/>
+      <joint name="yaw" type="hinge" axis="0 0 1"/>
+      <geom name="robot" type="box" size="{h} {h} 0.1" mass="{config.robot_mass}"
+            rgba="0.2 0.7 0.2 1"/>
+    </body>{pushed}
+  </worldbody>
+</mujoco>"""
+
+
+def wrap_angle(a):
+    return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
+
+
+def square_angle_error(yaw, goal_yaw):
+    """|yaw - goal| modulo the square block's quarter-turn symmetry, in [0, pi/4]."""
+    return jnp.abs((yaw - goal_yaw + jnp.pi / 4) % (jnp.pi / 2) - jnp.pi / 4)
+
+
+class BlockEnv(Env):
+    """Block Fit / Block Push with Brax's `Env` interface.
+
+    `step(state, action)` is EE-Space: action in [-1, 1]^3 is a delta pose (x, y, yaw)
+    scaled by D_x and D_R. `step_selection(state, order)` runs the controllers `order`
+    (3 bank indices, highest priority first). The bank's index layout is
+    `controller_names`: index 0 is the null controller, then one block of W per kind.
+    """
+
+    def __init__(self, config: BlockConfig):
+        self.config = config
+        self.layouts = block_layouts.load(config.task).select(config.split)
+        self.num_walls = self.layouts.walls
+        self._mj_model = mujoco.MjModel.from_xml_string(scene_xml(config, self.num_walls))
+        self._mjx_model = mjx.put_model(self._mj_model)
+        self._robot_dofs = slice(0, 3)
+        self._pushed = config.task == "blockpush"
+        kinds = PUSH_CONTROLLERS if self._pushed else FIT_CONTROLLERS
+        self.controller_names = ("null",) + tuple(
+            f"{k}[{w}]" for k in kinds for w in range(self.num_walls)) + (
+            ("pos-toward-pushed",) if self._pushed else ())
+        inertia = self._mj_model.body_inertia[self._mj_model.body("robot").id, 2]
+        self._gains = impedance.critically_damped_gains(
+            config.stiffness, config.rotation_stiffness, config.robot_mass, inertia)
+        self._walls = self._wall_geometry()
+        self._jacobian = impedance.planar_jacobian()
+        self._obs_size = int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+
+    # ---- Brax Env interface -------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return self._obs_size
+
+    @property
+    def action_size(self) -> int:
+        return 3
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def num_controllers(self) -> int:
+        return len(self.controller_names)
+
+    @property
+    def num_configs(self) -> int:
+        return len(self.layouts.names)
+
+    @property
+    def dt(self) -> float:
+        return self.config.timestep * self.config.substeps * self.config.control_steps
+
+    def reset(self, rng: jax.Array) -> State:
+        """A random configuration of the split and a random start within its region."""
+        config_key, rng = jax.random.split(rng)
+        return self.reset_to(rng, jax.random.randint(config_key, (), 0, self.num_configs))
+
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        """Reset into configuration `config_id` (an index into this split's layouts)."""
+        robot_key, pushed_key = jax.random.split(rng)
+        angle = jnp.asarray(self.layouts.rotation)[config_id]
+        robot = self._sample_pose(robot_key, self.layouts.robot_start, config_id, angle)
+        qpos = robot
+        if self._pushed:
+            qpos = jnp.concatenate([robot, self._sample_pose(
+                pushed_key, self.layouts.pushed_start, config_id, angle)])
+        data = mjx.make_data(self._mjx_model).replace(qpos=qpos)
+        data = mjx.forward(self._model_for(config_id), data)
+        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
+                "carry": init_carry(), "truncation": jnp.float32(0.0)}
+        state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
+                      done=jnp.float32(0.0), metrics=self._metrics(data, config_id),
+                      info=info)
+        return state.replace(obs=self._observe(state))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """EE-Space step: aim at current pose + action * (D_x, D_x, D_R) for T control steps."""
+        action = jnp.clip(action, -1.0, 1.0)
+        scale = jnp.array([self.config.position_cap] * 2 + [np.radians(self.config.rotation_cap_deg)])
+        target = state.pipeline_state.qpos[self._robot_dofs] + action * scale
+
+        def delta(data, carry):
+            error = target - data.qpos[self._robot_dofs]
+            return jnp.array([error[0], error[1], 0.0, 0.0, 0.0, error[2]]), carry
+
+        return self._advance(state, delta)
+
+    def step_selection(self, state: State, order: jax.Array) -> State:
+        """Run the controller selection `order` (N_c indices, highest priority first)."""
+        config_id = state.info["config"]
+
+        def delta(data, carry):
+            bank = self.controller_bank(data, config_id)
+            delta6, carry, _ = compose(bank, order, self.end_effector(data), carry)
+            return delta6, carry
+
+        return self._advance(state, delta)
+
+    # ---- controllers ---------------------------------------------------------------------
+    def end_effector(self, data: mjx.Data) -> ctrl.EndEffectorState:
+        """The robot block as the end-effector: pose, and the force it exerts on the world."""
+        x, y, yaw = data.qpos[0], data.qpos[1], data.qpos[2]
+        contact = data.qfrc_constraint[self._robot_dofs]
+        return ctrl.EndEffectorState(position=jnp.array([x, y, 0.0]),
+                                     rotation=geometry.planar_rotation(yaw),
+                                     force=-jnp.array([contact[0], contact[1], 0.0]))
+
+    def controller_bank(self, data: mjx.Data, config_id: jax.Array) -> ctrl.ControllerBank:
+        """The appendix A.1 controllers of every wall, in `controller_names` order."""
+        c = self.config
+        mids, directions, normals, corners = (w[config_id] for w in (
+            self._walls["mid"], self._walls["direction"], self._walls["normal"],
+            self._walls["corner"]))
+        x_c = self.end_effector(data).position
+        e_x, e_y = jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])
+        d_r = np.radians(c.rotation_cap_deg)
+        banks = [
+            ctrl.null(),
+            ctrl.position_along_axis(mids, normals, c.position_gain, c.position_cap),
+            ctrl.position_along_error(mids, x_c, c.position_gain, c.position_cap),
+            ctrl.force_along_axis(jnp.full(self.num_walls, c.force_target), -normals,
+                                  c.force_gain, c.force_cap, c.force_integral_gain),
+            ctrl.rotation_align(normals, e_x, 1.0, d_r),
+            ctrl.rotation_align(normals, e_y, 1.0, d_r),
+        ]
+        if self._pushed:
+            side = -directions  # along the wall toward its first corner (appendix A.1)
+            banks += [
+                ctrl.position_along_axis(corners, side, c.position_gain, c.position_cap),
+                ctrl.curl(corners, jnp.array([0.0, 0.0, 1.0]), side, x_c, c.position_gain,
+                          c.position_cap),
+                ctrl.position_along_error(self.pushed_pose(data)[None, :3].at[:, 2].set(0.0),
+                                          x_c, c.position_gain, c.position_cap),
+            ]
+        return ctrl.concatenate(banks)
+
+    def pushed_pose(self, data: mjx.Data) -> jax.Array:
+        return data.qpos[3:6]
+
+    def controller_index(self, kind: str, wall: int | None = None) -> int:
+        """Bank index of controller `kind` (a name of `controller_names`) of `wall`."""
+        return self.controller_names.index(kind if wall is None else f"{kind}[{wall}]")
+
+    def to_layout_frame(self, xy: jax.Array, config_id: jax.Array) -> jax.Array:
+        """World x, y in the layout frame of configuration `config_id`."""
+        angle = jnp.asarray(self.layouts.rotation)[config_id]
+        c, s = jnp.cos(angle), jnp.sin(angle)
+        return jnp.array([c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1]])
+
+    # ---- internals ------------------------------------------------------------------------
+    def _wall_geometry(self) -> dict:
+        corners = self.layouts.corners
+        mid, direction, normal, length = block_layouts.wall_frames(corners)
+        z = lambda a: np.concatenate([a, np.zeros(a.shape[:-1] + (1,), a.dtype)], -1)
+        yaw = np.arctan2(direction[..., 1], direction[..., 0])
+        quat = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], -1)
+        size = np.stack([length / 2 + WALL_HALF_THICKNESS,
+                         np.full_like(length, WALL_HALF_THICKNESS), np.full_like(length, 0.1)], -1)
+        to_jnp = lambda a: jnp.asarray(a, jnp.float32)
+        return {"mid": to_jnp(z(mid)), "direction": to_jnp(z(direction)),
+                "normal": to_jnp(z(normal)), "corner": to_jnp(z(corners[:, :-1])),
+                "quat": to_jnp(quat), "size": to_jnp(size),
+                "rbound": to_jnp(np.linalg.norm(size, axis=-1))}
+
+    def _model_for(self, config_id: jax.Array) -> mjx.Model:
+        """The MJX model with configuration `config_id`'s walls (geoms 0..W-1)."""
+        m, w, walls = self._mjx_model, slice(0, self.num_walls), self._walls
+        return m.replace(geom_pos=m.geom_pos.at[w].set(walls["mid"][config_id]),
+                         geom_quat=m.geom_quat.at[w].set(walls["quat"][config_id]),
+                         geom_size=m.geom_size.at[w].set(walls["size"][config_id]),
+                         geom_rbound=m.geom_rbound.at[w].set(walls["rbound"][config_id]))
+
+    def _sample_pose(self, rng, boxes, config_id, angle):
+        low, high = jnp.asarray(boxes)[config_id]
+        local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
+        c, s = jnp.cos(angle), jnp.sin(angle)
+        return jnp.array([c * local[0] - s * local[1], s * local[0] + c * local[1],
+                          local[2] + angle])
+
+    def _advance(self, state: State, delta_fn: Callable) -> State:
+        """T control steps of `delta_fn(data, carry) -> (delta6, carry)`, then reward."""
+        model = self._model_for(state.info["config"])
+
+        def control_step(carry_pair, _):
+            data, carry = carry_pair
+            delta6, carry = delta_fn(data, carry)
+            tau = impedance.joint_torques(self._jacobian, data.qvel[self._robot_dofs], delta6,
+                                          self._gains, data.qfrc_bias[self._robot_dofs])
+            data = data.replace(qfrc_applied=data.qfrc_applied.at[self._robot_dofs].set(tau))
+            data = jax.lax.fori_loop(0, self.config.substeps,
+                                     lambda _, d: mjx.step(model, d), data)
+            return (data, carry), None
+
+        (data, carry), _ = jax.lax.scan(control_step, (state.pipeline_state, state.info["carry"]),
+                                        None, length=self.config.control_steps)
+        return self._finish(state, data, carry)
+
+    def _finish(self, state: State, data: mjx.Data, carry) -> State:
+        config_id = state.info["config"]
+        previous, metrics = state.metrics, self._metrics(data, config_id)
+        c = self.config
+        if self._pushed:
+            reward = (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
+                      + 10.0 * (previous["robot_to_pushed"] - metrics["robot_to_pushed"]))
+        else:
+            reward = (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
+                      + 5.0 * (previous["goal_angle"] - metrics["goal_angle"]))
+        reward = reward - c.alive_penalty + c.success_bonus * metrics["success"]
+        steps = state.info["steps"] + 1
+        truncated = (steps >= c.episode_length).astype(jnp.float32)
+        done = jnp.maximum(jnp.maximum(metrics["success"], metrics["fell"]), truncated)
+        info = {**state.info, "steps": steps, "carry": carry,
+                "truncation": truncated * (1.0 - jnp.maximum(metrics["success"], metrics["fell"]))}
+        state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
+                              info=info)
+        return state.replace(obs=self._observe(state))
+
+    def _metrics(self, data: mjx.Data, config_id) -> dict:
+        """Progress terms of appendix B (phi), success and falling."""
+        goal = jnp.asarray(self.layouts.goal)[config_id]
+        robot = data.qpos[:3]
+        c = self.config
+        if self._pushed:
+            pushed = self.pushed_pose(data)
+            distance = jnp.linalg.norm(pushed[:2] - goal[:2])
+            angle = jnp.float32(0.0)
+            success = distance < c.success_distance
+            ledge = jnp.asarray(self.layouts.ledge)[config_id]
+            fell = ((self.to_layout_frame(pushed, config_id)[0] > ledge)
+                    | (self.to_layout_frame(robot, config_id)[0] > ledge))
+            extra = {"robot_to_pushed": jnp.linalg.norm(robot[:2] - pushed[:2])}
+        else:
+            distance = jnp.linalg.norm(robot[:2] - goal[:2])
+            angle = square_angle_error(robot[2], goal[2])
+            success = (distance < c.success_distance) & (angle < np.radians(c.success_angle_deg))
+            fell = jnp.bool_(False)
+            extra = {}
+        return {"goal_distance": distance, "goal_angle": angle,
+                "success": success.astype(jnp.float32), "fell": fell.astype(jnp.float32),
+                **extra}
+
+    def _observe(self, state: State) -> jax.Array:
+        """Appendix B: robot pose, contact force on it, wall corners and centres (and the
+        pushed block's pose for Push)."""
+        data, config_id = state.pipeline_state, state.info["config"]
+        robot = data.qpos[:3].at[2].set(wrap_angle(data.qpos[2]))
+        force = data.qfrc_constraint[:2] / self.config.force_target
+        parts = [robot, force, self._walls["corner"][config_id][:, :2].ravel(),
+                 jnp.asarray(self.layouts.corners)[config_id, -1],
+                 self._walls["mid"][config_id][:, :2].ravel()]
+        if self._pushed:
+            pushed = self.pushed_pose(data)
+            parts.append(pushed.at[2].set(wrap_angle(pushed[2])))
+        return jnp.concatenate(parts)
+
+
+def make(task: str, split: str = "train", **overrides) -> BlockEnv:
+    """The block env of `task` ("blockfit" or "blockpush") on `split`."""
+    configs = {"blockfit": blockfit_config, "blockpush": blockpush_config}
+    if task not in configs:
+        raise ValueError(f"unknown block task {task!r}; expected one of {sorted(configs)}")
+    return BlockEnv(configs[task](split=split, **overrides))

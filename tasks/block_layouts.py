@@ -1,0 +1,123 @@
+"""Wall layouts of the block tasks as data (paper section 4, appendix D.1-D.2).
+
+A layout is a corner-connected chain of walls c_0 -> c_1 -> ... -> c_W. Each wall's normal v
+is the left-hand normal of its direction, which the chains are drawn so that it points to
+the free side. Layouts are written in a layout frame (tasks/layouts/*.json, parameters
+only) and turned here into world-frame arrays indexed by configuration, so that one
+compiled program steps every configuration of a split.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+LAYOUT_DIR = Path(__file__).parent / "layouts"
+SPLITS = ("train", "test-small", "test-large")
+WALL_HALF_THICKNESS = 0.05
+ROBOT_HALF_SIZE = 0.15  # the paper's Fit threshold 0.16 m is "about half the block width"
+PUSHED_HALF_SIZE = 0.05  # Push threshold 0.05 m is "about half the target block width"
+
+
+@dataclass(frozen=True)
+class Layouts:
+    """World-frame geometry of C configurations (numpy, leading axis C)."""
+
+    names: tuple[str, ...]
+    splits: tuple[str, ...]
+    corners: np.ndarray  # (C, W+1, 2) chain corners
+    rotation: np.ndarray  # (C,) layout-frame rotation (rad)
+    goal: np.ndarray  # (C, 3) goal x, y, yaw (robot for Fit, pushed block for Push)
+    robot_start: np.ndarray  # (C, 2, 3) layout-frame box [low, high] of x, y, yaw
+    pushed_start: np.ndarray  # (C, 2, 3) the same for the pushed block (Push only)
+    ledge: np.ndarray  # (C,) layout-frame x beyond which a block falls (Push; inf for Fit)
+
+    def select(self, split: str) -> "Layouts":
+        """The configurations of one split ("train", "test-small", "test-large" or "all")."""
+        if split == "all":
+            return self
+        if split not in SPLITS:
+            raise ValueError(f"unknown split {split!r}; expected one of {SPLITS + ('all',)}")
+        keep = np.array([s == split for s in self.splits])
+        return Layouts(tuple(n for n, k in zip(self.names, keep) if k),
+                       tuple(s for s, k in zip(self.splits, keep) if k),
+                       *(getattr(self, f)[keep] for f in
+                         ("corners", "rotation", "goal", "robot_start", "pushed_start", "ledge")))
+
+    @property
+    def walls(self) -> int:
+        return self.corners.shape[1] - 1
+
+
+def rotate(points: np.ndarray, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return points @ np.array([[c, s], [-s, c]])
+
+
+def wall_frames(corners: np.ndarray):
+    """Mid-points, unit directions and left normals of the walls of chains (..., W+1, 2)."""
+    start, end = corners[..., :-1, :], corners[..., 1:, :]
+    direction = end - start
+    length = np.linalg.norm(direction, axis=-1)
+    direction = direction / length[..., None]
+    normal = np.stack([-direction[..., 1], direction[..., 0]], -1)
+    return (start + end) / 2, direction, normal, length
+
+
+def _fit(p: dict):
+    """Slot of width `slot_width` with the goal wall at its bottom, shelves either side."""
+    half = p["slot_width"] / 2
+    hl, hr = p["left_height"], p["right_height"]
+    tl, tr = np.radians(p["left_tilt"]), np.radians(p["right_tilt"])
+    c1 = (-half - hl * np.tan(tl), hl)
+    c4 = (half + hr * np.tan(tr), hr)
+    corners = [(c1[0] - p["left_shelf"], hl), c1, (-half, 0.0), (half, 0.0), c4,
+               (c4[0] + p["right_shelf"], hr)]
+    top = max(hl, hr)
+    goal = (0.0, WALL_HALF_THICKNESS + ROBOT_HALF_SIZE)
+    start = [[-1.1, top + 0.35, -np.pi / 6], [1.1, top + 0.8, np.pi / 6]]
+    return corners, goal, start, [[0, 0, 0], [0, 0, 0]], np.inf
+
+
+def _push(p: dict):
+    """Stop wall, top wall, vertical wall (pushed along) and floor out to the ledge."""
+    height, tilt = p["wall_height"], np.radians(p["wall_tilt"])
+    depth = 0.5  # the floor lies this far below the vertical wall's y = 0 level
+    top_corner = np.array([0.0, height])
+    foot = top_corner + (height + depth) / np.cos(tilt) * np.array([np.sin(tilt), -np.cos(tilt)])
+    corners = [(-p["top_length"], height + p["stop_height"]), (-p["top_length"], height),
+               tuple(top_corner), tuple(foot), (foot[0] + p["floor_length"], foot[1])]
+    wall_x = lambda y: (height - y) * np.tan(tilt)  # the vertical wall's x at height y
+    clearance = WALL_HALF_THICKNESS + PUSHED_HALF_SIZE
+    goal = (-p["top_length"] + clearance, height + clearance)
+    pushed = [[wall_x(0.05) + clearance, 0.05, -0.2], [wall_x(0.25) + clearance + 0.08, 0.25, 0.2]]
+    robot = [[wall_x(-0.3) + 0.22, -0.3, -0.3], [wall_x(-0.15) + 0.4, -0.15, 0.3]]
+    return corners, goal, robot, pushed, foot[0] + p["floor_length"]
+
+
+def load(task: str) -> Layouts:
+    """All configurations of "blockfit" or "blockpush" from tasks/layouts/<task>.json."""
+    builders = {"blockfit": _fit, "blockpush": _push}
+    if task not in builders:
+        raise ValueError(f"unknown block task {task!r}; expected one of {sorted(builders)}")
+    spec = json.loads((LAYOUT_DIR / f"{task}.json").read_text())
+    rows = []
+    for config in spec["configs"]:
+        params = {**spec["defaults"], **{k: v for k, v in config.items()
+                                          if k not in ("name", "split")}}
+        unknown = set(params) - set(spec["defaults"])
+        if unknown or config["split"] not in SPLITS:
+            raise ValueError(f"{task} config {config['name']}: bad keys {unknown} or split")
+        corners, goal, robot, pushed, ledge = builders[task](params)
+        angle = np.radians(params["rotation"])
+        goal_yaw = angle if task == "blockfit" else 0.0
+        rows.append((config["name"], config["split"], rotate(np.array(corners), angle), angle,
+                     np.array([*rotate(np.array(goal), angle), goal_yaw]), np.array(robot),
+                     np.array(pushed), ledge))
+    names, splits, corners, angles, goals, robots, pusheds, ledges = zip(*rows)
+    return Layouts(names, splits, np.array(corners, np.float32), np.array(angles, np.float32),
+                   np.array(goals, np.float32), np.array(robots, np.float32),
+                   np.array(pusheds, np.float32), np.array(ledges, np.float32))

@@ -1,0 +1,168 @@
+"""Block Fit and Block Push environments (paper section 4, appendices A.1, B.1-B.2).
+
+One env per task and a handful of jitted programs shared by every test (module scope):
+MJX compile time dominates on CPU.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from tasks import block, scripted
+from tasks.block_layouts import ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+
+GOAL_WALL = scripted.FIT_GOAL_WALL
+
+
+@pytest.fixture(scope="module")
+def fit():
+    return block.make("blockfit")
+
+
+@pytest.fixture(scope="module")
+def fit_programs(fit):
+    """Jitted (reset_to, step_selection, step, rollout of fixed orders) for a batch."""
+    reset = jax.jit(jax.vmap(fit.reset_to))
+    select = jax.jit(jax.vmap(fit.step_selection))
+    ee_step = jax.jit(jax.vmap(fit.step))
+    return reset, select, ee_step
+
+
+def _place(state, poses):
+    """Put each env's robot at poses (B, 3) at rest."""
+    data = state.pipeline_state
+    return state.replace(pipeline_state=data.replace(qpos=data.qpos.at[:, :3].set(poses),
+                                                     qvel=jnp.zeros_like(data.qvel)))
+
+
+def _rollout(step, state, actions):
+    trajectory = []
+    for action in actions:
+        state = step(state, action)
+        trajectory.append(state)
+    return trajectory
+
+
+def test_reset_and_step_are_deterministic_for_a_key(fit, fit_programs):
+    reset, select, _ = fit_programs
+    keys = jax.random.split(jax.random.PRNGKey(3), 8)
+    configs = jnp.arange(8) % fit.num_configs
+    orders = jax.random.randint(jax.random.PRNGKey(4), (8, 3), 0, fit.num_controllers)
+    first = select(reset(keys, configs), orders)
+    second = select(reset(keys, configs), orders)
+    np.testing.assert_array_equal(first.obs, second.obs)
+    other = select(reset(jax.random.split(jax.random.PRNGKey(5), 8), configs), orders)
+    assert not np.allclose(first.obs, other.obs)
+
+
+def test_walls_stop_the_block_under_the_largest_deltas(fit, fit_programs):
+    reset, _, ee_step = fit_programs
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 2), jnp.zeros(2, jnp.int32))
+    # env 0 above the left shelf (layout A: shelf top at 0.45) driven down at D_x;
+    # env 1 inside the slot driven sideways into its right wall at D_x.
+    state = _place(state, jnp.array([[-0.6, 0.9, 0.0], [0.0, 0.22, np.pi / 2]]))
+    actions = jnp.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+    trajectory = _rollout(ee_step, state, [actions] * 15)
+    qpos = np.stack([s.pipeline_state.qpos for s in trajectory])
+    shelf_top = 0.4 + WALL_HALF_THICKNESS
+    assert qpos[:, 0, 1].min() > shelf_top + ROBOT_HALF_SIZE - 0.03
+    side_inner = 0.21 - WALL_HALF_THICKNESS
+    assert qpos[:, 1, 0].max() < side_inner - ROBOT_HALF_SIZE + 0.03
+
+
+def test_force_controller_holds_its_target_and_contact_force_points_out_of_the_wall(
+        fit, fit_programs):
+    reset, select, _ = fit_programs
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 1), jnp.zeros(1, jnp.int32))
+    state = _place(state, jnp.array([[0.0, 0.25, np.pi / 2]]))
+    order = jnp.array([[fit.controller_index("force-normal", GOAL_WALL),
+                        fit.controller_index("rot-x-normal", GOAL_WALL), 0]])
+    trajectory = _rollout(select, state, [order] * 20)
+    force_on_block = np.stack([s.pipeline_state.qfrc_constraint[0, :2] for s in trajectory])
+    normal = np.array([0.0, 1.0])  # the goal wall of layout A faces +y
+    held = force_on_block[-10:] @ normal
+    assert np.all(held > 0), "contact force must point out of the wall"
+    assert abs(np.median(held) - fit.config.force_target) < 1.0, held
+    assert np.all((held > 0.3 * fit.config.force_target) & (held < 2 * fit.config.force_target)), held
+    assert np.all(np.abs(force_on_block[-10:, 0]) < 0.3 * held)  # along the normal
+
+
+def test_rewards_match_the_appendix_formula(fit, fit_programs):
+    reset, select, _ = fit_programs
+    n = 16
+    state = reset(jax.random.split(jax.random.PRNGKey(7), n), jnp.arange(n) % fit.num_configs)
+    orders = np.random.default_rng(0).integers(0, fit.num_controllers, (6, n, 3))
+    goal = np.asarray(fit.layouts.goal)[np.asarray(state.info["config"])]
+    previous = np.asarray(state.pipeline_state.qpos)
+    for order in orders:
+        state = select(state, jnp.asarray(order))
+        qpos = np.asarray(state.pipeline_state.qpos)
+
+        def phi(q):
+            d = np.linalg.norm(q[:, :2] - goal[:, :2], axis=1)
+            a = np.abs((q[:, 2] - goal[:, 2] + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+            return d, a
+
+        (d0, a0), (d1, a1) = phi(previous), phi(qpos)
+        success = (d1 < 0.16) & (a1 < np.radians(5.0))
+        expected = 10 * (d0 - d1) + 5 * (a0 - a1) - 0.1 + 1000 * success
+        np.testing.assert_allclose(state.reward, expected, rtol=1e-4, atol=1e-4)
+        previous = qpos
+
+
+def test_long_random_rollouts_stay_finite(fit, fit_programs):
+    reset, select, ee_step = fit_programs
+    n = 64
+    state = reset(jax.random.split(jax.random.PRNGKey(11), n), jnp.arange(n) % fit.num_configs)
+    rng = np.random.default_rng(1)
+    for t in range(60):
+        if t % 2:
+            state = select(state, jnp.asarray(rng.integers(0, fit.num_controllers, (n, 3))))
+        else:
+            state = ee_step(state, jnp.asarray(rng.uniform(-1, 1, (n, 3)), jnp.float32))
+        for leaf in (state.obs, state.reward, state.pipeline_state.qpos):
+            assert np.all(np.isfinite(leaf)), f"non-finite at step {t}"
+
+
+def test_scripted_policy_solves_train_configurations(fit):
+    rates = scripted.success_per_config(fit, starts=24)
+    assert min(rates.values()) >= 0.85, rates
+
+
+def test_one_program_serves_every_configuration(fit):
+    """Different configs in one batch get different walls: the same start pose, pushed down,
+    lands on different shelves (heights of layouts A and C differ)."""
+    reset = jax.jit(jax.vmap(fit.reset_to))
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 2), jnp.array([0, 2]))
+    assert not np.allclose(state.obs[0, 5:], state.obs[1, 5:])
+
+
+def test_blockpush_runs_finite_with_appendix_rewards():
+    env = block.make("blockpush")
+    n = 8
+    reset = jax.jit(jax.vmap(env.reset_to))
+    select = jax.jit(jax.vmap(env.step_selection))
+    state = reset(jax.random.split(jax.random.PRNGKey(2), n), jnp.arange(n) % env.num_configs)
+    goal = np.asarray(env.layouts.goal)[np.asarray(state.info["config"])]
+    prev = np.asarray(state.pipeline_state.qpos)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        state = select(state, jnp.asarray(rng.integers(0, env.num_controllers, (n, 3))))
+        q = np.asarray(state.pipeline_state.qpos)
+        d = lambda q: np.linalg.norm(q[:, 3:5] - goal[:, :2], axis=1)
+        b = lambda q: np.linalg.norm(q[:, 0:2] - q[:, 3:5], axis=1)
+        expected = 10 * (d(prev) - d(q)) + 10 * (b(prev) - b(q)) - 0.1 + 200 * (d(q) < 0.05)
+        np.testing.assert_allclose(state.reward, expected, rtol=1e-4, atol=1e-4)
+        assert np.all(np.isfinite(state.obs))
+        prev = q
+    assert env.num_controllers == 1 + 7 * env.num_walls + 1
+
+
+def test_bad_config_is_rejected_before_compiling():
+    with pytest.raises(ValueError, match="substeps"):
+        block.make("blockfit", substeps=0)
+    with pytest.raises(ValueError, match="split"):
+        block.make("blockfit", split="validation")
+    with pytest.raises(ValueError, match="unknown block task"):
+        block.make("blockjump")

@@ -396,8 +396,7 @@ class BlockEnv(Env):
         data, config_id = state.pipeline_state, state.info["config"]
         robot = data.qpos[:3].at[2].set(wrap_angle(data.qpos[2]))
         force = data.qfrc_constraint[:2] / self.config.force_target
-        parts = [robot, force, self._walls["corner"][config_id][:, :2].ravel(),
-                 jnp.asarray(self.layouts.corners)[config_id, -1],
+        parts = [robot, force, jnp.asarray(self.layouts.corners)[config_id].ravel(),
                  self._walls["mid"][config_id][:, :2].ravel()]
         if self._pushed:
             pushed = self.pushed_pose(data)

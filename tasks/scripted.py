@@ -27,8 +27,7 @@ def fit_policy(env: BlockEnv, state) -> jax.Array:
     data, config_id = state.pipeline_state, state.info["config"]
     x = env.to_layout_frame(data.qpos[:2], config_id)[0]
     shelf = jnp.where(x < 0, FIT_LEFT_SHELF, FIT_RIGHT_SHELF)
-    names = env.controller_names
-    pos_normal = names.index("pos-normal[0]") + shelf
+    pos_normal = env.controller_index("pos-normal", 0) + shelf  # one index per wall
     to_goal = env.controller_index("pos-error", FIT_GOAL_WALL)
     align = env.controller_index("rot-x-normal", FIT_GOAL_WALL)
     goal_yaw = jnp.asarray(env.layouts.goal)[config_id, 2]

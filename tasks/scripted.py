@@ -12,10 +12,11 @@ import jax
 import jax.numpy as jnp
 
 from tasks.block import BlockEnv, square_angle_error
+from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 
 # Wall numbers of the chains in tasks/block_layouts.py.
 FIT_LEFT_SHELF, FIT_GOAL_WALL, FIT_RIGHT_SHELF = 0, 2, 4
-PUSH_TOP_WALL, PUSH_VERTICAL_WALL = 1, 2
+PUSH_STOP_WALL, PUSH_TOP_WALL, PUSH_VERTICAL_WALL = 0, 1, 2
 
 
 def fit_policy(env: BlockEnv, state) -> jax.Array:
@@ -38,27 +39,55 @@ def fit_policy(env: BlockEnv, state) -> jax.Array:
 
 
 def push_policy(env: BlockEnv, state) -> jax.Array:
-    """Block Push. Get under the pushed block; press into the vertical wall while moving up
-    along it; past its top corner, curl around the corner; then along the top wall."""
+    """Block Push, in the layout frame, one rule per phase chosen from the state:
+
+    1. below the pushed block, off the vertical wall: force into the wall (move onto it);
+    2. on the wall, block below the top corner: force into the wall and position up along
+       it, which lifts the block past the corner (the robot stops at corner height);
+    3. block lifted, robot under it: hold corner height along the wall, and in that
+       nullspace curl around the stop wall's top corner (which here moves right) until
+       the robot is clear of the block;
+    4. then curl around the top corner, attracted toward the block in the curl's
+       nullspace: the robot's face sweeps the block over the top wall;
+    5. block over the top wall: from above it, attract toward the block (pushing it down
+       onto the top wall and left); level with it, hold onto the top wall and position
+       along it into the stop-wall corner, the goal; if the block reached the stop wall
+       above the goal, rise along the stop wall to get above it.
+    """
     data, config_id = state.pipeline_state, state.info["config"]
     robot = env.to_layout_frame(data.qpos[:2], config_id)
     pushed = env.to_layout_frame(data.qpos[3:5], config_id)
-    corner_y = env.to_layout_frame(jnp.asarray(env.layouts.corners)[config_id, 2], config_id)[1]
-    under = robot[1] < pushed[1] - 0.1
-    force_in = env.controller_index("force-normal", PUSH_VERTICAL_WALL)
-    up_wall = env.controller_index("pos-side", PUSH_VERTICAL_WALL)
-    curl = env.controller_index("curl-corner", PUSH_VERTICAL_WALL)
-    along_top = env.controller_index("pos-side", PUSH_TOP_WALL)
-    onto_top = env.controller_index("pos-normal", PUSH_TOP_WALL)
-    align = env.controller_index("rot-x-normal", PUSH_VERTICAL_WALL)
-    toward = env.controller_index("pos-toward-pushed")
-    approach = jnp.array([toward, align, 0])
-    climb = jnp.array([force_in, up_wall, align])
-    around = jnp.array([curl, align, 0])
-    across = jnp.array([onto_top, along_top, align])
-    order = jnp.where(under, climb, approach)
-    order = jnp.where(pushed[1] > corner_y + 0.1, around, order)
-    return jnp.where(robot[1] > corner_y + 0.17, across, order)
+    corners = jnp.asarray(env.layouts.corners)[config_id]
+    corner = env.to_layout_frame(corners[PUSH_VERTICAL_WALL], config_id)
+    foot = env.to_layout_frame(corners[PUSH_VERTICAL_WALL + 1], config_id)
+    wall_x = corner[0] + (robot[1] - corner[1]) * (foot[0] - corner[0]) / (foot[1] - corner[1])
+    lifted = pushed[1] > corner[1] + 0.15  # the block's bottom clears the top wall
+    over_top = (pushed[0] < corner[0]) & (pushed[1] > corner[1])
+    on_wall = robot[0] < wall_x + WALL_HALF_THICKNESS + ROBOT_HALF_SIZE + 0.03
+    under_block = (robot[0] < pushed[0] + PUSHED_HALF_SIZE + ROBOT_HALF_SIZE + 0.02) & (
+        robot[1] < corner[1] + 0.05)
+    above_block = (robot[1] > pushed[1] + 0.1) & (robot[0] > pushed[0])
+    goal = env.to_layout_frame(jnp.asarray(env.layouts.goal)[config_id, :2], config_id)
+    high_at_stop = (pushed[0] < goal[0] + 0.03) & (pushed[1] > goal[1] + 0.03)
+
+    index = env.controller_index
+    align_wall = index("rot-x-normal", PUSH_VERTICAL_WALL)
+    align_top = index("rot-y-normal", PUSH_TOP_WALL)
+    toward = index("pos-toward-pushed")
+    onto_wall = jnp.array([index("force-normal", PUSH_VERTICAL_WALL), align_wall, 0])
+    climb = jnp.array([index("force-normal", PUSH_VERTICAL_WALL),
+                       index("pos-side", PUSH_VERTICAL_WALL), align_wall])
+    step_right = jnp.array([index("pos-side", PUSH_VERTICAL_WALL),
+                            index("curl-corner", PUSH_STOP_WALL), align_wall])
+    sweep = jnp.array([index("curl-corner", PUSH_VERTICAL_WALL), toward, align_wall])
+    press_down = jnp.array([toward, align_top, 0])
+    along_top = jnp.array([index("pos-normal", PUSH_TOP_WALL), index("pos-side", PUSH_TOP_WALL),
+                           align_top])
+    rise = jnp.array([index("pos-side", PUSH_STOP_WALL), align_top, 0])
+    order = jnp.where(on_wall, climb, onto_wall)
+    order = jnp.where(lifted, jnp.where(under_block, step_right, sweep), order)
+    settle = jnp.where(above_block, press_down, jnp.where(high_at_stop, rise, along_top))
+    return jnp.where(over_top, settle, order)
 
 
 POLICIES = {"blockfit": fit_policy, "blockpush": push_policy}

@@ -130,6 +130,13 @@ def test_scripted_policy_solves_train_configurations(fit):
     assert min(rates.values()) >= 0.85, rates
 
 
+def test_scripted_push_policy_solves_train_configurations():
+    """The Block Push rule solves every train configuration (8 starts each here; the
+    64-start figures come from `make scripted TASK=blockpush`)."""
+    rates = scripted.success_per_config(block.make("blockpush"), starts=8)
+    assert min(rates.values()) >= 0.75 and np.mean(list(rates.values())) >= 0.9, rates
+
+
 def test_one_program_serves_every_configuration(fit):
     """Different configs in one batch get different walls: the same start pose, pushed down,
     lands on different shelves (heights of layouts A and C differ)."""

@@ -3,8 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test bench scripted figures
+.PHONY: install test train bench scripted figures
 TASK ?= blockfit
+METHOD ?= exp-single
+SEEDS ?= 8
 
 install: $(VENV)/.installed
 
@@ -16,6 +18,9 @@ $(VENV)/.installed: pyproject.toml
 
 test: install
 	$(PY) -m pytest -q
+
+train: install
+	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)
 
 bench: install
 	$(PY) -m experiments.bench

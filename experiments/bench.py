@@ -51,7 +51,7 @@ def bench_env(task: str, batch: int, repeats: int = 5) -> dict:
 
     env = block.make(task)
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
-    configs = jnp.arange(batch) % env.num_configs
+    configs = jnp.asarray(env.config_ids)[jnp.arange(batch) % len(env.config_ids)]
     reset = jax.jit(jax.vmap(env.reset_to))
     step = jax.jit(jax.vmap(env.step_selection))
     start = time.perf_counter()

@@ -143,3 +143,16 @@ def translation_error(bank_row: ControllerBank, ee: EndEffectorState) -> jnp.nda
                       position_error(bank_row.target, bank_row.axis, ee.position))
     is_translation = (bank_row.kind == POSITION) | (bank_row.kind == FORCE)
     return jnp.where(is_translation, error, 0.0)
+
+
+def features(bank: ControllerBank, ee: EndEffectorState) -> jnp.ndarray:
+    """Controller features of appendix C.3, one row per controller, (N, 13): one-hot kind
+    (null, position, force, rotation), target, axis and current error (delta_x or
+    delta_f for translation rows, the axis-angle delta_R for rotation rows)."""
+
+    def error(row: ControllerBank) -> jnp.ndarray:
+        rotation = rotation_error(row.target, row.axis, ee.rotation)
+        return jnp.where(row.kind == ROTATION, rotation, translation_error(row, ee))
+
+    return jnp.concatenate([jax.nn.one_hot(bank.kind, len(KIND_NAMES)), bank.target, bank.axis,
+                            jax.vmap(error)(bank)], axis=-1)

@@ -50,8 +50,10 @@ class BlockConfig:
     force 0 or 500 N). The block uses the integral form the paper adds for the Franka:
     K_f = 2e-4 m/N (0.2 / K_S) and K_I = 1e-4 (the paper's Franka value), which holds
     10 +- 0.5 N (tests/test_block.py). Episode
-    length: 40 policy steps (8 s) lets the scripted policy finish Fit from the farthest
-    start with margin, Push needs 60 (12 s) for its three phases.
+    length (not in the paper): Fit 12 policy steps (2.4 s); the scripted policy needs at
+    most 10 from the farthest start, while uniformly random selections solve about 40% of
+    episodes within 12 steps (93% within 40, measured), so the horizon makes the choice of
+    controllers matter. Push 60 (12 s) covers the scripted policy's five phases.
     """
 
     task: str = "blockfit"
@@ -59,7 +61,7 @@ class BlockConfig:
     timestep: float = 0.01
     substeps: int = 2  # physics steps per control step
     control_steps: int = 10  # T (Table 4)
-    episode_length: int = 40  # policy steps
+    episode_length: int = 12  # policy steps
     solver_iterations: int = 8  # 4 let a block pushed at D_x into a slot wall escape
     solver_ls_iterations: int = 8
     robot_mass: float = 10.0
@@ -159,7 +161,8 @@ class BlockEnv(Env):
 
     def __init__(self, config: BlockConfig):
         self.config = config
-        self.layouts = block_layouts.load(config.task).select(config.split)
+        self.layouts = block_layouts.load(config.task)  # every split: one program serves all
+        self.config_ids = self.split_ids(config.split)
         self.num_walls = self.layouts.walls
         self._mj_model = mujoco.MjModel.from_xml_string(scene_xml(config, self.num_walls))
         self._mjx_model = mjx.put_model(self._mj_model)
@@ -194,20 +197,31 @@ class BlockEnv(Env):
         return len(self.controller_names)
 
     @property
-    def num_configs(self) -> int:
-        return len(self.layouts.names)
+    def config_names(self) -> tuple[str, ...]:
+        return self.layouts.names
+
+    @property
+    def episode_length(self) -> int:
+        return self.config.episode_length
+
+    def split_ids(self, split: str) -> np.ndarray:
+        """Configuration ids (indices into `layouts`) of "train", "test-small" or "test-large"."""
+        if split not in block_layouts.SPLITS:
+            raise ValueError(f"unknown split {split!r}; expected one of {block_layouts.SPLITS}")
+        return np.array([i for i, s in enumerate(self.layouts.splits) if s == split])
 
     @property
     def dt(self) -> float:
         return self.config.timestep * self.config.substeps * self.config.control_steps
 
     def reset(self, rng: jax.Array) -> State:
-        """A random configuration of the split and a random start within its region."""
+        """A random configuration of the config's split and a random start in its region."""
         config_key, rng = jax.random.split(rng)
-        return self.reset_to(rng, jax.random.randint(config_key, (), 0, self.num_configs))
+        ids = jnp.asarray(self.config_ids)
+        return self.reset_to(rng, ids[jax.random.randint(config_key, (), 0, len(ids))])
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
-        """Reset into configuration `config_id` (an index into this split's layouts)."""
+        """Reset into configuration `config_id` (an index into `layouts`, any split)."""
         robot_key, pushed_key = jax.random.split(rng)
         angle = jnp.asarray(self.layouts.rotation)[config_id]
         robot = self._sample_pose(robot_key, self.layouts.robot_start, config_id, angle)
@@ -241,8 +255,8 @@ class BlockEnv(Env):
         config_id = state.info["config"]
 
         def delta(data, carry):
-            bank = self.controller_bank(data, config_id)
-            delta6, carry, _ = compose(bank, order, self.end_effector(data), carry)
+            ee = self.end_effector(data)
+            delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry)
             return delta6, carry
 
         return self._advance(state, delta)
@@ -256,13 +270,14 @@ class BlockEnv(Env):
                                      rotation=geometry.planar_rotation(yaw),
                                      force=-jnp.array([contact[0], contact[1], 0.0]))
 
-    def controller_bank(self, data: mjx.Data, config_id: jax.Array) -> ctrl.ControllerBank:
+    def controller_bank(self, data: mjx.Data, config_id: jax.Array,
+                        ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
         """The appendix A.1 controllers of every wall, in `controller_names` order."""
         c = self.config
         mids, directions, normals, corners = (w[config_id] for w in (
             self._walls["mid"], self._walls["direction"], self._walls["normal"],
             self._walls["corner"]))
-        x_c = self.end_effector(data).position
+        x_c = ee.position
         e_x, e_y = jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])
         d_r = np.radians(c.rotation_cap_deg)
         banks = [
@@ -285,6 +300,12 @@ class BlockEnv(Env):
             ]
         return ctrl.concatenate(banks)
 
+    def controller_features(self, state: State) -> jax.Array:
+        """Appendix C.3 features of every controller of the bank, (N, 13)."""
+        ee = self.end_effector(state.pipeline_state)
+        return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
+                             ee)
+
     def pushed_pose(self, data: mjx.Data) -> jax.Array:
         return data.qpos[3:6]
 
@@ -294,9 +315,7 @@ class BlockEnv(Env):
 
     def to_layout_frame(self, xy: jax.Array, config_id: jax.Array) -> jax.Array:
         """World x, y in the layout frame of configuration `config_id`."""
-        angle = jnp.asarray(self.layouts.rotation)[config_id]
-        c, s = jnp.cos(angle), jnp.sin(angle)
-        return jnp.array([c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1]])
+        return block_layouts.rotate(xy, -jnp.asarray(self.layouts.rotation)[config_id])
 
     # ---- internals ------------------------------------------------------------------------
     def _wall_geometry(self) -> dict:
@@ -324,9 +343,7 @@ class BlockEnv(Env):
     def _sample_pose(self, rng, boxes, config_id, angle):
         low, high = jnp.asarray(boxes)[config_id]
         local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
-        c, s = jnp.cos(angle), jnp.sin(angle)
-        return jnp.array([c * local[0] - s * local[1], s * local[0] + c * local[1],
-                          local[2] + angle])
+        return jnp.append(block_layouts.rotate(local[:2], angle), local[2] + angle)
 
     def _advance(self, state: State, delta_fn: Callable) -> State:
         """T control steps of `delta_fn(data, carry) -> (delta6, carry)`, then reward."""

@@ -13,6 +13,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 
 LAYOUT_DIR = Path(__file__).parent / "layouts"
@@ -35,26 +36,17 @@ class Layouts:
     pushed_start: np.ndarray  # (C, 2, 3) the same for the pushed block (Push only)
     ledge: np.ndarray  # (C,) layout-frame x beyond which a block falls (Push; inf for Fit)
 
-    def select(self, split: str) -> "Layouts":
-        """The configurations of one split ("train", "test-small", "test-large" or "all")."""
-        if split == "all":
-            return self
-        if split not in SPLITS:
-            raise ValueError(f"unknown split {split!r}; expected one of {SPLITS + ('all',)}")
-        keep = np.array([s == split for s in self.splits])
-        return Layouts(tuple(n for n, k in zip(self.names, keep) if k),
-                       tuple(s for s, k in zip(self.splits, keep) if k),
-                       *(getattr(self, f)[keep] for f in
-                         ("corners", "rotation", "goal", "robot_start", "pushed_start", "ledge")))
-
     @property
     def walls(self) -> int:
         return self.corners.shape[1] - 1
 
 
-def rotate(points: np.ndarray, angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return points @ np.array([[c, s], [-s, c]])
+def rotate(points, angle):
+    """Points (..., 2) turned by `angle` about the origin: layout frame to world frame (and
+    world to layout with -angle). numpy or jax arrays, traced or not."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    x, y = points[..., 0], points[..., 1]
+    return jnp.stack([c * x - s * y, s * x + c * y], -1)
 
 
 def wall_frames(corners: np.ndarray):

@@ -115,12 +115,14 @@ def rollout_success(env: BlockEnv, policy, keys: jax.Array, config_ids: jax.Arra
 
 def success_per_config(env: BlockEnv, starts: int, seed: int = 0):
     """Success rate of the task's scripted policy on each configuration of `env`'s split."""
-    n = env.num_configs
-    config_ids = jnp.repeat(jnp.arange(n), starts)
+    ids = env.config_ids
+    n = len(ids)
+    config_ids = jnp.repeat(jnp.asarray(ids), starts)
     keys = jax.random.split(jax.random.PRNGKey(seed), n * starts)
     solved = jax.jit(lambda k, c: rollout_success(env, POLICIES[env.config.task], k, c))(
         keys, config_ids)
-    return dict(zip(env.layouts.names, jnp.reshape(solved, (n, starts)).mean(1).tolist()))
+    names = [env.layouts.names[i] for i in ids]
+    return dict(zip(names, jnp.reshape(solved, (n, starts)).mean(1).tolist()))
 
 
 def main() -> None:

@@ -15,6 +15,11 @@ from tasks.block_layouts import ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 GOAL_WALL = scripted.FIT_GOAL_WALL
 
 
+def cycling_configs(env, n):
+    """n configuration ids cycling through the env's split."""
+    return jnp.asarray(env.config_ids)[jnp.arange(n) % len(env.config_ids)]
+
+
 @pytest.fixture(scope="module")
 def fit():
     return block.make("blockfit")
@@ -47,7 +52,7 @@ def _rollout(step, state, actions):
 def test_reset_and_step_are_deterministic_for_a_key(fit, fit_programs):
     reset, select, _ = fit_programs
     keys = jax.random.split(jax.random.PRNGKey(3), 8)
-    configs = jnp.arange(8) % fit.num_configs
+    configs = cycling_configs(fit, 8)
     orders = jax.random.randint(jax.random.PRNGKey(4), (8, 3), 0, fit.num_controllers)
     first = select(reset(keys, configs), orders)
     second = select(reset(keys, configs), orders)
@@ -91,7 +96,7 @@ def test_force_controller_holds_its_target_and_contact_force_points_out_of_the_w
 def test_rewards_match_the_appendix_formula(fit, fit_programs):
     reset, select, _ = fit_programs
     n = 16
-    state = reset(jax.random.split(jax.random.PRNGKey(7), n), jnp.arange(n) % fit.num_configs)
+    state = reset(jax.random.split(jax.random.PRNGKey(7), n), cycling_configs(fit, n))
     orders = np.random.default_rng(0).integers(0, fit.num_controllers, (6, n, 3))
     goal = np.asarray(fit.layouts.goal)[np.asarray(state.info["config"])]
     previous = np.asarray(state.pipeline_state.qpos)
@@ -114,7 +119,7 @@ def test_rewards_match_the_appendix_formula(fit, fit_programs):
 def test_long_random_rollouts_stay_finite(fit, fit_programs):
     reset, select, ee_step = fit_programs
     n = 64
-    state = reset(jax.random.split(jax.random.PRNGKey(11), n), jnp.arange(n) % fit.num_configs)
+    state = reset(jax.random.split(jax.random.PRNGKey(11), n), cycling_configs(fit, n))
     rng = np.random.default_rng(1)
     for t in range(60):
         if t % 2:
@@ -150,7 +155,7 @@ def test_blockpush_runs_finite_with_appendix_rewards():
     n = 8
     reset = jax.jit(jax.vmap(env.reset_to))
     select = jax.jit(jax.vmap(env.step_selection))
-    state = reset(jax.random.split(jax.random.PRNGKey(2), n), jnp.arange(n) % env.num_configs)
+    state = reset(jax.random.split(jax.random.PRNGKey(2), n), cycling_configs(env, n))
     goal = np.asarray(env.layouts.goal)[np.asarray(state.info["config"])]
     prev = np.asarray(state.pipeline_state.qpos)
     rng = np.random.default_rng(2)

@@ -1,0 +1,156 @@
+"""The learner (paper section 3.3, appendix C): PPO's math against a direct numpy
+transcription, the action-space adapters, config errors, learning a tiny task, and one
+full update of every method on Block Fit."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from objctrl import actions
+from train import ppo
+from train.__main__ import main as cli
+from train.config import METHODS, ConfigError, make_config
+from train.envs import make_env
+from train.run import load_policy
+
+
+def numpy_gae(rewards, values, dones, last_value, gamma, lam):
+    advantages = np.zeros_like(rewards)
+    next_advantage, next_value = np.zeros_like(last_value), last_value
+    for t in reversed(range(len(rewards))):
+        keep = 1.0 - dones[t]
+        delta = rewards[t] + gamma * next_value * keep - values[t]
+        next_advantage = delta + gamma * lam * keep * next_advantage
+        advantages[t], next_value = next_advantage, values[t]
+    return advantages, advantages + values
+
+
+def test_gae_matches_numpy_transcription():
+    rng = np.random.default_rng(0)
+    rewards, values = rng.normal(size=(7, 3)), rng.normal(size=(7, 3))
+    dones = (rng.random((7, 3)) < 0.3).astype(np.float64)
+    last = rng.normal(size=3)
+    got = ppo.generalized_advantages(*map(jnp.asarray, (rewards, values, dones, last)), 0.995, 0.95)
+    for g, e in zip(got, numpy_gae(rewards, values, dones, last, 0.995, 0.95)):
+        np.testing.assert_allclose(g, e, rtol=1e-5, atol=1e-6)
+
+
+def test_ppo_objective_matches_numpy_transcription():
+    """Clipped surrogate, clipped value loss and entropy bonus on a fixed batch where some
+    ratios fall outside the clip range on both sides."""
+    rng = np.random.default_rng(1)
+    n, clip = 64, 0.2
+    old_log_prob = rng.normal(size=n)
+    log_prob = old_log_prob + rng.normal(scale=0.4, size=n)
+    old_value, value = rng.normal(size=n), rng.normal(size=n)
+    advantages, returns, entropy = rng.normal(size=n), rng.normal(size=n), rng.random(n)
+    ratio = np.exp(log_prob - old_log_prob)
+    assert (ratio > 1 + clip).any() and (ratio < 1 - clip).any()
+    adv = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    surrogate = np.minimum(ratio * adv, np.clip(ratio, 1 - clip, 1 + clip) * adv)
+    v_clip = old_value + np.clip(value - old_value, -clip, clip)
+    value_loss = 0.5 * np.mean(np.maximum((value - returns) ** 2, (v_clip - returns) ** 2))
+    expected = -surrogate.mean() + 0.5 * value_loss - 0.01 * entropy.mean()
+    loss, aux = ppo.ppo_objective(*map(jnp.asarray, (log_prob, entropy, value, old_log_prob,
+                                                     old_value, advantages, returns)),
+                                  clip, 0.5, 0.01)
+    np.testing.assert_allclose(loss, expected, rtol=1e-5)
+    np.testing.assert_allclose(aux["value_loss"], value_loss, rtol=1e-5)
+    np.testing.assert_allclose(aux["clip_fraction"], np.mean(np.abs(ratio - 1) > clip))
+
+
+def test_clip_range_decays_per_epoch_to_its_floor():
+    config = make_config("reach1d", "ee-space", "cpu")
+    np.testing.assert_allclose([ppo.clip_range(config, e) for e in (0, 1, 10, 500)],
+                               [0.2, 0.2 * 0.99, 0.2 * 0.99**10, 0.04], rtol=1e-6)
+
+
+def test_running_stats_match_the_whole_data():
+    data = np.random.default_rng(2).normal(3.0, 2.0, size=(300, 4))
+    stats = ppo.init_stats(4)
+    for chunk in np.split(data, 3):
+        stats = ppo.update_stats(stats, jnp.asarray(chunk))
+    np.testing.assert_allclose(stats.mean, data.mean(0), rtol=1e-4)
+    np.testing.assert_allclose(stats.var, data.var(0), rtol=1e-3)
+
+
+def test_action_adapters():
+    combos = actions.valid_combinations(5)
+    # ordered triples without a repeated non-null: 4*3*2 all non-null, plus those with nulls
+    assert len(combos) == len({tuple(c) for c in combos}) == 4 * 3 * 2 + 3 * 4 * 3 + 3 * 4 + 1
+    for row in combos:
+        non_null = row[row != 0]
+        assert len(set(non_null)) == len(non_null)
+    np.testing.assert_array_equal(actions.top_priorities(jnp.array([0.1, 0.9, 0.5, 1.7, 0.2])),
+                                  [3, 1, 2])
+    selected = jnp.array([2, 0, 0])
+    np.testing.assert_array_equal(actions.single_hot(selected, 2, 4), [1, 0, 1, 0])
+    np.testing.assert_array_equal(actions.multi_hot(selected, 1, 4), [0, 0, 1, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(actions.repeat_mask(selected, 2, 4), [False, False, True, False])
+
+
+def test_bad_config_is_a_one_line_error_before_compiling(capsys):
+    with pytest.raises(ConfigError, match="unknown method"):
+        make_config("blockfit", "4-combo", "cpu")
+    with pytest.raises(ConfigError, match="unknown key 'learning_rat'"):
+        make_config("blockfit", "exp-single", "cpu", {"learning_rat": "1e-3"})
+    with pytest.raises(ConfigError, match="does not divide"):
+        make_config("blockfit", "exp-single", "cpu", {"num_minibatches": "7"})
+    with pytest.raises(ConfigError, match="not a valid int"):
+        make_config("blockfit", "exp-single", "cpu", {"num_envs": "many"})
+    assert cli(["--task", "hexagon", "--method", "exp-single", "--preset", "cpu"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: unknown task") and "\n" not in err
+
+
+def test_ppo_solves_reach1d_within_32k_env_steps():
+    """EE-Space PPO on the tiny 1D reach: the initial, near-random policy succeeds in under
+    half its episodes; after 32k env steps per seed the deterministic policy succeeds in
+    >= 95% on every split (test goals lie beyond the train range)."""
+    config = make_config("reach1d", "ee-space", "cpu", seeds=2, num_envs=32,
+                         total_env_steps=32_000)
+    train = jax.jit(jax.vmap(ppo.make_train(config, make_env("reach1d"))))
+    out = train(jax.random.split(jax.random.PRNGKey(0), 2))
+    assert np.all(np.asarray(out.curves["success"])[:, 0] < 0.5)
+    assert np.all(np.asarray(out.eval_success) >= 0.95), out.eval_success
+
+
+def test_cli_writes_a_run_that_loads_back(tmp_path):
+    args = ["--task", "reach1d", "--method", "exp-single", "--seeds", "2", "--preset", "cpu",
+            "--set", "total_env_steps=1600", "--out", str(tmp_path)]
+    assert cli(args) == 0
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert set(record["final"]["per_split"]) == {"train", "test-small", "test-large"}
+    assert len(record["curves"]["success"]) == 2 and record["env_steps_per_s"] > 0
+    assert any((tmp_path / "tensorboard" / "seed_1").iterdir())
+    agent, params, stats = load_policy(tmp_path, seed=1)
+    success = ppo.evaluate(agent, params, stats, jax.random.PRNGKey(0), episodes=4)
+    assert success.shape == (3,) and np.all((success >= 0) & (success <= 1))
+
+
+@pytest.fixture(scope="module")
+def fit():
+    return make_env("blockfit")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_runs_a_full_update_on_blockfit(fit, method):
+    """Two updates (rollout, GAE, 4 epochs of minibatches) and the final evaluation of every
+    split, two seeds vmapped; finite, deterministic per seed, different across seeds."""
+    config = make_config("blockfit", method, "cpu", seeds=2, num_envs=4, num_steps=4,
+                         num_minibatches=2, total_env_steps=32, eval_episodes=1)
+    train = jax.jit(jax.vmap(ppo.make_train(config, fit)))
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    out = train(keys)
+    assert np.asarray(out.curves["finite"]).all()
+    assert out.eval_success.shape == (2, len(ppo.evaluation_ids(fit)))
+    assert np.all((out.eval_success >= 0) & (out.eval_success <= 1))
+    again = train(keys)
+    for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(again)):
+        np.testing.assert_array_equal(a, b)
+    first_seed, second_seed = (jax.tree.map(lambda x: x[i], out.params) for i in (0, 1))
+    assert not all(np.array_equal(a, b) for a, b in
+                   zip(jax.tree.leaves(first_seed), jax.tree.leaves(second_seed)))

@@ -1,0 +1,68 @@
+"""python -m train --task blockfit --method exp-single --seeds 8 [--preset cpu|gpu]
+[--set key=value ...] [--out DIR]
+
+Trains every seed in one program and writes DIR (default runs/<task>/<method>): see
+train/run.py. Bad input gives a one-line error before anything compiles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from train.config import METHODS, PRESETS, TASKS, ConfigError, make_config
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, str]:
+    overrides = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        overrides[key] = value
+    return overrides
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train", description=__doc__.split("\n")[0])
+    parser.add_argument("--task", required=True, help=", ".join(TASKS))
+    parser.add_argument("--method", required=True, help=", ".join(METHODS))
+    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--preset", choices=sorted(PRESETS),
+                        help="device sizes; default gpu when a GPU is present, else cpu")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override any config key")
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args(argv)
+    try:
+        preset = args.preset or ("gpu" if _has_gpu() else "cpu")
+        config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),
+                             seeds=args.seeds)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    import objctrl
+    from train.run import run
+
+    objctrl.enable_compilation_cache()
+    out = args.out or Path("runs") / config.task / config.method
+    print(f"training {config.task} {config.method}: {config.seeds} seeds x {config.num_envs} envs, "
+          f"{config.num_updates} updates of {config.env_steps_per_update:,} env steps "
+          f"(preset {preset}); writing {out}", flush=True)
+    results = run(config, out)
+    for split, summary in results["final"]["per_split"].items():
+        print(f"{split}: success {summary['mean']:.3f} (sd {summary['std']:.3f})")
+    print(f"compile {results['compile_s']} s, train {results['train_s']} s, "
+          f"{results['env_steps_per_s']:,.0f} env steps/s on {results['device']}")
+    return 0
+
+
+def _has_gpu() -> bool:
+    import jax
+
+    return jax.default_backend() == "gpu"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

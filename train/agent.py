@@ -1,0 +1,99 @@
+"""A method's policy acting on a task (paper section 3.3 and section 4, "Compared
+Approaches"): which network, what it observes, and how its output becomes a controller
+selection or an EE-Space step.
+
+Every function here acts on one env (callers `vmap`). The task is reached only through
+the env interface: `observation_size`, `action_size`, `num_controllers`, `step`,
+`step_selection` and, for 3-Exp-Features, `controller_features`.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from objctrl import actions
+from objctrl.compose import NUM_SLOTS
+from train.config import TrainConfig
+from train.networks import (ActorCritic, Categorical, ControllerFeaturesActorCritic,
+                            FeatureInput, MASKED_LOGIT)
+
+
+class Agent:
+    """The network of `config.method` and its adapters for `env`."""
+
+    def __init__(self, config: TrainConfig, env):
+        self.config, self.env = config, env
+        self.method = config.method
+        n = env.num_controllers
+        self.gaussian = self.method in ("ee-space", "3-priority")
+        self.combinations = (jnp.asarray(actions.valid_combinations(n))
+                             if self.method == "3-combo" else None)
+        if self.method == "ee-space":
+            self.num_outputs = env.action_size
+        elif self.method == "3-combo":
+            self.num_outputs = int(self.combinations.shape[0])
+        else:
+            self.num_outputs = n
+        encoding = {"exp-single": n, "exp-multi": (NUM_SLOTS - 1) * n}.get(self.method, 0)
+        self.input_size = env.observation_size + encoding
+        self.network = (ControllerFeaturesActorCritic() if self.method == "exp-features"
+                        else ActorCritic(self.num_outputs, self.gaussian, config.hidden))
+
+    @property
+    def expanded(self) -> bool:
+        return self.config.expanded
+
+    def init(self, key: jax.Array, state) -> dict:
+        """Network parameters, initialised on the input built from one env `state`."""
+        inputs, _ = self.policy_input(state.obs, state, jnp.zeros(NUM_SLOTS, jnp.int32), 0)
+        return self.network.init(key, inputs)
+
+    def policy_input(self, obs: jax.Array, state, selected: jax.Array, filled: int):
+        """(network input, valid-action mask or None) at Expanded-MDP sub-step `filled` (0
+        for the other methods): the normalised observation `obs` plus the method's encoding
+        of the selections made so far. Only the repeat-masking rule masks actions."""
+        n = self.env.num_controllers
+        if self.method == "exp-single":
+            inputs = jnp.concatenate([obs, actions.single_hot(selected, filled, n)])
+        elif self.method == "exp-multi":
+            inputs = jnp.concatenate([obs, actions.multi_hot(selected, filled, n)])
+        elif self.method == "exp-features":
+            features = self.env.controller_features(state)
+            made = (jnp.arange(NUM_SLOTS - 1) < filled).astype(jnp.float32)
+            previous = jax.nn.one_hot(selected[:NUM_SLOTS - 1], n) @ features  # rows, no gather
+            inputs = FeatureInput(obs, features, previous * made[:, None], made)
+        else:
+            inputs = obs
+        if self.expanded and self.config.repeats == "mask":
+            return inputs, ~actions.repeat_mask(selected, filled, n)
+        return inputs, None
+
+    def distribution(self, params, inputs, mask):
+        """(action distribution, value) for one input; masked actions get no probability."""
+        dist, value = self.network.apply(params, inputs)
+        if mask is not None:
+            dist = Categorical(jnp.where(mask, dist.logits, MASKED_LOGIT))
+        return dist, value
+
+    def repeat_penalty(self, selected: jax.Array, filled: int, action: jax.Array) -> jax.Array:
+        """The original's reward for re-selecting a non-null controller (penalty rule only)."""
+        if self.config.repeats != "penalty":
+            return jnp.float32(0.0)
+        repeated = actions.repeat_mask(selected, filled, self.env.num_controllers)[action]
+        return -self.config.repeat_penalty * repeated.astype(jnp.float32)
+
+    def env_step(self, state, action: jax.Array):
+        """One environment step from a non-expanded method's action."""
+        if self.method == "ee-space":
+            return self.env.step(state, action)
+        if self.method == "1-ctrlr":
+            order = actions.single_controller(action)
+        elif self.method == "3-priority":
+            order = actions.top_priorities(action)
+        elif self.method == "3-combo":
+            order = self.combinations[action]
+        else:
+            raise ValueError(f"{self.method} selects over sub-steps; use step_selection")
+        return self.env.step_selection(state, order)
+

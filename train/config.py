@@ -1,0 +1,150 @@
+"""Training configuration: a frozen dataclass whose defaults are the paper's PPO table
+(appendix C.1, Table 5) for the task, plus presets that size a run for a device.
+
+Every check happens here, before anything compiles: an unknown task, method or key, or an
+impossible value, raises `ConfigError` with a one-line message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+TASKS = ("blockfit", "blockpush", "reach1d")
+METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi",
+           "exp-features")
+EXPANDED_METHODS = ("exp-single", "exp-multi", "exp-features")
+REPEAT_RULES = ("mask", "penalty")
+
+# Table 5 columns that differ between tasks: num steps, value coefficient, minibatches.
+PAPER_PPO = {
+    "blockfit": dict(num_steps=500, vf_coef=0.5, num_minibatches=50),
+    "blockpush": dict(num_steps=240, vf_coef=0.1, num_minibatches=30),
+    "reach1d": dict(num_steps=32, vf_coef=0.5, num_minibatches=4),
+}
+
+# Per-device sizes (our choice: the paper does not give its number of envs). On a GPU,
+# `num_steps` is shortened from the paper's to one episode so that a thousand envs per
+# seed still give many updates; the minibatch counts stay the paper's.
+PRESETS = {
+    "cpu": dict(num_envs=16, num_steps=50, num_minibatches=10, total_env_steps=6_400,
+                eval_episodes=8),
+    "gpu": dict(num_envs=1000, eval_episodes=32),
+}
+GPU_TASK_SIZES = {
+    "blockfit": dict(num_steps=24, total_env_steps=2_000_000),
+    "blockpush": dict(num_steps=60, total_env_steps=3_000_000),
+    "reach1d": dict(num_steps=32, total_env_steps=1_000_000),
+}
+
+
+class ConfigError(ValueError):
+    """A bad training configuration, reported before anything compiles."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One (task, method) training run over `seeds` seeds.
+
+    `num_steps` counts environment steps per env per update (the paper's "num steps"); an
+    Expanded-MDP method asks its policy N_c = 3 times per environment step, so its batch
+    holds 3 x num_envs x num_steps transitions. The clip range decays by `clip_decay`
+    after every epoch, down to `clip_min` (appendix C.1).
+    """
+
+    task: str = "blockfit"
+    method: str = "exp-single"
+    seeds: int = 8
+    seed: int = 0  # seed keys are split from PRNGKey(seed)
+    num_envs: int = 64  # per seed
+    num_steps: int = 500
+    total_env_steps: int = 1_000_000  # per seed
+    gamma: float = 0.995
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.01
+    learning_rate: float = 2.5e-4
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    num_minibatches: int = 50
+    update_epochs: int = 4
+    clip: float = 0.2
+    clip_decay: float = 0.99
+    clip_min: float = 0.04
+    hidden: int = 256  # two hidden layers of this width, policy and value (appendix C.2)
+    repeats: str = "mask"  # "mask" repeats out, or "penalty" (the original's -0.1)
+    repeat_penalty: float = 0.1
+    eval_episodes: int = 16  # per configuration, deterministic policy
+    progress_lines: int = 10  # progress printed this many times over the run
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise ConfigError(f"unknown task {self.task!r}; expected one of {', '.join(TASKS)}")
+        if self.method not in METHODS:
+            raise ConfigError(f"unknown method {self.method!r}; expected one of "
+                              f"{', '.join(METHODS)}")
+        if self.repeats not in REPEAT_RULES:
+            raise ConfigError(f"repeats must be one of {REPEAT_RULES}, got {self.repeats!r}")
+        for name in ("seeds", "num_envs", "num_steps", "total_env_steps", "num_minibatches",
+                     "update_epochs", "hidden", "eval_episodes", "progress_lines"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
+        for name in ("learning_rate", "max_grad_norm", "clip", "clip_min"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("gamma", "gae_lambda", "clip_decay"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ConfigError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+        if self.batch_size % self.num_minibatches:
+            raise ConfigError(f"num_minibatches={self.num_minibatches} does not divide the batch "
+                              f"of {self.batch_size} transitions (num_envs x num_steps"
+                              f"{' x 3' if self.expanded else ''})")
+        if self.num_updates < 1:
+            raise ConfigError(f"total_env_steps={self.total_env_steps} is less than one update "
+                              f"({self.num_envs * self.num_steps} env steps)")
+
+    @property
+    def expanded(self) -> bool:
+        return self.method in EXPANDED_METHODS
+
+    @property
+    def policy_steps_per_env_step(self) -> int:
+        return 3 if self.expanded else 1
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.num_steps * self.policy_steps_per_env_step
+
+    @property
+    def num_updates(self) -> int:
+        return self.total_env_steps // (self.num_envs * self.num_steps)
+
+    @property
+    def env_steps_per_update(self) -> int:
+        return self.num_envs * self.num_steps
+
+
+def _parse(field: dataclasses.Field, text: str):
+    kind = {"int": int, "float": float, "str": str}[field.type]
+    try:
+        return kind(float(text)) if kind is int and "e" in text.lower() else kind(text)
+    except ValueError:
+        raise ConfigError(f"{field.name}={text!r} is not a valid {field.type}") from None
+
+
+def make_config(task: str, method: str, preset: str | None = None,
+                overrides: dict[str, str] | None = None, **values) -> TrainConfig:
+    """The paper's defaults for `task`, then `preset` ("cpu" or "gpu"), then `values`, then
+    `overrides` given as text (the CLI's --set key=value)."""
+    if preset is not None and preset not in PRESETS:
+        raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
+    if task not in PAPER_PPO:
+        raise ConfigError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    sizes = {**PRESETS.get(preset, {}), **(GPU_TASK_SIZES[task] if preset == "gpu" else {})}
+    merged = {**PAPER_PPO[task], **sizes, **values}
+    for key, text in (overrides or {}).items():
+        if key not in fields or key in ("task", "method"):
+            raise ConfigError(f"unknown key {key!r}; settable keys: "
+                              f"{', '.join(k for k in fields if k not in ('task', 'method'))}")
+        merged[key] = _parse(fields[key], text)
+    return TrainConfig(task=task, method=method, **merged)

@@ -1,0 +1,278 @@
+"""PPO (Schulman et al. 2017) as the paper trains every method (section 3.3, appendix C.1).
+
+`make_train(config)` returns a pure `train(key)`; `jax.jit(jax.vmap(train))(keys)` trains
+every seed in one XLA program: rollout, GAE, the epochs of minibatch updates and the final
+evaluation on every split all run inside one `lax.scan` over updates, with no host round
+trip except a coarse progress callback.
+
+Expanded-MDP methods (section 3.3) ask the policy N_c = 3 times per environment step, the
+sub-steps synchronised across the batch, and step the physics once for every env after the
+third: their rollouts hold 3 transitions per env step, rewarded 0 (or the repeat penalty)
+on the first two, discounted per transition like any other MDP step.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from objctrl.compose import NUM_SLOTS
+from train.agent import Agent
+from train.config import TrainConfig
+
+SPLITS = ("train", "test-small", "test-large")
+
+
+# ---- observation normalisation (running statistics) -----------------------------------
+class RunningStats(NamedTuple):
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+
+def init_stats(size: int) -> RunningStats:
+    return RunningStats(jnp.zeros(size), jnp.ones(size), jnp.float32(1e-4))
+
+
+def update_stats(stats: RunningStats, batch: jax.Array) -> RunningStats:
+    """Merge a batch (M, D) into the running mean and variance (Chan et al.'s update)."""
+    count = jnp.float32(batch.shape[0])
+    delta = batch.mean(0) - stats.mean
+    total = stats.count + count
+    m2 = stats.var * stats.count + batch.var(0) * count + delta**2 * stats.count * count / total
+    return RunningStats(stats.mean + delta * count / total, m2 / total, total)
+
+
+def normalize(stats: RunningStats, obs: jax.Array) -> jax.Array:
+    return jnp.clip((obs - stats.mean) / jnp.sqrt(stats.var + 1e-8), -10.0, 10.0)
+
+
+# ---- the PPO objective -----------------------------------------------------------------
+class Transition(NamedTuple):
+    inputs: Any  # the network's input (normalised), a pytree
+    mask: Any  # valid-action mask, or None where no action is masked
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    reward: jax.Array
+    done: jax.Array
+
+
+def generalized_advantages(rewards, values, dones, last_value, gamma: float, lam: float):
+    """GAE(gamma, lambda) over time-major (T, B) arrays; `dones[t]` ends the episode after
+    step t. Returns (advantages, returns = advantages + values)."""
+
+    def backward(carry, step):
+        advantage, next_value = carry
+        reward, value, done = step
+        keep = 1.0 - done
+        delta = reward + gamma * next_value * keep - value
+        advantage = delta + gamma * lam * keep * advantage
+        return (advantage, value), advantage
+
+    _, advantages = jax.lax.scan(backward, (jnp.zeros_like(last_value), last_value),
+                                 (rewards, values, dones), reverse=True)
+    return advantages, advantages + values
+
+
+def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages, returns,
+                  clip, vf_coef: float, ent_coef: float):
+    """Clipped surrogate + clipped value loss - entropy bonus, as stable-baselines' PPO2
+    (the paper's implementation): advantages normalised per minibatch, the value clipped
+    around its rollout estimate with the same range."""
+    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    ratio = jnp.exp(log_prob - old_log_prob)
+    policy_loss = -jnp.mean(jnp.minimum(ratio * advantages,
+                                        jnp.clip(ratio, 1 - clip, 1 + clip) * advantages))
+    value_clipped = old_value + jnp.clip(value - old_value, -clip, clip)
+    value_loss = 0.5 * jnp.mean(jnp.maximum((value - returns) ** 2, (value_clipped - returns) ** 2))
+    entropy = jnp.mean(entropy)
+    loss = policy_loss + vf_coef * value_loss - ent_coef * entropy
+    return loss, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
+                  "approx_kl": 0.5 * jnp.mean((log_prob - old_log_prob) ** 2),
+                  "clip_fraction": jnp.mean(jnp.abs(ratio - 1) > clip)}
+
+
+def clip_range(config: TrainConfig, epochs_done) -> jax.Array:
+    """Appendix C.1: the clip range decays by `clip_decay` after every epoch, to `clip_min`."""
+    return jnp.maximum(config.clip_min, config.clip * config.clip_decay ** epochs_done)
+
+
+# ---- acting ----------------------------------------------------------------------------
+def policy_step(agent: Agent, params, stats: RunningStats, states, key, deterministic: bool):
+    """Every env's policy acts once (N_c times for an Expanded-MDP method, then the physics
+    steps once): (next states, transitions with leading axis of policy steps)."""
+    num_envs = states.done.shape[0]
+    obs = jax.vmap(normalize, (None, 0))(stats, states.obs)
+
+    def act(selected, filled, key):
+        inputs, mask = jax.vmap(agent.policy_input, (0, 0, 0, None))(obs, states, selected, filled)
+        dist, value = jax.vmap(agent.distribution, (None, 0, 0))(params, inputs, mask)
+        action = dist.mode() if deterministic else dist.sample(key)
+        return inputs, mask, action, dist.log_prob(action), value
+
+    selected = jnp.zeros((num_envs, NUM_SLOTS), jnp.int32)
+    keys = jax.random.split(key, NUM_SLOTS)
+    if not agent.expanded:
+        parts = act(selected, 0, keys[0])
+        next_states = jax.vmap(agent.env_step)(states, parts[2])
+        return next_states, jax.tree.map(lambda x: x[None], Transition(
+            *parts, next_states.reward, next_states.done))
+    steps, penalties = [], []
+    for filled in range(NUM_SLOTS):
+        parts = act(selected, filled, keys[filled])
+        penalties.append(jax.vmap(agent.repeat_penalty, (0, None, 0))(selected, filled, parts[2]))
+        selected = selected.at[:, filled].set(parts[2])
+        steps.append(parts)
+    next_states = jax.vmap(agent.env.step_selection)(states, selected)
+    zeros = jnp.zeros(num_envs)
+    rewards = penalties[:-1] + [penalties[-1] + next_states.reward]
+    dones = [zeros] * (NUM_SLOTS - 1) + [next_states.done]
+    transitions = [Transition(*p, r, d) for p, r, d in zip(steps, rewards, dones)]
+    return next_states, jax.tree.map(lambda *x: jnp.stack(x), *transitions)
+
+
+def initial_value(agent: Agent, params, stats: RunningStats, states) -> jax.Array:
+    """V of each env's current state at its first selection sub-step (GAE's bootstrap)."""
+    obs = jax.vmap(normalize, (None, 0))(stats, states.obs)
+    selected = jnp.zeros((states.done.shape[0], NUM_SLOTS), jnp.int32)
+    inputs, mask = jax.vmap(agent.policy_input, (0, 0, 0, None))(obs, states, selected, 0)
+    return jax.vmap(agent.distribution, (None, 0, 0))(params, inputs, mask)[1]
+
+
+def evaluation_ids(env) -> np.ndarray:
+    """Configuration ids of every split, in SPLITS order."""
+    return np.concatenate([env.split_ids(split) for split in SPLITS])
+
+
+def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int) -> jax.Array:
+    """Success rate per configuration (ids in `evaluation_ids` order) of the deterministic
+    policy over `episodes` episodes each; an episode counts once it succeeds."""
+    env = agent.env
+    ids = evaluation_ids(env)
+    config_ids = jnp.repeat(jnp.asarray(ids), episodes)
+    reset_key, key = jax.random.split(key)
+    states = jax.vmap(env.reset_to)(jax.random.split(reset_key, len(config_ids)), config_ids)
+
+    def step(carry, key):
+        states, alive, solved = carry
+        states, _ = policy_step(agent, params, stats, states, key, deterministic=True)
+        solved = solved | (alive & (states.metrics["success"] > 0))
+        return (states, alive & (states.done == 0), solved), None
+
+    start = (states, jnp.ones(len(config_ids), bool), jnp.zeros(len(config_ids), bool))
+    (_, _, solved), _ = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
+    return solved.reshape(len(ids), episodes).mean(1)
+
+
+# ---- training ----------------------------------------------------------------------------
+class TrainOutput(NamedTuple):
+    params: Any
+    obs_stats: RunningStats
+    curves: dict  # per update: env_steps, success, return, episodes, losses, finite
+    eval_success: jax.Array  # (C,) per configuration, `evaluation_ids` order
+
+
+def make_train(config: TrainConfig, env, progress: Callable | None = None):
+    """A pure `train(key) -> TrainOutput` for one seed of `config` on `env`.
+
+    `progress(update, env_steps, success, episode_return)` is called from inside the
+    program about `config.progress_lines` times per seed.
+    """
+    agent = Agent(config, env)
+    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
+                            optax.adam(config.learning_rate, eps=1e-5))
+    num_envs, num_steps = config.num_envs, config.num_steps
+    policy_steps = num_steps * config.policy_steps_per_env_step
+    progress_every = max(1, config.num_updates // config.progress_lines)
+
+    def reset_done(states, key):
+        fresh = jax.vmap(env.reset)(jax.random.split(key, num_envs))
+        done = states.done > 0
+        pick = lambda f, s: jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
+        return jax.tree.map(pick, fresh, states)
+
+    def loss_fn(params, batch: Transition, advantages, returns, clip):
+        dist, value = jax.vmap(agent.distribution, (None, 0, 0))(params, batch.inputs, batch.mask)
+        return ppo_objective(dist.log_prob(batch.action), dist.entropy(), value, batch.log_prob,
+                             batch.value, advantages, returns, clip, config.vf_coef,
+                             config.ent_coef)
+
+    def train(key):
+        init_key, reset_key, key = jax.random.split(key, 3)
+        states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
+        params = agent.init(init_key, jax.tree.map(lambda x: x[0], states))
+        runner = (params, optimizer.init(params), init_stats(env.observation_size), states,
+                  jnp.zeros(num_envs), key)
+
+        def env_step(carry, _):
+            params, opt_state, stats, states, episode_return, key = carry
+            key, step_key, reset_key = jax.random.split(key, 3)
+            next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
+            episode_return = episode_return + transitions.reward.sum(0)
+            done = next_states.done
+            ended = jnp.stack([done.sum(), (done * next_states.metrics["success"]).sum(),
+                               (done * episode_return).sum()])
+            carry = (params, opt_state, stats, reset_done(next_states, reset_key),
+                     episode_return * (1 - done), key)
+            return carry, (transitions, states.obs, ended)
+
+        def update(runner, update_index):
+            runner, (transitions, raw_obs, ended) = jax.lax.scan(env_step, runner, None,
+                                                                 num_steps)
+            params, opt_state, stats, states, episode_return, key = runner
+            transitions = jax.tree.map(lambda x: x.reshape((policy_steps,) + x.shape[2:]),
+                                       transitions)
+            last_value = initial_value(agent, params, stats, states)
+            advantages, returns = generalized_advantages(
+                transitions.reward, transitions.value, transitions.done, last_value,
+                config.gamma, config.gae_lambda)
+            stats = update_stats(stats, raw_obs.reshape(-1, raw_obs.shape[-1]))
+
+            def epoch(carry, epoch_index):
+                params, opt_state, key = carry
+                key, permute_key = jax.random.split(key)
+                order = jax.random.permutation(permute_key, config.batch_size)
+                shuffle = lambda x: x.reshape((config.batch_size,) + x.shape[2:])[order].reshape(
+                    (config.num_minibatches, -1) + x.shape[2:])
+                minibatches = jax.tree.map(shuffle, (transitions, advantages, returns))
+                clip = clip_range(config, update_index * config.update_epochs + epoch_index)
+
+                def minibatch(carry, batch):
+                    params, opt_state = carry
+                    grads, metrics = jax.grad(loss_fn, has_aux=True)(params, *batch, clip)
+                    updates, opt_state = optimizer.update(grads, opt_state)
+                    return (optax.apply_updates(params, updates), opt_state), metrics
+
+                (params, opt_state), metrics = jax.lax.scan(minibatch, (params, opt_state),
+                                                            minibatches)
+                return (params, opt_state, key), metrics
+
+            (params, opt_state, key), metrics = jax.lax.scan(
+                epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
+            episodes, successes, return_sum = ended.sum(0)
+            curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
+                     "success": successes / jnp.maximum(episodes, 1.0),
+                     "return": return_sum / jnp.maximum(episodes, 1.0),
+                     "episodes": episodes,
+                     **jax.tree.map(jnp.mean, metrics),
+                     "finite": jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in
+                                                  jax.tree.leaves((metrics, params))]))}
+            if progress is not None:
+                jax.lax.cond((update_index + 1) % progress_every == 0,
+                             lambda: jax.debug.callback(progress, update_index + 1,
+                                                        curve["env_steps"], curve["success"],
+                                                        curve["return"]),
+                             lambda: None)
+            return (params, opt_state, stats, states, episode_return, key), curve
+
+        runner, curves = jax.lax.scan(update, runner, jnp.arange(config.num_updates))
+        params, _, stats, _, _, key = runner
+        eval_success = evaluate(agent, params, stats, key, config.eval_episodes)
+        return TrainOutput(params, stats, curves, eval_success)
+
+    return train

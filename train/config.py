@@ -20,7 +20,7 @@ REPEAT_RULES = ("mask", "penalty")
 PAPER_PPO = {
     "blockfit": dict(num_steps=500, vf_coef=0.5, num_minibatches=50),
     "blockpush": dict(num_steps=240, vf_coef=0.1, num_minibatches=30),
-    "reach1d": dict(num_steps=32, vf_coef=0.5, num_minibatches=4),
+    "reach1d": dict(num_steps=32, vf_coef=0.5, num_minibatches=4),  # our test task
 }
 
 # Per-device sizes (our choice: the paper does not give its number of envs). On a GPU,

@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test train bench scripted figures
+.PHONY: install test train sweep report rollout bench scripted figures
 TASK ?= blockfit
 METHOD ?= exp-single
 SEEDS ?= 8
@@ -21,6 +21,15 @@ test: install
 
 train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)
+
+sweep: install
+	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET))
+
+report: install
+	$(PY) -m experiments.report $(if $(PRESET),--preset $(PRESET))
+
+rollout: install
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m experiments.rollout --task $(TASK) $(if $(RUN),--run $(RUN))
 
 bench: install
 	$(PY) -m experiments.bench

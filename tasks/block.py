@@ -20,6 +20,7 @@ step), and holds the resulting torques for `substeps` physics steps.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Callable
 
@@ -38,6 +39,9 @@ from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THI
 
 FIT_CONTROLLERS = ("pos-normal", "pos-error", "force-normal", "rot-x-normal", "rot-y-normal")
 PUSH_CONTROLLERS = FIT_CONTROLLERS + ("pos-side", "curl-corner")
+# Model fields of a configuration's walls (geoms 0..W-1) and their `_wall_geometry` keys.
+WALL_GEOM_FIELDS = {"geom_pos": "mid", "geom_quat": "quat", "geom_size": "size",
+                    "geom_rbound": "rbound"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -317,6 +321,13 @@ class BlockEnv(Env):
         """World x, y in the layout frame of configuration `config_id`."""
         return block_layouts.rotate(xy, -jnp.asarray(self.layouts.rotation)[config_id])
 
+    def mj_model_for(self, config_id: int) -> mujoco.MjModel:
+        """A MuJoCo (not MJX) model with configuration `config_id`'s walls, for rendering."""
+        model, w = copy.deepcopy(self._mj_model), slice(0, self.num_walls)
+        for field, key in WALL_GEOM_FIELDS.items():
+            getattr(model, field)[w] = np.asarray(self._walls[key][config_id])
+        return model
+
     # ---- internals ------------------------------------------------------------------------
     def _wall_geometry(self) -> dict:
         corners = self.layouts.corners
@@ -334,11 +345,9 @@ class BlockEnv(Env):
 
     def _model_for(self, config_id: jax.Array) -> mjx.Model:
         """The MJX model with configuration `config_id`'s walls (geoms 0..W-1)."""
-        m, w, walls = self._mjx_model, slice(0, self.num_walls), self._walls
-        return m.replace(geom_pos=m.geom_pos.at[w].set(walls["mid"][config_id]),
-                         geom_quat=m.geom_quat.at[w].set(walls["quat"][config_id]),
-                         geom_size=m.geom_size.at[w].set(walls["size"][config_id]),
-                         geom_rbound=m.geom_rbound.at[w].set(walls["rbound"][config_id]))
+        m, w = self._mjx_model, slice(0, self.num_walls)
+        return m.replace(**{field: getattr(m, field).at[w].set(self._walls[key][config_id])
+                            for field, key in WALL_GEOM_FIELDS.items()})
 
     def _sample_pose(self, rng, boxes, config_id, angle):
         low, high = jnp.asarray(boxes)[config_id]

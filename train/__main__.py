@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
     try:
-        preset = args.preset or ("gpu" if _has_gpu() else "cpu")
+        preset = args.preset or ("gpu" if has_gpu() else "cpu")
         config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),
                              seeds=args.seeds)
     except ConfigError as error:
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _has_gpu() -> bool:
+def has_gpu() -> bool:
     import jax
 
     return jax.default_backend() == "gpu"

@@ -83,17 +83,20 @@ class Agent:
         repeated = actions.repeat_mask(selected, filled, self.env.num_controllers)[action]
         return -self.config.repeat_penalty * repeated.astype(jnp.float32)
 
+    def selection(self, action: jax.Array) -> jax.Array:
+        """The controller order (N_c bank indices, highest priority first) that a
+        1-Ctrlr, 3-Priority or 3-Combo action selects."""
+        if self.method == "1-ctrlr":
+            return actions.single_controller(action)
+        if self.method == "3-priority":
+            return actions.top_priorities(action)
+        if self.method == "3-combo":
+            return self.combinations[action]
+        raise ValueError(f"{self.method} has no one-action selection (EE-Space moves the "
+                         f"end-effector; Expanded-MDP methods select over sub-steps)")
+
     def env_step(self, state, action: jax.Array):
         """One environment step from a non-expanded method's action."""
         if self.method == "ee-space":
             return self.env.step(state, action)
-        if self.method == "1-ctrlr":
-            order = actions.single_controller(action)
-        elif self.method == "3-priority":
-            order = actions.top_priorities(action)
-        elif self.method == "3-combo":
-            order = self.combinations[action]
-        else:
-            raise ValueError(f"{self.method} selects over sub-steps; use step_selection")
-        return self.env.step_selection(state, order)
-
+        return self.env.step_selection(state, self.selection(action))

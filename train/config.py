@@ -32,7 +32,7 @@ PRESETS = {
     "gpu": dict(num_envs=1000, eval_episodes=32),
 }
 GPU_TASK_SIZES = {
-    "blockfit": dict(num_steps=24, total_env_steps=2_000_000),
+    "blockfit": dict(num_steps=24, total_env_steps=1_000_000),
     "blockpush": dict(num_steps=60, total_env_steps=3_000_000),
     "reach1d": dict(num_steps=32, total_env_steps=1_000_000),
 }

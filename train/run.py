@@ -1,5 +1,5 @@
 """Host side of a training run: compile and time the one program that trains every seed,
-then write what came out.
+spread over the visible devices, then write what came out.
 
 A run directory holds `results.json` (config, per-seed curves, final success per
 configuration and per split, wall-clock, env steps per second, device), `tensorboard/seed_K`
@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
 import time
 from pathlib import Path
 
 import jax
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from train.agent import Agent
 from train.config import TrainConfig
@@ -24,37 +27,66 @@ from train.ppo import SPLITS, RunningStats, evaluation_ids, make_train
 
 
 class Progress:
-    """Prints one line per progress point once every seed has reported it."""
+    """Prints one line per progress point once every seed has reported it, with the time
+    left estimated from the updates done since `started()`."""
 
     def __init__(self, config: TrainConfig):
         self.config, self.pending, self.start = config, {}, time.perf_counter()
+
+    def started(self) -> None:
+        """Marks the start of execution (after compiling), for the time-left estimate."""
+        self.start = time.perf_counter()
 
     def __call__(self, update, env_steps, success, episode_return):
         reports = self.pending.setdefault(int(update), [])
         reports.append((float(success), float(episode_return)))
         if len(reports) == self.config.seeds:
             success, returns = np.array(self.pending.pop(int(update))).T
+            elapsed = time.perf_counter() - self.start
+            left = elapsed * (self.config.num_updates - int(update)) / int(update)
             print(f"{self.config.task} {self.config.method} update {int(update)}/"
                   f"{self.config.num_updates} ({int(env_steps):,} env steps per seed): "
                   f"success {success.mean():.3f} [{success.min():.2f}, {success.max():.2f}], "
-                  f"return {returns.mean():.1f}, {time.perf_counter() - self.start:.0f} s",
+                  f"return {returns.mean():.1f}, {elapsed:.0f} s, about {left:.0f} s left",
                   flush=True)
+
+
+def seed_mesh(seeds: int, devices=None) -> Mesh:
+    """A one-axis mesh ("seeds") over the most visible devices that divide `seeds` evenly,
+    so that each device trains the same number of whole seeds."""
+    devices = jax.devices() if devices is None else list(devices)
+    count = max(d for d in range(1, len(devices) + 1) if seeds % d == 0)
+    return Mesh(np.array(devices[:count]), ("seeds",))
+
+
+def compile_train(config: TrainConfig, env, progress=None, devices=None):
+    """(compiled program, seed keys placed on the mesh, mesh). Each device runs
+    `jax.vmap(train)` over its own seeds (`shard_map` over the seed mesh). Seeds are
+    independent, so the program has no communication, and a seed's curves and success
+    are those of a one-device run (its parameters to float rounding: tests/test_devices.py)."""
+    mesh = seed_mesh(config.seeds, devices)
+    seeds = PartitionSpec("seeds")
+    program = jax.jit(jax.shard_map(jax.vmap(make_train(config, env, progress)), mesh=mesh,
+                                    in_specs=seeds, out_specs=seeds, check_vma=False))
+    keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
+                          NamedSharding(mesh, seeds))
+    return program.lower(keys).compile(), keys, mesh
 
 
 def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     """Train `config.seeds` seeds in one program; write the run directory if `out_dir`."""
     env = make_env(config.task)
-    train = jax.jit(jax.vmap(make_train(config, env, Progress(config))))
-    keys = jax.random.split(jax.random.PRNGKey(config.seed), config.seeds)
+    progress = Progress(config)
     start = time.perf_counter()
-    compiled = train.lower(keys).compile()
+    compiled, keys, mesh = compile_train(config, env, progress)
     compile_s = time.perf_counter() - start
+    progress.started()
     start = time.perf_counter()
     output = jax.block_until_ready(compiled(keys))
     train_s = time.perf_counter() - start
     output = jax.device_get(output)
     check_finite(output)
-    results = summarize(config, env, output, compile_s, train_s)
+    results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)
     if out_dir is not None:
         write_run(Path(out_dir), config, results, output)
     return results
@@ -69,8 +101,10 @@ def check_finite(output) -> None:
                                  f"{seed}; lower learning_rate or check the task's physics")
 
 
-def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float) -> dict:
-    """The run record: config, per-seed curves, final success by configuration and split."""
+def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float,
+              num_devices: int = 1) -> dict:
+    """The run record: config, code revision, devices, per-seed curves, final success by
+    configuration and split."""
     ids = evaluation_ids(env)
     success = np.asarray(output.eval_success)  # (seeds, C)
     splits = [s for s in SPLITS for _ in env.split_ids(s)]
@@ -88,7 +122,8 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
                          "policy_input_size": agent.input_size,
                          "policy_steps_per_env_step": config.policy_steps_per_env_step},
-        "device": device.device_kind, "platform": device.platform,
+        "revision": code_revision(),
+        "device": device.device_kind, "platform": device.platform, "num_devices": num_devices,
         "compile_s": round(compile_s, 2), "train_s": round(train_s, 2),
         "env_steps_per_seed": env_steps,
         "env_steps_per_s": round(config.seeds * env_steps / train_s, 1),
@@ -101,10 +136,31 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
     }
 
 
+def code_revision() -> str:
+    """The git commit of the code (`+dirty` if tracked files changed), else
+    $OBJCTRL_REVISION (set it where the tree travels without .git), else "unknown"."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        git = lambda *args: subprocess.run(["git", *args], cwd=root, capture_output=True,
+                                           text=True, check=True).stdout.strip()
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return os.environ.get("OBJCTRL_REVISION", "unknown")
+
+
+def write_json_atomic(path: Path, record: dict) -> None:
+    """Write `record` to `path` through a temporary file and a rename: whenever the
+    process is killed, `path` is absent or complete, never half-written."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    temporary.write_text(json.dumps(record, indent=1))
+    os.replace(temporary, path)
+
+
 def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None:
     """results.json, then tensorboard scalars and orbax checkpoints of each seed."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1))
+    write_json_atomic(out_dir / "results.json", results)
     import orbax.checkpoint as ocp
     from tensorboardX import SummaryWriter
 

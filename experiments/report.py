@@ -1,0 +1,178 @@
+"""python -m experiments.report [--preset gpu|cpu] [--results DIR] [--out DIR]
+
+Renders, from whatever sweep records exist (`experiments/sweep.py`), the paper's Table 1
+(block tasks) and Table 2 (Franka tasks) with the paper's numbers and ours side by side,
+our per-configuration success beside the paper's appendix tables, and training curves
+like the paper's Figure 4 (train success vs env steps, mean and range over seeds, one line
+per method). Writes DIR/report.md and DIR/<task>_curves.png (default experiments/report).
+A cell without a record says so; a cell where ours and the paper's differ by more than two
+standard deviations of the difference is flagged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from experiments import paper
+from experiments.sweep import RESULTS_DIR
+from train.config import METHODS
+
+REPORT_DIR = Path(__file__).resolve().parent / "report"
+TABLES = {"Table 1 (block tasks)": ("blockfit", "blockpush"),
+          "Table 2 (Franka tasks, simulation)": ("hexscrew", "door")}
+NO_RESULT = "no result"
+SD_FLOOR = 0.01  # below this, a difference is not called significant (both sds near 0)
+
+
+def load_records(results_dir: Path, preset: str) -> dict:
+    """{task: {method: record}} of every record under results_dir/<task>/<preset>/."""
+    records = {}
+    for path in sorted(Path(results_dir).glob(f"*/{preset}/*.json")):
+        records.setdefault(path.parent.parent.name, {})[path.stem] = json.loads(path.read_text())
+    return records
+
+
+def differs(ours: tuple[float, float], theirs: tuple[float, float]) -> bool:
+    """Whether two mean (sd) results over seeds differ by more than two standard deviations
+    of their difference, sqrt(sd_ours^2 + sd_paper^2), floored at SD_FLOOR."""
+    spread = max(math.hypot(ours[1], theirs[1]), SD_FLOOR)
+    return abs(ours[0] - theirs[0]) > 2 * spread
+
+
+def cell(ours: tuple[float, float] | None, theirs: tuple[float, float] | None) -> str:
+    """'ours (sd) / paper (sd)', flagged '**!**' where they differ (see `differs`)."""
+    text = lambda r: f"{r[0]:.3f} ({r[1]:.3f})"
+    mine = NO_RESULT if ours is None else text(ours)
+    if theirs is None:
+        return f"{mine} / not in the paper"
+    flag = " **!**" if ours is not None and differs(ours, theirs) else ""
+    return f"{mine} / {text(theirs)}{flag}"
+
+
+def split_result(record: dict, split: str) -> tuple[float, float]:
+    summary = record["final"]["per_split"][split]
+    return summary["mean"], summary["std"]
+
+
+def split_table(records: dict, tasks: tuple[str, ...]) -> list[str]:
+    """Markdown rows of one of the paper's per-split tables, ours / paper in each cell."""
+    lines = ["| Task | Split | " + " | ".join(paper.METHOD_NAMES[m] for m in METHODS) + " |",
+             "| --- | --- |" + " --- |" * len(METHODS)]
+    for task in tasks:
+        for split in paper.SPLITS:
+            cells = []
+            for method in METHODS:
+                record = records.get(task, {}).get(method)
+                theirs = paper.PER_SPLIT.get(task, {}).get(split, {}).get(method)
+                cells.append(cell(None if record is None else split_result(record, split),
+                                  theirs))
+            lines.append(f"| {paper.TASK_NAMES[task]} | {split} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def config_table(task: str, methods: dict) -> list[str]:
+    """Markdown rows of our success per configuration, mean (sd) over seeds."""
+    names = list(next(iter(methods.values()))["final"]["per_config"])
+    shown = [m for m in METHODS if m in methods]
+    lines = ["| Configuration | " + " | ".join(paper.METHOD_NAMES[m] for m in shown) + " |",
+             "| --- |" + " --- |" * len(shown)]
+    for name in names:
+        values = [np.asarray(methods[m]["final"]["per_config"][name]) for m in shown]
+        lines.append(f"| {name} | " + " | ".join(f"{v.mean():.3f} ({v.std():.3f})"
+                                                  for v in values) + " |")
+    return lines
+
+
+def paper_config_table(task: str) -> list[str]:
+    rows = paper.PER_TEST_CONFIG[task]
+    shown = [m for m in METHODS if m in next(iter(rows.values()))]
+    lines = ["| Paper test config | " + " | ".join(paper.METHOD_NAMES[m] for m in shown) + " |",
+             "| --- |" + " --- |" * len(shown)]
+    for name, cells in rows.items():
+        lines.append(f"| {name} | " + " | ".join(f"{cells[m][0]:.3f} ({cells[m][1]:.3f})"
+                                                  for m in shown) + " |")
+    return lines
+
+
+def plot_curves(task: str, methods: dict, path: Path) -> None:
+    """Train success vs env steps per seed: mean line and min-max band per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(6, 4))
+    for method in (m for m in METHODS if m in methods):
+        curves = methods[method]["curves"]
+        steps, success = np.asarray(curves["env_steps"]), np.asarray(curves["success"])
+        line, = axes.plot(steps, success.mean(0), label=paper.METHOD_NAMES[method])
+        axes.fill_between(steps, success.min(0), success.max(0), color=line.get_color(),
+                          alpha=0.2)
+    axes.set(xlabel="env steps per seed", ylabel="train success (rollouts)", ylim=(0, 1.02),
+             title=f"{paper.TASK_NAMES[task]}: mean and range over seeds")
+    axes.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def runs_table(records: dict) -> list[str]:
+    """Where each record came from: device, seeds, budget, speed, code revision."""
+    lines = ["| Task | Method | Device | Seeds x envs | Env steps per seed | Train s | "
+             "Env steps/s | Revision |", "| --- |" * 8]
+    for task, methods in records.items():
+        for method in (m for m in METHODS if m in methods):
+            r, c = methods[method], methods[method]["config"]
+            lines.append(f"| {task} | {method} | {r['device']} | {c['seeds']} x "
+                         f"{c['num_envs']} | {r['env_steps_per_seed']:,} | {r['train_s']:.0f} | "
+                         f"{r['env_steps_per_s']:,.0f} | {r.get('revision', 'not recorded')[:12]} |")
+    return lines
+
+
+def render(records: dict, preset: str, out_dir: Path) -> str:
+    """The report's Markdown; writes each task's curves PNG into `out_dir`."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = [f"# objctrl results beside the paper's (preset `{preset}`)", "",
+             "Each cell: ours, mean (sd) over seeds of the deterministic policy's success, "
+             "then the paper's. `**!**`: the two differ by more than two standard deviations "
+             f"of their difference (floored at {SD_FLOOR}). `{NO_RESULT}`: not run yet. "
+             "Generated by `make report` from the sweep records.", ""]
+    for title, tasks in TABLES.items():
+        lines += [f"## {title}", "", *split_table(records, tasks), ""]
+    for task, methods in records.items():
+        lines += [f"## {paper.TASK_NAMES.get(task, task)}: success per configuration (ours)", "",
+                  *config_table(task, methods), ""]
+        if task in paper.PER_TEST_CONFIG:
+            lines += ["The paper's appendix table of test configurations (its layouts are "
+                      "unpublished; ours follow its description, so letters do not name the "
+                      "same layouts):", "", *paper_config_table(task), ""]
+        plot_curves(task, methods, out_dir / f"{task}_curves.png")
+        lines += [f"![{task} training curves]({task}_curves.png)", ""]
+    lines += ["## Runs", "", *runs_table(records), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.report",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--preset", default="gpu")
+    parser.add_argument("--results", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--out", type=Path, default=REPORT_DIR)
+    args = parser.parse_args(argv)
+    records = load_records(args.results, args.preset)
+    text = render(records, args.preset, args.out)
+    (args.out / "report.md").write_text(text)
+    count = sum(len(m) for m in records.values())
+    print(f"{args.out / 'report.md'}: {count} records of preset {args.preset} "
+          f"({', '.join(sorted(records)) or 'none'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

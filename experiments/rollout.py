@@ -1,0 +1,181 @@
+"""python -m experiments.rollout --task blockfit [--run DIR [--seed K]] [--config A]
+[--start S] [--out DIR]
+
+One episode of a block task from a fixed start, by the hand-written policy
+(`tasks/scripted.py`) or, with `--run`, by a trained checkpoint (`train.run.load_policy`),
+jitted as one `lax.scan`. Draws the controller-selection picture of the paper's appendix
+(the trajectory over the walls, and which controller held each priority at each policy
+step) and a strip of frames rendered by MuJoCo's renderer (MUJOCO_GL=egl where there is no
+display). Writes <task>_<config>_<policy>_selections.png and _frames.png into DIR
+(default experiments/report).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from objctrl.compose import NUM_SLOTS
+from tasks import scripted
+from tasks.block import BlockEnv, make
+
+NO_SELECTION = -1  # EE-Space steps select no controller
+SCRIPTED = {"blockfit": scripted.fit_policy, "blockpush": scripted.push_policy}
+
+
+def scripted_advance(env: BlockEnv, policy: Callable) -> Callable:
+    """`advance(state, key) -> (next state, selection)` of a hand-written selection policy."""
+    def advance(state, key):
+        order = policy(env, state)
+        return env.step_selection(state, order), order
+    return advance
+
+
+def trained_advance(agent, params, stats) -> Callable:
+    """`advance(state, key) -> (next state, selection)` of a trained policy, deterministic
+    (the mode of its distribution), through the training program's own `policy_step`."""
+    from train.ppo import policy_step
+
+    def advance(state, key):
+        batch = jax.tree.map(lambda x: x[None], state)
+        next_states, transitions = policy_step(agent, params, stats, batch, key, True)
+        action = transitions.action[:, 0]  # (policy sub-steps, ...) of the one env
+        if agent.expanded:
+            order = action
+        elif agent.method == "ee-space":
+            order = jnp.full(NUM_SLOTS, NO_SELECTION)
+        else:
+            order = agent.selection(action[0])
+        return jax.tree.map(lambda x: x[0], next_states), order
+    return advance
+
+
+def record_episode(env: BlockEnv, advance: Callable, key: jax.Array, config_id) -> dict:
+    """One episode of `env.episode_length` policy steps from `env.reset_to(key, config_id)`:
+    robot (and pushed block) poses (T+1, 3), selections (T, N_c), success and done (T,).
+    Steps after the episode ends are recorded as they come (no reset)."""
+    reset_key, key = jax.random.split(key)
+    start = env.reset_to(reset_key, config_id)
+    poses = lambda s: s.pipeline_state.qpos.reshape(-1, 3)
+
+    def step(state, key):
+        state, order = advance(state, key)
+        return state, {"poses": poses(state), "selection": order,
+                       "success": state.metrics["success"], "done": state.done}
+
+    _, steps = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
+    steps["poses"] = jnp.concatenate([poses(start)[None], steps["poses"]])
+    return steps
+
+
+def episode_end(episode: dict) -> int:
+    """Number of policy steps until the episode ended (success, fall or time)."""
+    done = np.asarray(episode["done"]) > 0
+    return int(np.argmax(done)) + 1 if done.any() else len(done)
+
+
+def plot_selections(env: BlockEnv, episode: dict, config_id: int, title: str, path: Path):
+    """Left: walls and the robot's (and pushed block's) path, policy steps numbered. Right:
+    the controller at each priority (1 = highest) at each step."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    end = episode_end(episode)
+    poses = np.asarray(episode["poses"])[:end + 1]
+    selection = np.asarray(episode["selection"])[:end]
+    figure, (walls, table) = plt.subplots(1, 2, figsize=(12, 4.5),
+                                          gridspec_kw={"width_ratios": [1, 1.6]})
+    corners = env.layouts.corners[config_id]
+    walls.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")
+    for body, color in enumerate(("green", "red")[:poses.shape[1]]):
+        walls.plot(poses[:, body, 0], poses[:, body, 1], "o-", color=color, ms=3)
+    for t in range(0, end + 1, max(1, end // 12)):
+        walls.annotate(str(t), poses[t, 0, :2], fontsize=7)
+    goal = env.layouts.goal[config_id]
+    walls.plot(goal[0], goal[1], "*", color="orange", ms=14)
+    walls.set_aspect("equal")
+    walls.set_title(title, fontsize=9)
+    solved = bool(np.asarray(episode["success"])[:end].max() > 0)
+    table.set(xlim=(-0.5, end - 0.5), ylim=(NUM_SLOTS + 0.5, 0.5), xlabel="policy step",
+              ylabel="priority", yticks=range(1, NUM_SLOTS + 1),
+              title=f"controllers selected ({'solved' if solved else 'not solved'} in {end} steps)")
+    for t, order in enumerate(selection):
+        for slot, index in enumerate(order):
+            name = "-" if index == NO_SELECTION else env.controller_names[int(index)]
+            table.text(t, slot + 1, name, rotation=90, ha="center", va="center", fontsize=6)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def render_frames(env: BlockEnv, episode: dict, config_id: int, path: Path, frames: int = 6):
+    """`frames` top-down images along the episode, rendered by MuJoCo, side by side."""
+    import matplotlib.pyplot as plt
+    import mujoco
+
+    model = env.mj_model_for(config_id)
+    data = mujoco.MjData(model)
+    camera = mujoco.MjvCamera()
+    camera.lookat[:] = (*env.layouts.corners[config_id].mean(0), 0.0)
+    camera.distance, camera.elevation, camera.azimuth = 3.2, -90.0, 90.0
+    end = episode_end(episode)
+    images = []
+    with mujoco.Renderer(model, 240, 240) as renderer:
+        for t in np.linspace(0, end, frames).round().astype(int):
+            data.qpos[:] = np.asarray(episode["poses"])[t].ravel()
+            mujoco.mj_forward(model, data)
+            for wall in range(env.num_walls):  # world geoms keep the poses of model build time
+                data.geom_xpos[wall] = model.geom_pos[wall]
+                mujoco.mju_quat2Mat(data.geom_xmat[wall], model.geom_quat[wall])
+            renderer.update_scene(data, camera)
+            images.append(renderer.render())
+    plt.imsave(path, np.concatenate(images, axis=1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.rollout",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--task", choices=sorted(SCRIPTED), required=True)
+    parser.add_argument("--run", type=Path, help="a training run directory; default: scripted")
+    parser.add_argument("--seed", type=int, default=0, help="which seed of --run")
+    parser.add_argument("--config", help="configuration name; default the first train one")
+    parser.add_argument("--start", type=int, default=0, help="random start number")
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "report")
+    args = parser.parse_args(argv)
+    env = make(args.task)
+    name = args.config or env.config_names[env.config_ids[0]]
+    if name not in env.config_names:
+        print(f"error: unknown configuration {name!r}; expected one of "
+              f"{', '.join(env.config_names)}", file=sys.stderr)
+        return 2
+    config_id = env.config_names.index(name)
+    if args.run is None:
+        advance, policy = scripted_advance(env, SCRIPTED[args.task]), "scripted"
+    else:
+        from train.run import load_policy
+
+        agent, params, stats = load_policy(args.run, args.seed)
+        advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
+    episode = jax.jit(lambda key: record_episode(env, advance, key, config_id))(
+        jax.random.PRNGKey(args.start))
+    args.out.mkdir(parents=True, exist_ok=True)
+    stem = args.out / f"{args.task}_{name}_{policy}"
+    plot_selections(env, episode, config_id, f"{args.task} {name}, {policy}",
+                    Path(f"{stem}_selections.png"))
+    render_frames(env, episode, config_id, Path(f"{stem}_frames.png"))
+    print(f"{stem}_selections.png, {stem}_frames.png: "
+          f"{'solved' if np.asarray(episode['success']).max() > 0 else 'not solved'} "
+          f"in {episode_end(episode)} steps")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""`make report` (experiments/report.py): ours beside the paper's numbers, missing cells
+named, large differences flagged, curves drawn."""
+
+import json
+
+import numpy as np
+
+from experiments import paper, report
+
+
+def record(task, method, per_split, seeds=3):
+    """A sweep record holding only what the report reads."""
+    steps = [100, 200, 300]
+    return {"config": {"seeds": seeds, "num_envs": 4, "task": task, "method": method},
+            "device": "cpu", "env_steps_per_seed": 300, "train_s": 1.0, "env_steps_per_s": 9.0,
+            "revision": "abc123",
+            "curves": {"env_steps": steps, "success": np.linspace(0, 1, 9).reshape(3, 3).tolist()},
+            "final": {"per_split": {s: {"mean": m, "std": sd, "per_seed": [m] * seeds}
+                                    for s, (m, sd) in per_split.items()},
+                      "per_config": {"train/A": [1.0, 0.5, 0.0]}}}
+
+
+def test_differs_uses_two_sds_of_the_difference():
+    assert report.differs((0.9, 0.03), (0.371, 0.246))
+    assert not report.differs((0.9, 0.1), (0.7, 0.1))  # 0.2 < 2 * 0.141
+    assert report.differs((0.9, 0.06), (0.7, 0.05))  # 0.2 > 2 * 0.078
+    assert not report.differs((1.0, 0.0), (0.99, 0.0))  # within the floor
+
+
+def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
+    results = tmp_path / "results"
+    for method, splits in {"ee-space": {"train": (0.88, 0.10), "test-small": (0.94, 0.07),
+                                        "test-large": (0.913, 0.06)},
+                           "exp-single": {"train": (0.98, 0.02), "test-small": (0.99, 0.03),
+                                          "test-large": (0.95, 0.06)}}.items():
+        path = results / "blockfit" / "gpu" / f"{method}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record("blockfit", method, splits)))
+    assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in text.splitlines()
+            if line.startswith("| Block Fit |")}
+    large = rows[("Block Fit", "test-large")]
+    assert "0.913 (0.060) / 0.371 (0.246) **!**" in large  # EE-Space beats the paper's by far
+    assert "0.950 (0.060) / 0.974 (0.048) |" in large  # within noise: not flagged
+    assert "no result / 0.396 (0.423)" in large  # 1-Ctrlr not run
+    assert "no result / not in the paper" in large  # 3-Exp-Features has no Table 1 column
+    assert all("no result" in cell for cell in rows[("Block Fit", "train")].split("|")[4:7])
+    assert text.count("| Block Push |") == 3 and "| Hex-Screw |" in text
+    assert "| train/A | 0.500 (0.408) | 0.500 (0.408) |" in text
+    assert (tmp_path / "out" / "blockfit_curves.png").stat().st_size > 1000
+    assert paper.PER_SPLIT["blockpush"]["test-large"]["exp-multi"] == (0.788, 0.132)

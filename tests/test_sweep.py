@@ -1,0 +1,63 @@
+"""`make sweep` (experiments/sweep.py): a sweep killed midway resumes without recomputing
+what finished, and ends with the records an uninterrupted sweep writes."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from experiments.sweep import main as sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+ARGS = ["--task", "reach1d", "--methods", "ee-space,exp-single", "--seeds", "2",
+        "--preset", "cpu", "--set", "total_env_steps=1600"]
+
+
+def start_sweep(results: Path, runs: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "experiments.sweep", *ARGS,
+                             "--results", str(results), "--runs", str(runs)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_killed_sweep_resumes_and_matches_an_uninterrupted_one(tmp_path, capsys):
+    interrupted, reference = tmp_path / "interrupted", tmp_path / "reference"
+    first = interrupted / "reach1d" / "cpu" / "ee-space.json"
+    second = first.with_name("exp-single.json")
+    process = start_sweep(interrupted, tmp_path / "runs")
+    while not first.exists():
+        assert process.poll() is None, "the sweep ended before its first record"
+        time.sleep(0.02)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not second.exists()
+    assert not [p for p in first.parent.iterdir() if p.name.startswith(".")]  # no temp left
+    written, mtime = first.read_bytes(), first.stat().st_mtime_ns
+
+    assert sweep([*ARGS, "--results", str(interrupted), "--runs", str(tmp_path / "runs")]) == 0
+    assert "already finished, skipped: ee-space" in capsys.readouterr().out
+    assert first.read_bytes() == written and first.stat().st_mtime_ns == mtime
+
+    assert sweep([*ARGS, "--results", str(reference), "--runs", str(tmp_path / "ref-runs")]) == 0
+    for method in ("ee-space", "exp-single"):
+        got, want = (json.loads((d / "reach1d" / "cpu" / f"{method}.json").read_text())
+                     for d in (interrupted, reference))
+        assert got["config"] == want["config"] and got["revision"] == want["revision"]
+        assert got["final"] == want["final"] and got["curves"] == want["curves"]
+        assert got["env_steps_per_s"] > 0 and got["device"]
+
+
+def test_a_record_made_with_another_config_is_a_one_line_error(tmp_path, capsys):
+    record = tmp_path / "reach1d" / "cpu" / "ee-space.json"
+    record.parent.mkdir(parents=True)
+    record.write_text(json.dumps({"config": {"task": "reach1d", "method": "ee-space",
+                                             "seeds": 3}}))
+    assert sweep([*ARGS, "--methods", "ee-space", "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {record} was made with another config") and "\n" not in err
+    assert "seeds 3 there, 2 now" in err
+    assert sweep([*ARGS, "--methods", "ee-space,warp-drive", "--results", str(tmp_path)]) == 2
+    assert "unknown method 'warp-drive'" in capsys.readouterr().err
+    assert os.listdir(record.parent) == ["ee-space.json"]

@@ -1,7 +1,10 @@
 """`make bench`: measured throughput of objctrl's programs on this machine's device.
 
-Prints one line per measurement and writes them, with the device's name, to
-experiments/results/bench/<device>.json.
+Per block task and batch size: the ceiling (raw batched `mjx.step` of the task's scene),
+the env (controller composition, impedance control and physics, random selections) as a
+ratio of that ceiling, and end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env
+alone at 4096 envs on a GPU (64 on CPU); compile times throughout. Prints one line per
+measurement and writes them, with the device's name, to experiments/results/bench/<device>.json.
 """
 
 from __future__ import annotations
@@ -45,18 +48,46 @@ def bench_compose(batch: int = 4096, n_controllers: int = 40) -> dict:
             "compile_s": round(compile_s, 3), "selections_per_s": batch / seconds}
 
 
+def reset_batch(env, batch: int):
+    """(states, compile seconds): `batch` envs cycling through the train configurations."""
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    configs = jnp.asarray(env.config_ids)[jnp.arange(batch) % len(env.config_ids)]
+    start = time.perf_counter()
+    states = jax.block_until_ready(jax.jit(jax.vmap(env.reset_to))(keys, configs))
+    return states, time.perf_counter() - start
+
+
+def bench_ceiling(task: str, batch: int, repeats: int = 5) -> dict:
+    """Raw batched `mjx.step` of the task's scene (each env's walls placed, random forces
+    on the robot's joints), as many physics steps as one env step: physics steps/s, the
+    ceiling for `bench_env`."""
+    from mujoco import mjx
+    from tasks import block
+
+    env = block.make(task)
+    states, _ = reset_batch(env, batch)
+    physics_per_step = env.config.control_steps * env.config.substeps
+    forces = jax.random.uniform(jax.random.PRNGKey(1), (batch, 3), minval=-100, maxval=100)
+
+    def physics(config_id, data, force):
+        model = env.model_for(config_id)
+        data = data.replace(qfrc_applied=data.qfrc_applied.at[:3].set(force))
+        return jax.lax.fori_loop(0, physics_per_step, lambda _, d: mjx.step(model, d), data)
+
+    step = jax.jit(jax.vmap(physics))
+    compile_s, seconds = time_call(step, states.info["config"], states.pipeline_state, forces,
+                                   repeats=repeats)
+    return {"name": f"{task}-ceiling", "batch": batch, "compile_s": round(compile_s, 2),
+            "physics_steps_per_s": batch * physics_per_step / seconds}
+
+
 def bench_env(task: str, batch: int, repeats: int = 5) -> dict:
     """Batched `step_selection` with random selections: policy and physics steps/s."""
     from tasks import block
 
     env = block.make(task)
-    keys = jax.random.split(jax.random.PRNGKey(0), batch)
-    configs = jnp.asarray(env.config_ids)[jnp.arange(batch) % len(env.config_ids)]
-    reset = jax.jit(jax.vmap(env.reset_to))
+    state, reset_compile_s = reset_batch(env, batch)
     step = jax.jit(jax.vmap(env.step_selection))
-    start = time.perf_counter()
-    state = jax.block_until_ready(reset(keys, configs))
-    reset_compile_s = time.perf_counter() - start
     orders = jax.random.randint(jax.random.PRNGKey(1), (batch, 3), 0, env.num_controllers)
     step_compile_s, seconds = time_call(step, state, orders, repeats=repeats)
     physics_per_step = env.config.control_steps * env.config.substeps
@@ -64,6 +95,26 @@ def bench_env(task: str, batch: int, repeats: int = 5) -> dict:
             "step_compile_s": round(step_compile_s, 2),
             "env_steps_per_s": batch / seconds,
             "physics_steps_per_s": batch * physics_per_step / seconds}
+
+
+def bench_train(task: str, method: str, num_envs: int, preset: str, updates: int = 3) -> dict:
+    """End-to-end PPO (rollout, GAE, 4 epochs, evaluation) of one seed with `num_envs` envs
+    for `updates` updates: env steps/s, and the compile time of the whole program."""
+    from train.config import make_config
+    from train.envs import make_env
+    from train.run import compile_train
+
+    sizes = make_config(task, method, preset)
+    config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
+                         total_env_steps=updates * num_envs * sizes.num_steps, eval_episodes=1)
+    start = time.perf_counter()
+    compiled, keys, _ = compile_train(config, make_env(task))
+    compile_s = time.perf_counter() - start
+    start = time.perf_counter()
+    jax.block_until_ready(compiled(keys))
+    seconds = time.perf_counter() - start
+    return {"name": f"{task}-ppo-{method}", "batch": num_envs, "compile_s": round(compile_s, 2),
+            "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
 
 
 def main() -> None:
@@ -74,18 +125,31 @@ def main() -> None:
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]
     batches = (1024, 4096, 16384) if device.platform == "gpu" else (1, 64, 1024)
+    preset = "gpu" if device.platform == "gpu" else "cpu"
     results = [bench_compose()]
     print(f"compose: {results[0]['selections_per_s']:.3g} composed selections/s "
           f"({results[0]['batch']} banks x {results[0]['controllers']} controllers, "
           f"compile {results[0]['compile_s']} s) on {device.device_kind}")
+    train_batch = batches[1]  # 4096 envs on a GPU: the size of the PPO-vs-env target
     for task in args.tasks:
+        env_rate = {}
         for batch in batches:
-            r = bench_env(task, batch)
-            results.append(r)
+            ceiling, r = bench_ceiling(task, batch), bench_env(task, batch)
+            env_rate[batch] = r["env_steps_per_s"]
+            r["ceiling_ratio"] = r["physics_steps_per_s"] / ceiling["physics_steps_per_s"]
+            results += [ceiling, r]
             print(f"{r['name']} x{batch}: {r['env_steps_per_s']:.3g} env steps/s, "
-                  f"{r['physics_steps_per_s']:.3g} physics steps/s (compile reset "
+                  f"{r['physics_steps_per_s']:.3g} physics steps/s = {r['ceiling_ratio']:.2f} "
+                  f"of raw mjx.step's {ceiling['physics_steps_per_s']:.3g} (compile reset "
                   f"{r['reset_compile_s']} s, step {r['step_compile_s']} s) on "
                   f"{device.device_kind}", flush=True)
+        for method in ("exp-single", "ee-space"):
+            t = bench_train(task, method, train_batch, preset)
+            t["env_ratio"] = t["env_steps_per_s"] / env_rate[train_batch]
+            results.append(t)
+            print(f"{t['name']} x{train_batch}: {t['env_steps_per_s']:.3g} env steps/s = "
+                  f"{t['env_ratio']:.2f} of the env alone (compile {t['compile_s']} s)",
+                  flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     name = device.device_kind.replace(" ", "_")
     (args.out / f"{name}.json").write_text(json.dumps(

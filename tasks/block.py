@@ -234,7 +234,7 @@ class BlockEnv(Env):
             qpos = jnp.concatenate([robot, self._sample_pose(
                 pushed_key, self.layouts.pushed_start, config_id, angle)])
         data = mjx.make_data(self._mjx_model).replace(qpos=qpos)
-        data = mjx.forward(self._model_for(config_id), data)
+        data = mjx.forward(self.model_for(config_id), data)
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
                 "carry": init_carry(), "truncation": jnp.float32(0.0)}
         state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
@@ -321,6 +321,12 @@ class BlockEnv(Env):
         """World x, y in the layout frame of configuration `config_id`."""
         return block_layouts.rotate(xy, -jnp.asarray(self.layouts.rotation)[config_id])
 
+    def model_for(self, config_id: jax.Array) -> mjx.Model:
+        """The MJX model with configuration `config_id`'s walls (geoms 0..W-1)."""
+        m, w = self._mjx_model, slice(0, self.num_walls)
+        return m.replace(**{field: getattr(m, field).at[w].set(self._walls[key][config_id])
+                            for field, key in WALL_GEOM_FIELDS.items()})
+
     def mj_model_for(self, config_id: int) -> mujoco.MjModel:
         """A MuJoCo (not MJX) model with configuration `config_id`'s walls, for rendering."""
         model, w = copy.deepcopy(self._mj_model), slice(0, self.num_walls)
@@ -343,12 +349,6 @@ class BlockEnv(Env):
                 "quat": to_jnp(quat), "size": to_jnp(size),
                 "rbound": to_jnp(np.linalg.norm(size, axis=-1))}
 
-    def _model_for(self, config_id: jax.Array) -> mjx.Model:
-        """The MJX model with configuration `config_id`'s walls (geoms 0..W-1)."""
-        m, w = self._mjx_model, slice(0, self.num_walls)
-        return m.replace(**{field: getattr(m, field).at[w].set(self._walls[key][config_id])
-                            for field, key in WALL_GEOM_FIELDS.items()})
-
     def _sample_pose(self, rng, boxes, config_id, angle):
         low, high = jnp.asarray(boxes)[config_id]
         local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
@@ -356,7 +356,7 @@ class BlockEnv(Env):
 
     def _advance(self, state: State, delta_fn: Callable) -> State:
         """T control steps of `delta_fn(data, carry) -> (delta6, carry)`, then reward."""
-        model = self._model_for(state.info["config"])
+        model = self.model_for(state.info["config"])
 
         def control_step(carry_pair, _):
             data, carry = carry_pair

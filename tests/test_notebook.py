@@ -1,5 +1,5 @@
 """experiments/notebooks/block_rollouts.ipynb runs top to bottom on CPU (nbclient), with a
-tiny CPU-trained checkpoint, and draws both rollouts."""
+tiny CPU-trained checkpoint (no run at OBJCTRL_NOTEBOOK_RUN), and draws both rollouts."""
 
 import os
 from pathlib import Path

@@ -68,7 +68,13 @@ def main(argv: list[str] | None = None) -> int:
                         metavar="KEY=VALUE", help="override a config key for every method")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR)
     parser.add_argument("--runs", type=Path, default=Path("runs") / "sweep")
+    parser.add_argument("--distributed", action="store_true",
+                        help="one host of a multi-host sweep (jax.distributed.initialize)")
     args = parser.parse_args(argv)
+    if args.distributed:
+        from train.run import init_distributed
+
+        init_distributed()
     try:
         preset = args.preset or ("gpu" if has_gpu() else "cpu")
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
@@ -77,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    import jax
+
     import objctrl
     from train.run import run, write_json_atomic
 
@@ -94,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
         start = time.perf_counter()
         results = run(config, args.runs / config.task / preset / config.method)
-        write_json_atomic(record_path(args.results, config, preset), results)
+        if jax.process_index() == 0:
+            write_json_atomic(record_path(args.results, config, preset), results)
         durations.append(time.perf_counter() - start)
         summary = ", ".join(f"{split} {s['mean']:.3f}"
                             for split, s in results["final"]["per_split"].items())

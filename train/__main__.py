@@ -34,7 +34,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override any config key")
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--distributed", action="store_true",
+                        help="one host of a multi-host run (jax.distributed.initialize)")
     args = parser.parse_args(argv)
+    if args.distributed:
+        from train.run import init_distributed
+
+        init_distributed()
     try:
         preset = args.preset or ("gpu" if has_gpu() else "cpu")
         config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),

@@ -3,7 +3,10 @@
 `make_train(config)` returns a pure `train(key)`; `jax.jit(jax.vmap(train))(keys)` trains
 every seed in one XLA program: rollout, GAE, the epochs of minibatch updates and the final
 evaluation on every split all run inside one `lax.scan` over updates, with no host round
-trip except a coarse progress callback.
+trip except a coarse progress callback. With `env_shards` > 1 one seed's envs are split
+over the devices of mesh axis ENV_AXIS (under `shard_map`): each device rolls out its share,
+and gradients, advantage and observation statistics, episode counts and evaluation are
+averaged or summed over the axis, so every device holds the same parameters.
 
 Expanded-MDP methods (section 3.3) ask the policy N_c = 3 times per environment step, the
 sub-steps synchronised across the batch, and step the physics once for every env after the
@@ -25,6 +28,13 @@ from train.agent import Agent
 from train.config import TrainConfig
 
 SPLITS = ("train", "test-small", "test-large")
+ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
+
+
+def across_envs(reduce: Callable, x, env_axis: str | None):
+    """`reduce(x, env_axis)` (e.g. `jax.lax.pmean`) over the env shards; x itself when the
+    envs are not split."""
+    return x if env_axis is None else jax.tree.map(lambda leaf: reduce(leaf, env_axis), x)
 
 
 # ---- observation normalisation (running statistics) -----------------------------------
@@ -38,12 +48,16 @@ def init_stats(size: int) -> RunningStats:
     return RunningStats(jnp.zeros(size), jnp.ones(size), jnp.float32(1e-4))
 
 
-def update_stats(stats: RunningStats, batch: jax.Array) -> RunningStats:
-    """Merge a batch (M, D) into the running mean and variance (Chan et al.'s update)."""
-    count = jnp.float32(batch.shape[0])
-    delta = batch.mean(0) - stats.mean
+def update_stats(stats: RunningStats, batch: jax.Array, env_axis: str | None = None
+                 ) -> RunningStats:
+    """Merge a batch (M, D) into the running mean and variance (Chan et al.'s update); with
+    `env_axis`, the batch is the union of every env shard's equal-sized part."""
+    mean = across_envs(jax.lax.pmean, batch.mean(0), env_axis)
+    var = across_envs(jax.lax.pmean, batch.var(0) + (batch.mean(0) - mean) ** 2, env_axis)
+    count = across_envs(jax.lax.psum, jnp.float32(batch.shape[0]), env_axis)
+    delta = mean - stats.mean
     total = stats.count + count
-    m2 = stats.var * stats.count + batch.var(0) * count + delta**2 * stats.count * count / total
+    m2 = stats.var * stats.count + var * count + delta**2 * stats.count * count / total
     return RunningStats(stats.mean + delta * count / total, m2 / total, total)
 
 
@@ -80,11 +94,13 @@ def generalized_advantages(rewards, values, dones, last_value, gamma: float, lam
 
 
 def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages, returns,
-                  clip, vf_coef: float, ent_coef: float):
+                  clip, vf_coef: float, ent_coef: float, env_axis: str | None = None):
     """Clipped surrogate + clipped value loss - entropy bonus, as stable-baselines' PPO2
-    (the paper's implementation): advantages normalised per minibatch, the value clipped
-    around its rollout estimate with the same range."""
-    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    (the paper's implementation): advantages normalised per minibatch (over every env
+    shard's part of it), the value clipped around its rollout estimate with the same range."""
+    mean = across_envs(jax.lax.pmean, advantages.mean(), env_axis)
+    std = jnp.sqrt(across_envs(jax.lax.pmean, jnp.mean((advantages - mean) ** 2), env_axis))
+    advantages = (advantages - mean) / (std + 1e-8)
     ratio = jnp.exp(log_prob - old_log_prob)
     policy_loss = -jnp.mean(jnp.minimum(ratio * advantages,
                                         jnp.clip(ratio, 1 - clip, 1 + clip) * advantages))
@@ -177,16 +193,23 @@ class TrainOutput(NamedTuple):
     eval_success: jax.Array  # (C,) per configuration, `evaluation_ids` order
 
 
-def make_train(config: TrainConfig, env, progress: Callable | None = None):
+def make_train(config: TrainConfig, env, progress: Callable | None = None, env_shards: int = 1):
     """A pure `train(key) -> TrainOutput` for one seed of `config` on `env`.
 
     `progress(update, env_steps, success, episode_return)` is called from inside the
-    program about `config.progress_lines` times per seed.
+    program about `config.progress_lines` times per seed (by every env shard). With
+    `env_shards` > 1, `train` must run under `shard_map` over a mesh axis ENV_AXIS of that
+    size: each shard steps `num_envs / env_shards` envs (see the module docstring).
     """
+    if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
+        raise ValueError(f"num_envs={config.num_envs} with {config.num_minibatches} minibatches "
+                         f"does not split into {env_shards} equal env shards")
+    env_axis = ENV_AXIS if env_shards > 1 else None
     agent = Agent(config, env)
     optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
                             optax.adam(config.learning_rate, eps=1e-5))
-    num_envs, num_steps = config.num_envs, config.num_steps
+    num_envs, num_steps = config.num_envs // env_shards, config.num_steps
+    batch_size = config.batch_size // env_shards
     policy_steps = num_steps * config.policy_steps_per_env_step
     progress_every = max(1, config.num_updates // config.progress_lines)
 
@@ -200,10 +223,13 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None):
         dist, value = jax.vmap(agent.distribution, (None, 0, 0))(params, batch.inputs, batch.mask)
         return ppo_objective(dist.log_prob(batch.action), dist.entropy(), value, batch.log_prob,
                              batch.value, advantages, returns, clip, config.vf_coef,
-                             config.ent_coef)
+                             config.ent_coef, env_axis)
 
     def train(key):
         init_key, reset_key, key = jax.random.split(key, 3)
+        if env_axis is not None:  # the same parameters everywhere, each shard its own envs
+            shard = jax.lax.axis_index(env_axis)
+            reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
         states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
         params = agent.init(init_key, jax.tree.map(lambda x: x[0], states))
         runner = (params, optimizer.init(params), init_stats(env.observation_size), states,
@@ -231,13 +257,13 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None):
             advantages, returns = generalized_advantages(
                 transitions.reward, transitions.value, transitions.done, last_value,
                 config.gamma, config.gae_lambda)
-            stats = update_stats(stats, raw_obs.reshape(-1, raw_obs.shape[-1]))
+            stats = update_stats(stats, raw_obs.reshape(-1, raw_obs.shape[-1]), env_axis)
 
             def epoch(carry, epoch_index):
                 params, opt_state, key = carry
                 key, permute_key = jax.random.split(key)
-                order = jax.random.permutation(permute_key, config.batch_size)
-                shuffle = lambda x: x.reshape((config.batch_size,) + x.shape[2:])[order].reshape(
+                order = jax.random.permutation(permute_key, batch_size)
+                shuffle = lambda x: x.reshape((batch_size,) + x.shape[2:])[order].reshape(
                     (config.num_minibatches, -1) + x.shape[2:])
                 minibatches = jax.tree.map(shuffle, (transitions, advantages, returns))
                 clip = clip_range(config, update_index * config.update_epochs + epoch_index)
@@ -245,6 +271,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None):
                 def minibatch(carry, batch):
                     params, opt_state = carry
                     grads, metrics = jax.grad(loss_fn, has_aux=True)(params, *batch, clip)
+                    grads, metrics = across_envs(jax.lax.pmean, (grads, metrics), env_axis)
                     updates, opt_state = optimizer.update(grads, opt_state)
                     return (optax.apply_updates(params, updates), opt_state), metrics
 
@@ -254,7 +281,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None):
 
             (params, opt_state, key), metrics = jax.lax.scan(
                 epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
-            episodes, successes, return_sum = ended.sum(0)
+            episodes, successes, return_sum = across_envs(jax.lax.psum, ended.sum(0), env_axis)
             curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
                      "success": successes / jnp.maximum(episodes, 1.0),
                      "return": return_sum / jnp.maximum(episodes, 1.0),
@@ -272,7 +299,8 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None):
 
         runner, curves = jax.lax.scan(update, runner, jnp.arange(config.num_updates))
         params, _, stats, _, _, key = runner
-        eval_success = evaluate(agent, params, stats, key, config.eval_episodes)
+        eval_success = across_envs(jax.lax.pmean, evaluate(agent, params, stats, key,
+                                                           config.eval_episodes), env_axis)
         return TrainOutput(params, stats, curves, eval_success)
 
     return train

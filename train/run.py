@@ -23,15 +23,16 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from train.agent import Agent
 from train.config import TrainConfig
 from train.envs import make_env
-from train.ppo import SPLITS, RunningStats, evaluation_ids, make_train
+from train.ppo import ENV_AXIS, SPLITS, RunningStats, evaluation_ids, make_train
 
 
 class Progress:
-    """Prints one line per progress point once every seed has reported it, with the time
-    left estimated from the updates done since `started()`."""
+    """Prints one line per progress point once every seed (and every env shard of it) has
+    reported it, with the time left estimated from the updates done since `started()`."""
 
-    def __init__(self, config: TrainConfig):
+    def __init__(self, config: TrainConfig, reports: int | None = None):
         self.config, self.pending, self.start = config, {}, time.perf_counter()
+        self.reports = config.seeds if reports is None else reports
 
     def started(self) -> None:
         """Marks the start of execution (after compiling), for the time-left estimate."""
@@ -40,7 +41,7 @@ class Progress:
     def __call__(self, update, env_steps, success, episode_return):
         reports = self.pending.setdefault(int(update), [])
         reports.append((float(success), float(episode_return)))
-        if len(reports) == self.config.seeds:
+        if len(reports) == self.reports:
             success, returns = np.array(self.pending.pop(int(update))).T
             elapsed = time.perf_counter() - self.start
             left = elapsed * (self.config.num_updates - int(update)) / int(update)
@@ -51,32 +52,61 @@ class Progress:
                   flush=True)
 
 
-def seed_mesh(seeds: int, devices=None) -> Mesh:
-    """A one-axis mesh ("seeds") over the most visible devices that divide `seeds` evenly,
-    so that each device trains the same number of whole seeds."""
+def train_mesh(config: TrainConfig, devices=None) -> Mesh:
+    """A ("seeds", ENV_AXIS) mesh over the visible devices: the seeds axis as long as the
+    most devices that divide the seeds evenly; where devices remain (fewer seeds than
+    devices), each seed's envs are split over as many of them as divide its batch."""
     devices = jax.devices() if devices is None else list(devices)
-    count = max(d for d in range(1, len(devices) + 1) if seeds % d == 0)
-    return Mesh(np.array(devices[:count]), ("seeds",))
+    seeds = max(d for d in range(1, len(devices) + 1) if config.seeds % d == 0)
+    envs = max(e for e in range(1, len(devices) // seeds + 1)
+               if config.batch_size % (e * config.num_minibatches) == 0
+               and config.num_envs % e == 0)
+    return Mesh(np.array(devices[:seeds * envs]).reshape(seeds, envs), ("seeds", ENV_AXIS))
 
 
 def compile_train(config: TrainConfig, env, progress=None, devices=None):
     """(compiled program, seed keys placed on the mesh, mesh). Each device runs
-    `jax.vmap(train)` over its own seeds (`shard_map` over the seed mesh). Seeds are
-    independent, so the program has no communication, and a seed's curves and success
-    are those of a one-device run (its parameters to float rounding: tests/test_devices.py)."""
-    mesh = seed_mesh(config.seeds, devices)
+    `jax.vmap(train)` over its own seeds (`shard_map` over `train_mesh`), or over its share
+    of their envs. Seeds are independent, so with whole seeds per device the program has
+    no communication and a seed's curves and success are those of a one-device run (its
+    parameters to float rounding: tests/test_devices.py)."""
+    mesh = train_mesh(config, devices)
     seeds = PartitionSpec("seeds")
-    program = jax.jit(jax.shard_map(jax.vmap(make_train(config, env, progress)), mesh=mesh,
-                                    in_specs=seeds, out_specs=seeds, check_vma=False))
-    keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
-                          NamedSharding(mesh, seeds))
+    train = make_train(config, env, progress, env_shards=mesh.shape[ENV_AXIS])
+    program = jax.jit(jax.shard_map(jax.vmap(train), mesh=mesh, in_specs=seeds,
+                                    out_specs=seeds, check_vma=False))
+    keys = np.asarray(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds))
+    keys = jax.make_array_from_callback(keys.shape, NamedSharding(mesh, seeds),
+                                        lambda index: keys[index])  # each host its shards
     return program.lower(keys).compile(), keys, mesh
+
+
+def init_distributed() -> None:
+    """Join a multi-host run (`--distributed`) through `jax.distributed.initialize`: on a
+    cluster JAX detects (SLURM, Open MPI, ...) with no settings, elsewhere from
+    JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES and JAX_PROCESS_ID. Call before any JAX
+    computation; every host then sees every device, and the mesh spans them all."""
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU hosts only
+    count, index = os.environ.get("JAX_NUM_PROCESSES"), os.environ.get("JAX_PROCESS_ID")
+    jax.distributed.initialize(num_processes=None if count is None else int(count),
+                               process_id=None if index is None else int(index))
+
+
+def fetch(output):
+    """The whole output on this host: gathered from every host in a multi-host run."""
+    if jax.process_count() == 1:
+        return jax.device_get(output)
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(output, tiled=True)
 
 
 def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     """Train `config.seeds` seeds in one program; write the run directory if `out_dir`."""
     env = make_env(config.task)
-    progress = Progress(config)
+    mesh = train_mesh(config)  # each host hears the progress reports of its own devices
+    progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
+                        * len(mesh.local_devices) // mesh.devices.size)
     start = time.perf_counter()
     compiled, keys, mesh = compile_train(config, env, progress)
     compile_s = time.perf_counter() - start
@@ -84,7 +114,7 @@ def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     start = time.perf_counter()
     output = jax.block_until_ready(compiled(keys))
     train_s = time.perf_counter() - start
-    output = jax.device_get(output)
+    output = fetch(output)
     check_finite(output)
     results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)
     if out_dir is not None:
@@ -159,20 +189,24 @@ def write_json_atomic(path: Path, record: dict) -> None:
 
 
 def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None:
-    """results.json, then tensorboard scalars and orbax checkpoints of each seed."""
-    write_json_atomic(out_dir / "results.json", results)
+    """results.json, then tensorboard scalars and orbax checkpoints of each seed. Every host
+    of a multi-host run calls it (orbax's save is collective); the first host writes."""
     import orbax.checkpoint as ocp
     from tensorboardX import SummaryWriter
 
+    first_host = jax.process_index() == 0
+    if first_host:
+        write_json_atomic(out_dir / "results.json", results)
     steps = results["curves"]["env_steps"]
     checkpointer = ocp.StandardCheckpointer()
     for seed in range(config.seeds):
-        with SummaryWriter(str(out_dir / "tensorboard" / f"seed_{seed}")) as writer:
-            for name in ("success", "return", "entropy", "value_loss", "approx_kl"):
-                for step, value in zip(steps, results["curves"][name][seed]):
-                    writer.add_scalar(f"train/{name}", value, step)
-            for split, summary in results["final"]["per_split"].items():
-                writer.add_scalar(f"eval/{split}", summary["per_seed"][seed], steps[-1])
+        if first_host:
+            with SummaryWriter(str(out_dir / "tensorboard" / f"seed_{seed}")) as writer:
+                for name in ("success", "return", "entropy", "value_loss", "approx_kl"):
+                    for step, value in zip(steps, results["curves"][name][seed]):
+                        writer.add_scalar(f"train/{name}", value, step)
+                for split, summary in results["final"]["per_split"].items():
+                    writer.add_scalar(f"eval/{split}", summary["per_seed"][seed], steps[-1])
         state = jax.tree.map(lambda x: np.asarray(x[seed]),
                              {"params": output.params, "obs_stats": output.obs_stats._asdict()})
         checkpointer.save((out_dir / "checkpoints" / f"seed_{seed}").resolve(), state, force=True)

@@ -3,8 +3,10 @@
 Per block task and batch size: the ceiling (raw batched `mjx.step` of the task's scene),
 the env (controller composition, impedance control and physics, random selections) as a
 ratio of that ceiling, and end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env
-alone at 4096 envs on a GPU (64 on CPU); compile times throughout. Prints one line per
-measurement and writes them, with the device's name, to experiments/results/bench/<device>.json.
+alone at 4096 envs on a GPU (64 on CPU); compile times throughout. On a GPU (or with
+--peer), Brax's own PPO and ours train Block Fit EE-Space with the same sizes, side by side.
+Prints one line per measurement and writes them, with the device's name, to
+experiments/results/bench/<device>.json.
 """
 
 from __future__ import annotations
@@ -117,10 +119,57 @@ def bench_train(task: str, method: str, num_envs: int, preset: str, updates: int
             "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
 
 
+def first_reaching(curve, threshold: float):
+    """(env steps, seconds) of the first (env steps, success, seconds) point of `curve`
+    with success >= threshold; None where it never gets there."""
+    return next(((steps, seconds) for steps, success, seconds in curve
+                 if success >= threshold), None)
+
+
+def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 0.9) -> dict:
+    """Our PPO and Brax's (`experiments/brax_peer.py`), EE-Space, one seed, the same sizes
+    (the preset's envs, unroll length, minibatches): env steps/s, env steps and seconds to
+    `threshold` train-rollout success, and the final deterministic success on train. Our
+    seconds include the final evaluation inside our program; Brax's `training/sps` leaves
+    its evaluations out."""
+    from experiments.brax_peer import train_brax_ppo
+    from train.config import make_config
+    from train.envs import make_env
+    from train.ppo import evaluation_ids
+    from train.run import compile_train
+
+    sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
+    minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
+    config = make_config(task, "ee-space", preset, seeds=1, total_env_steps=total_env_steps,
+                         num_minibatches=minibatches)
+    env = make_env(task)
+    start = time.perf_counter()
+    compiled, keys, _ = compile_train(config, env)
+    compile_s = time.perf_counter() - start
+    start = time.perf_counter()
+    output = jax.device_get(jax.block_until_ready(compiled(keys)))
+    seconds = time.perf_counter() - start
+    steps = np.asarray(output.curves["env_steps"][0])
+    ours_curve = list(zip(steps.tolist(), np.asarray(output.curves["success"][0]).tolist(),
+                          (seconds * steps / steps[-1]).tolist()))
+    train = np.isin(evaluation_ids(env), env.split_ids("train"))
+    ours = {"env_steps_per_s": int(steps[-1]) / seconds, "compile_s": round(compile_s, 2),
+            "to_threshold": first_reaching(ours_curve, threshold),
+            "final_success": float(np.asarray(output.eval_success)[0][train].mean())}
+    peer = train_brax_ppo(config)
+    brax = {"env_steps_per_s": peer["env_steps_per_s"],
+            "to_threshold": first_reaching(peer["train_curve"], threshold),
+            "final_success": peer["final_success"], "eval_curve": peer["eval_curve"]}
+    return {"name": f"{task}-peer-ee-space", "batch": config.num_envs,
+            "env_steps": int(steps[-1]), "threshold": threshold, "ours": ours, "brax": brax}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--tasks", nargs="*", default=["blockfit", "blockpush"])
+    parser.add_argument("--peer", action=argparse.BooleanOptionalAction, default=None,
+                        help="train Brax's PPO beside ours on Block Fit (default: on a GPU)")
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]
@@ -150,6 +199,14 @@ def main() -> None:
             print(f"{t['name']} x{train_batch}: {t['env_steps_per_s']:.3g} env steps/s = "
                   f"{t['env_ratio']:.2f} of the env alone (compile {t['compile_s']} s)",
                   flush=True)
+    if args.peer if args.peer is not None else device.platform == "gpu":
+        peer = bench_peer("blockfit", preset, 1_000_000 if preset == "gpu" else 20_000)
+        results.append(peer)
+        for who in ("ours", "brax"):
+            r = peer[who]
+            print(f"blockfit EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
+                  f"{peer['threshold']} train success at (env steps, s) {r['to_threshold']}, "
+                  f"final success {r['final_success']:.3f}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     name = device.device_kind.replace(" ", "_")
     (args.out / f"{name}.json").write_text(json.dumps(

@@ -63,7 +63,8 @@ class Reach1D(Env):
         goal = side * jax.random.uniform(goal_key, minval=low, maxval=high)
         position = jax.random.uniform(position_key, minval=-1.0, maxval=1.0)
         pipeline = {"position": position, "goal": goal}
-        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0)}
+        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
+                "truncation": jnp.float32(0.0)}
         return State(pipeline_state=pipeline, obs=jnp.stack([position, goal]),
                      reward=jnp.float32(0.0), done=jnp.float32(0.0),
                      metrics=self._metrics(position, goal), info=info)
@@ -99,10 +100,12 @@ class Reach1D(Env):
         reward = (10.0 * (state.metrics["goal_distance"] - metrics["goal_distance"]) - 0.1
                   + 10.0 * metrics["success"])
         steps = state.info["steps"] + 1
-        done = jnp.maximum(metrics["success"], (steps >= EPISODE_LENGTH).astype(jnp.float32))
+        timed_out = (steps >= EPISODE_LENGTH).astype(jnp.float32)
+        done = jnp.maximum(metrics["success"], timed_out)
+        info = {**state.info, "steps": steps, "truncation": timed_out * (1 - metrics["success"])}
         return state.replace(pipeline_state={"position": position, "goal": goal},
                              obs=jnp.stack([position, goal]), reward=reward, done=done,
-                             metrics=metrics, info={**state.info, "steps": steps})
+                             metrics=metrics, info=info)
 
     @staticmethod
     def _metrics(position, goal) -> dict:

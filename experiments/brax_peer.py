@@ -1,0 +1,116 @@
+"""Brax's own PPO (`brax.training.agents.ppo.train`) on a block task's EE-Space action
+space: the peer that `make bench` sets our PPO beside, with the same number of envs,
+unroll length (our `num_steps`), env steps per update, minibatches, epochs, discount,
+lambda, learning rate, entropy and value coefficients, gradient clip, observation
+normalisation and 2x256 tanh networks (`train/config.py`)."""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import State, Wrapper
+
+from train.config import TrainConfig
+from train.envs import make_env
+
+
+def replicate(value, devices):
+    """`jax.device_put_replicated`, which JAX removed and Brax 0.14 still calls: one copy
+    of `value` per device along a new leading axis, as `pmap` takes it."""
+    return jax.device_put(jax.tree.map(lambda x: jnp.stack([x] * len(devices)), value))
+
+
+class FreshResetWrapper(Wrapper):
+    """Vectorised env whose finished episodes restart from a fresh `reset` (a new
+    configuration, start and controller state), as our PPO's rollouts do; Brax's own
+    AutoResetWrapper would return every env to its first start and keep the task's
+    progress metrics of the episode that ended. A finished step shows its own metrics
+    (Brax's evaluator reads success there); the fresh episode's wait in `info` until the
+    next step, whose progress reward is measured from them. The env ends its own
+    episodes; the episode sums Brax's training metrics read (`episode_metrics`,
+    `episode_done`) are kept as Brax's EpisodeWrapper keeps them."""
+
+    def reset(self, rng: jax.Array) -> State:
+        state = jax.vmap(self.env.reset)(rng)
+        zeros = jnp.zeros(rng.shape[0])
+        state.info.update(reset_key=rng, episode_done=zeros, fresh_metrics=dict(state.metrics),
+                          episode_metrics={name: zeros for name in
+                                           ("sum_reward", "length", *state.metrics)})
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        keys = jax.vmap(jax.random.split)(state.info["reset_key"])
+        restarted = state.info["episode_done"] > 0
+        state = state.replace(metrics={**state.metrics, **{
+            name: jnp.where(restarted, fresh, state.metrics[name])
+            for name, fresh in state.info["fresh_metrics"].items()}})
+        state = jax.vmap(self.env.step)(state, action)
+        keep = 1.0 - state.info["episode_done"]
+        increments = {"sum_reward": state.reward, "length": jnp.ones_like(state.reward),
+                      **state.metrics}
+        episode_metrics = {name: total * keep + increments[name]
+                           for name, total in state.info["episode_metrics"].items()}
+        fresh = jax.vmap(self.env.reset)(keys[:, 0])
+        done = state.done > 0
+        pick = lambda f, s: jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
+        info = {**state.info,  # keeps what outer wrappers (Brax's evaluator) keep there
+                **jax.tree.map(pick, fresh.info, {k: state.info[k] for k in fresh.info}),
+                "reset_key": keys[:, 1], "episode_done": state.done,
+                "episode_metrics": episode_metrics, "fresh_metrics": fresh.metrics}
+        return state.replace(pipeline_state=jax.tree.map(pick, fresh.pipeline_state,
+                                                         state.pipeline_state),
+                             obs=pick(fresh.obs, state.obs), info=info)
+
+
+def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128) -> dict:
+    """Brax PPO on `config.task` with `config`'s sizes (one seed, `config.seed`): env steps
+    per second of its training steps; its train-rollout success once per update of
+    `config.env_steps_per_update` env steps, as (env steps, success, seconds since the
+    start), like our curves; its deterministic evaluation (on the train split) likewise."""
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as ppo
+
+    if not hasattr(jax, "device_put_replicated"):
+        jax.device_put_replicated = replicate
+    if config.method != "ee-space":
+        raise ValueError(f"Brax's PPO acts in EE-Space only, not {config.method}")
+    if config.num_envs % config.num_minibatches:
+        raise ValueError(f"Brax's minibatches are whole env sequences: num_minibatches="
+                         f"{config.num_minibatches} must divide num_envs={config.num_envs}")
+    env = make_env(config.task)
+    record = {"train": [], "eval": [], "sps": []}
+    start = time.perf_counter()
+    network = functools.partial(ppo_networks.make_ppo_networks,
+                                policy_hidden_layer_sizes=(config.hidden,) * 2,
+                                value_hidden_layer_sizes=(config.hidden,) * 2,
+                                activation=jax.nn.tanh)
+
+    def progress(steps, metrics):
+        seconds = time.perf_counter() - start
+        if "episode/success" in metrics:
+            record["train"].append((int(steps), float(metrics["episode/success"]), seconds))
+        if "eval/episode_success" in metrics:
+            record["eval"].append((int(steps), float(metrics["eval/episode_success"]), seconds))
+        if "training/sps" in metrics:
+            record["sps"].append(float(metrics["training/sps"]))
+
+    ppo.train(environment=env, num_timesteps=config.num_updates * config.env_steps_per_update,
+              episode_length=env.episode_length, num_envs=config.num_envs,
+              wrap_env_fn=lambda env, **_: FreshResetWrapper(env),
+              learning_rate=config.learning_rate, entropy_cost=config.ent_coef,
+              discounting=config.gamma, unroll_length=config.num_steps,
+              batch_size=config.num_envs // config.num_minibatches,
+              num_minibatches=config.num_minibatches, num_updates_per_batch=config.update_epochs,
+              normalize_observations=True, clipping_epsilon=config.clip,
+              gae_lambda=config.gae_lambda, max_grad_norm=config.max_grad_norm,
+              vf_loss_coefficient=config.vf_coef, network_factory=network, seed=config.seed,
+              num_evals=num_evals, num_eval_envs=eval_envs, deterministic_eval=True,
+              log_training_metrics=True, training_metrics_steps=config.env_steps_per_update,
+              max_devices_per_host=1, progress_fn=progress)
+    return {"name": f"{config.task}-brax-ppo-ee-space", "batch": config.num_envs,
+            "env_steps_per_s": max(record["sps"]) if record["sps"] else float("nan"),
+            "train_curve": record["train"], "eval_curve": record["eval"],
+            "final_success": record["eval"][-1][1]}

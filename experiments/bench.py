@@ -1,11 +1,12 @@
 """`make bench`: measured throughput of objctrl's programs on this machine's device.
 
-Per block task and batch size: the ceiling (raw batched `mjx.step` of the task's scene),
-the env (controller composition, impedance control and physics, random selections) as a
-ratio of that ceiling, and end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env
-alone at 4096 envs on a GPU (64 on CPU); compile times throughout. On a GPU (or with
---peer), Brax's own PPO and ours train Block Fit EE-Space with the same sizes, side by side.
-Prints one line per measurement and writes them, with the device's name, to
+Per block task and batch size (up to 65536 envs on a GPU, to show where it saturates):
+the ceiling (raw batched `mjx.step` of the task's scene), the env (controller composition,
+impedance control and physics, random selections) as a ratio of that ceiling, and
+end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env alone at 4096 envs on a GPU
+(64 on CPU); compile times throughout, and the device's peak memory. On a GPU (or with
+--peer), Brax's own PPO and ours train Block Fit EE-Space with the same sizes, side by
+side. Prints one line per measurement and writes them, with the device's name, to
 experiments/results/bench/<device>.json.
 """
 
@@ -173,7 +174,7 @@ def main() -> None:
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]
-    batches = (1024, 4096, 16384) if device.platform == "gpu" else (1, 64, 1024)
+    batches = (1024, 4096, 16384, 65536) if device.platform == "gpu" else (1, 64, 1024)
     preset = "gpu" if device.platform == "gpu" else "cpu"
     results = [bench_compose()]
     print(f"compose: {results[0]['selections_per_s']:.3g} composed selections/s "
@@ -207,11 +208,14 @@ def main() -> None:
             print(f"blockfit EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
                   f"{peer['threshold']} train success at (env steps, s) {r['to_threshold']}, "
                   f"final success {r['final_success']:.3f}", flush=True)
+    memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
+    if memory is not None:
+        print(f"peak device memory {memory / 2**30:.2f} GiB", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     name = device.device_kind.replace(" ", "_")
     (args.out / f"{name}.json").write_text(json.dumps(
-        {"device": device.device_kind, "platform": device.platform, "results": results},
-        indent=1))
+        {"device": device.device_kind, "platform": device.platform,
+         "peak_bytes_in_use": memory, "results": results}, indent=1))
 
 
 if __name__ == "__main__":

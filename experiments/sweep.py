@@ -19,8 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-from train.__main__ import has_gpu, parse_overrides
-from train.config import METHODS, PRESETS, ConfigError, TrainConfig, make_config
+from train.__main__ import add_run_arguments, parse_overrides, start
+from train.config import METHODS, ConfigError, TrainConfig, make_config
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
@@ -61,22 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", required=True)
     parser.add_argument("--methods", default=",".join(METHODS),
                         help="comma-separated; default all: " + ",".join(METHODS))
-    parser.add_argument("--seeds", type=int, default=8)
-    parser.add_argument("--preset", choices=sorted(PRESETS),
-                        help="device sizes; default gpu when a GPU is present, else cpu")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="override a config key for every method")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR)
     parser.add_argument("--runs", type=Path, default=Path("runs") / "sweep")
-    parser.add_argument("--distributed", action="store_true",
-                        help="one host of a multi-host sweep (jax.distributed.initialize)")
+    add_run_arguments(parser)  # --seeds, --preset, --set (for every method), --distributed
     args = parser.parse_args(argv)
-    if args.distributed:
-        from train.run import init_distributed
-
-        init_distributed()
     try:
-        preset = args.preset or ("gpu" if has_gpu() else "cpu")
+        preset = start(args)
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
                        preset, parse_overrides(args.overrides))
         todo = [c for c in configs if not finished(c, record_path(args.results, c, preset))]
@@ -100,11 +90,11 @@ def main(argv: list[str] | None = None) -> int:
     for index, config in enumerate(todo, 1):
         print(f"[{index}/{len(todo)}] {config.task} {config.method}: {config.seeds} seeds x "
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
-        start = time.perf_counter()
+        began = time.perf_counter()
         results = run(config, args.runs / config.task / preset / config.method)
         if jax.process_index() == 0:
             write_json_atomic(record_path(args.results, config, preset), results)
-        durations.append(time.perf_counter() - start)
+        durations.append(time.perf_counter() - began)
         summary = ", ".join(f"{split} {s['mean']:.3f}"
                             for split, s in results["final"]["per_split"].items())
         left = sum(durations) / len(durations) * (len(todo) - index)

@@ -14,6 +14,27 @@ from pathlib import Path
 from train.config import METHODS, PRESETS, TASKS, ConfigError, make_config
 
 
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options `python -m train` and `python -m experiments.sweep` share."""
+    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--preset", choices=sorted(PRESETS),
+                        help="device sizes; default gpu when a GPU is present, else cpu")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a config key")
+    parser.add_argument("--distributed", action="store_true",
+                        help="one host of a multi-host run (jax.distributed.initialize)")
+
+
+def start(args: argparse.Namespace) -> str:
+    """Join the multi-host run if `--distributed` (before JAX computes anything); the
+    preset: the one asked for, else gpu when JAX sees a GPU, else cpu."""
+    if args.distributed:
+        from train.run import init_distributed
+
+        init_distributed()
+    return args.preset or ("gpu" if has_gpu() else "cpu")
+
+
 def parse_overrides(pairs: list[str]) -> dict[str, str]:
     overrides = {}
     for pair in pairs:
@@ -28,21 +49,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m train", description=__doc__.split("\n")[0])
     parser.add_argument("--task", required=True, help=", ".join(TASKS))
     parser.add_argument("--method", required=True, help=", ".join(METHODS))
-    parser.add_argument("--seeds", type=int, default=8)
-    parser.add_argument("--preset", choices=sorted(PRESETS),
-                        help="device sizes; default gpu when a GPU is present, else cpu")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="override any config key")
     parser.add_argument("--out", type=Path)
-    parser.add_argument("--distributed", action="store_true",
-                        help="one host of a multi-host run (jax.distributed.initialize)")
+    add_run_arguments(parser)
     args = parser.parse_args(argv)
-    if args.distributed:
-        from train.run import init_distributed
-
-        init_distributed()
     try:
-        preset = args.preset or ("gpu" if has_gpu() else "cpu")
+        preset = start(args)
         config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),
                              seeds=args.seeds)
     except ConfigError as error:

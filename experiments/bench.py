@@ -169,18 +169,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--tasks", nargs="*", default=["blockfit", "blockpush"])
+    parser.add_argument("--batches", nargs="*", type=int,
+                        help="env batch sizes (default: 1024 4096 16384 65536 on a GPU, "
+                             "else 1 64 1024)")
+    parser.add_argument("--train", action=argparse.BooleanOptionalAction, default=True,
+                        help="end-to-end PPO at the second batch size")
     parser.add_argument("--peer", action=argparse.BooleanOptionalAction, default=None,
                         help="train Brax's PPO beside ours on Block Fit (default: on a GPU)")
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]
-    batches = (1024, 4096, 16384, 65536) if device.platform == "gpu" else (1, 64, 1024)
+    batches = args.batches or ((1024, 4096, 16384, 65536) if device.platform == "gpu"
+                               else (1, 64, 1024))
     preset = "gpu" if device.platform == "gpu" else "cpu"
     results = [bench_compose()]
     print(f"compose: {results[0]['selections_per_s']:.3g} composed selections/s "
           f"({results[0]['batch']} banks x {results[0]['controllers']} controllers, "
           f"compile {results[0]['compile_s']} s) on {device.device_kind}")
-    train_batch = batches[1]  # 4096 envs on a GPU: the size of the PPO-vs-env target
+    train_batch = batches[min(1, len(batches) - 1)]  # 4096 on a GPU: the PPO-vs-env target
     for task in args.tasks:
         env_rate = {}
         for batch in batches:
@@ -193,7 +199,7 @@ def main() -> None:
                   f"of raw mjx.step's {ceiling['physics_steps_per_s']:.3g} (compile reset "
                   f"{r['reset_compile_s']} s, step {r['step_compile_s']} s) on "
                   f"{device.device_kind}", flush=True)
-        for method in ("exp-single", "ee-space"):
+        for method in ("exp-single", "ee-space") if args.train else ():
             t = bench_train(task, method, train_batch, preset)
             t["env_ratio"] = t["env_steps_per_s"] / env_rate[train_batch]
             results.append(t)

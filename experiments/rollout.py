@@ -5,9 +5,9 @@ One episode of a block task from a fixed start, by the hand-written policy
 (`tasks/scripted.py`) or, with `--run`, by a trained checkpoint (`train.run.load_policy`),
 jitted as one `lax.scan`. Draws the controller-selection picture of the paper's appendix
 (the trajectory over the walls, and which controller held each priority at each policy
-step) and a strip of frames rendered by MuJoCo's renderer (MUJOCO_GL=egl where there is no
-display). Writes <task>_<config>_<policy>_selections.png and _frames.png into DIR
-(default experiments/report).
+step) and, unless --no-frames, a strip of frames rendered by MuJoCo's renderer
+(MUJOCO_GL=egl where there is no display). Writes <task>_<config>_<policy>_selections.png
+and _frames.png into DIR (default experiments/report).
 """
 
 from __future__ import annotations
@@ -149,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", help="configuration name; default the first train one")
     parser.add_argument("--start", type=int, default=0, help="random start number")
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "report")
+    parser.add_argument("--frames", action=argparse.BooleanOptionalAction, default=True,
+                        help="also render the MuJoCo frame strip (needs an OpenGL context)")
     args = parser.parse_args(argv)
     env = make(args.task)
     name = args.config or env.config_names[env.config_ids[0]]
@@ -170,8 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     stem = args.out / f"{args.task}_{name}_{policy}"
     plot_selections(env, episode, config_id, f"{args.task} {name}, {policy}",
                     Path(f"{stem}_selections.png"))
-    render_frames(env, episode, config_id, Path(f"{stem}_frames.png"))
-    print(f"{stem}_selections.png, {stem}_frames.png: "
+    if args.frames:
+        render_frames(env, episode, config_id, Path(f"{stem}_frames.png"))
+    print(f"{stem}_selections.png{f', {stem}_frames.png' if args.frames else ''}: "
           f"{'solved' if np.asarray(episode['success']).max() > 0 else 'not solved'} "
           f"in {episode_end(episode)} steps")
     return 0

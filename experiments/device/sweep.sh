@@ -1,10 +1,22 @@
 #!/usr/bin/env bash
 # On an offline GPU machine: `make sweep` for TASK and the comma-separated METHODS (GPU
 # preset, 8 seeds), resuming from the records already committed under
-# experiments/results/TASK/gpu/, then copies every record of TASK and the log to $OUT.
+# experiments/results/TASK/gpu/; then, for each method trained here, the selection picture
+# of its seed 0 on the first train configuration. Packs every record of TASK, the log, the
+# pictures and each new run's results.json + seed-0 checkpoint into $OUT/sweep_TASK.tar.gz.
 # Usage: OBJCTRL_REVISION=<commit> bash experiments/device/sweep.sh blockfit 1-ctrlr,3-priority
 source "$(dirname "$0")/setup.sh"
 task=$1 methods=$2
 python3 -m experiments.sweep --task "$task" --methods "$methods" --preset gpu "${@:3}" 2>&1 \
-  | grep --line-buffered -v "import .*warp" | tee "$OUT/sweep_${task}.log"
-cp experiments/results/"$task"/gpu/*.json "$OUT/"
+  | grep --line-buffered -v "import .*warp" | tee "/tmp/sweep_${task}.log"
+pack=(experiments/results/"$task"/gpu "/tmp/sweep_${task}.log")
+for method in ${methods//,/ }; do
+  run=runs/sweep/$task/gpu/$method
+  [ -d "$run/checkpoints/seed_0" ] || continue
+  python3 -m experiments.rollout --task "$task" --run "$run" --no-frames --out /tmp/pictures \
+    2>&1 | grep -v "import .*warp"
+  pack+=("$run/results.json" "$run/checkpoints/seed_0")
+done
+[ -d /tmp/pictures ] && pack+=(/tmp/pictures)
+tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}" 2>&1 | grep -v "Removing leading"
+ls -la "$OUT"

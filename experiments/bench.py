@@ -160,7 +160,8 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     peer = train_brax_ppo(config)
     brax = {"env_steps_per_s": peer["env_steps_per_s"],
             "to_threshold": first_reaching(peer["train_curve"], threshold),
-            "final_success": peer["final_success"], "eval_curve": peer["eval_curve"]}
+            "final_success": peer["final_success"], "eval_curve": peer["eval_curve"],
+            "device_put_replicated_shim": peer["device_put_replicated_shim"]}
     return {"name": f"{task}-peer-ee-space", "batch": config.num_envs,
             "env_steps": int(steps[-1]), "threshold": threshold, "ours": ours, "brax": brax}
 
@@ -214,6 +215,8 @@ def main() -> None:
             print(f"blockfit EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
                   f"{peer['threshold']} train success at (env steps, s) {r['to_threshold']}, "
                   f"final success {r['final_success']:.3f}", flush=True)
+        if peer["brax"]["device_put_replicated_shim"]:
+            print("brax ran with the jax.device_put_replicated shim (experiments/brax_peer.py)")
     memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
     if memory is not None:
         print(f"peak device memory {memory / 2**30:.2f} GiB", flush=True)

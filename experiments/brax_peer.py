@@ -73,7 +73,8 @@ def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
 
-    if not hasattr(jax, "device_put_replicated"):
+    shim = not hasattr(jax, "device_put_replicated")
+    if shim:
         jax.device_put_replicated = replicate
     if config.method != "ee-space":
         raise ValueError(f"Brax's PPO acts in EE-Space only, not {config.method}")
@@ -113,4 +114,4 @@ def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128
     return {"name": f"{config.task}-brax-ppo-ee-space", "batch": config.num_envs,
             "env_steps_per_s": max(record["sps"]) if record["sps"] else float("nan"),
             "train_curve": record["train"], "eval_curve": record["eval"],
-            "final_success": record["eval"][-1][1]}
+            "final_success": record["eval"][-1][1], "device_put_replicated_shim": shim}

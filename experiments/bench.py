@@ -4,10 +4,10 @@ Per block task and batch size (up to 65536 envs on a GPU, to show where it satur
 the ceiling (raw batched `mjx.step` of the task's scene), the env (controller composition,
 impedance control and physics, random selections) as a ratio of that ceiling, and
 end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env alone at 4096 envs on a GPU
-(64 on CPU); compile times throughout, and the device's peak memory. On a GPU (or with
---peer), Brax's own PPO and ours train Block Fit EE-Space with the same sizes, side by
-side. Prints one line per measurement and writes them, with the device's name, to
-experiments/results/bench/<device>.json.
+(64 on CPU), with the share of its time spent acting (policy and env); compile times
+throughout, and the device's peak memory. On a GPU (or with --peer), Brax's own PPO and
+ours train Block Fit EE-Space with the same sizes, side by side. Prints one line per
+measurement and writes them, with the device's name, to experiments/results/bench/<device>.json.
 """
 
 from __future__ import annotations
@@ -120,6 +120,32 @@ def bench_train(task: str, method: str, num_envs: int, preset: str, updates: int
             "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
 
 
+def bench_rollout(task: str, method: str, num_envs: int, preset: str) -> dict:
+    """The acting half of a PPO update alone: `num_steps` policy steps (network, action
+    adapter, env) of `num_envs` envs with fresh parameters, as one scan: env steps/s. Set
+    beside `bench_train`, it splits PPO's time into acting and learning."""
+    from train.agent import Agent
+    from train.config import make_config
+    from train.envs import make_env
+    from train.ppo import init_stats, policy_step
+
+    config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32)
+    env = make_env(task)
+    agent = Agent(config, env)
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    params = agent.init(jax.random.PRNGKey(1), jax.tree.map(lambda x: x[0], states))
+    stats = init_stats(env.observation_size)
+
+    def rollout(states, key):
+        step = lambda s, k: (policy_step(agent, params, stats, s, k, False)[0], None)
+        return jax.lax.scan(step, states, jax.random.split(key, config.num_steps))[0]
+
+    compile_s, seconds = time_call(jax.jit(rollout), states, jax.random.PRNGKey(2), repeats=3)
+    return {"name": f"{task}-rollout-{method}", "batch": num_envs,
+            "compile_s": round(compile_s, 2),
+            "env_steps_per_s": num_envs * config.num_steps / seconds}
+
+
 def first_reaching(curve, threshold: float):
     """(env steps, seconds) of the first (env steps, success, seconds) point of `curve`
     with success >= threshold; None where it never gets there."""
@@ -202,11 +228,14 @@ def main() -> None:
                   f"{device.device_kind}", flush=True)
         for method in ("exp-single", "ee-space") if args.train else ():
             t = bench_train(task, method, train_batch, preset)
+            acting = bench_rollout(task, method, train_batch, preset)
             t["env_ratio"] = t["env_steps_per_s"] / env_rate[train_batch]
-            results.append(t)
+            t["acting_share"] = t["env_steps_per_s"] / acting["env_steps_per_s"]
+            results += [acting, t]
             print(f"{t['name']} x{train_batch}: {t['env_steps_per_s']:.3g} env steps/s = "
-                  f"{t['env_ratio']:.2f} of the env alone (compile {t['compile_s']} s)",
-                  flush=True)
+                  f"{t['env_ratio']:.2f} of the env alone; acting alone runs "
+                  f"{acting['env_steps_per_s']:.3g}, so acting takes {t['acting_share']:.0%} of "
+                  f"PPO's time (compile {t['compile_s']} s)", flush=True)
     if args.peer if args.peer is not None else device.platform == "gpu":
         peer = bench_peer("blockfit", preset, 1_000_000 if preset == "gpu" else 20_000)
         results.append(peer)

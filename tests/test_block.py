@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tasks import block, scripted
-from tasks.block_layouts import ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 
 GOAL_WALL = scripted.FIT_GOAL_WALL
 
@@ -169,6 +169,32 @@ def test_blockpush_runs_finite_with_appendix_rewards():
         assert np.all(np.isfinite(state.obs))
         prev = q
     assert env.num_controllers == 1 + 7 * env.num_walls + 1
+
+
+def test_push_walls_stop_the_pushed_block_and_the_robot_under_the_largest_delta():
+    """Block Push at its solver settings: the robot driven at D_x toward the vertical wall
+    (position along its normal) presses the pushed block into the wall; neither body goes
+    into the wall or into the other, and the robot stays pressed against the block (with
+    1 solver iteration it is thrown off). Layout 1: vertical wall at x = 0, facing +x."""
+    env = block.make("blockpush")
+    state = jax.jit(jax.vmap(env.reset_to))(jax.random.split(jax.random.PRNGKey(0), 1),
+                                            jnp.zeros(1, jnp.int32))
+    data = state.pipeline_state
+    poses = jnp.array([[0.55, 0.0, 0.0, 0.25, 0.0, 0.0]])  # robot, then pushed block
+    state = state.replace(pipeline_state=data.replace(qpos=poses, qvel=jnp.zeros_like(data.qvel)))
+    order = jnp.array([[env.controller_index("pos-normal", scripted.PUSH_VERTICAL_WALL), 0, 0]])
+    select = jax.jit(jax.vmap(env.step_selection))
+    qpos = []
+    for _ in range(8):
+        state = select(state, order)
+        qpos.append(np.asarray(state.pipeline_state.qpos[0]))
+    robot_x, pushed_x = np.array(qpos)[:, 0], np.array(qpos)[:, 3]
+    against_wall = WALL_HALF_THICKNESS + PUSHED_HALF_SIZE
+    assert abs(pushed_x[-1] - against_wall) < 0.01  # pushed all the way, 15 cm, to the wall
+    assert pushed_x.min() > against_wall - 0.02
+    touching = PUSHED_HALF_SIZE + ROBOT_HALF_SIZE
+    assert np.all(robot_x - pushed_x > touching - 0.02)
+    assert abs(robot_x[-1] - pushed_x[-1] - touching) < 0.02  # still pressing, not thrown off
 
 
 def test_bad_config_is_rejected_before_compiling():

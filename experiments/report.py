@@ -125,7 +125,7 @@ def plot_curves(task: str, methods: dict, path: Path) -> None:
 def runs_table(records: dict) -> list[str]:
     """Where each record came from: device, seeds, budget, speed, code revision."""
     lines = ["| Task | Method | Device | Seeds x envs | Env steps per seed | Train s | "
-             "Env steps/s | Revision |", "| --- |" * 8]
+             "Env steps/s | Revision |", "|" + " --- |" * 8]
     for task, methods in records.items():
         for method in (m for m in METHODS if m in methods):
             r, c = methods[method], methods[method]["config"]
@@ -135,7 +135,22 @@ def runs_table(records: dict) -> list[str]:
     return lines
 
 
-def render(records: dict, preset: str, out_dir: Path) -> str:
+def single_runs_table(results_dir: Path) -> list[str]:
+    """Markdown rows of the single runs outside the sweep (results_dir/train/*.json:
+    tuning runs with other sizes than the preset's), success per split."""
+    lines = ["| Run | Device | Seeds x envs | Env steps per seed | " + " | ".join(paper.SPLITS)
+             + " |", "|" + " --- |" * (4 + len(paper.SPLITS))]
+    for path in sorted((Path(results_dir) / "train").glob("*.json")):
+        r = json.loads(path.read_text())
+        c = r["config"]
+        cells = [f"{split_result(r, split)[0]:.3f} ({split_result(r, split)[1]:.3f})"
+                 for split in paper.SPLITS]
+        lines.append(f"| {path.stem} | {r['device']} | {c['seeds']} x {c['num_envs']} | "
+                     f"{r['env_steps_per_seed']:,} | " + " | ".join(cells) + " |")
+    return lines if len(lines) > 2 else []
+
+
+def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULTS_DIR) -> str:
     """The report's Markdown; writes each task's curves PNG into `out_dir`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = [f"# objctrl results beside the paper's (preset `{preset}`)", "",
@@ -155,6 +170,9 @@ def render(records: dict, preset: str, out_dir: Path) -> str:
         plot_curves(task, methods, out_dir / f"{task}_curves.png")
         lines += [f"![{task} training curves]({task}_curves.png)", ""]
     lines += ["## Runs", "", *runs_table(records), ""]
+    single = single_runs_table(results_dir)
+    if single:
+        lines += ["## Single runs outside the sweep (tuning)", "", *single, ""]
     return "\n".join(lines)
 
 
@@ -166,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=REPORT_DIR)
     args = parser.parse_args(argv)
     records = load_records(args.results, args.preset)
-    text = render(records, args.preset, args.out)
+    text = render(records, args.preset, args.out, args.results)
     (args.out / "report.md").write_text(text)
     count = sum(len(m) for m in records.values())
     print(f"{args.out / 'report.md'}: {count} records of preset {args.preset} "

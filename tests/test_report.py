@@ -36,8 +36,14 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
         path = results / "blockfit" / "gpu" / f"{method}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record("blockfit", method, splits)))
+    tuning = results / "train" / "blockpush_exp-multi_256envs.json"
+    tuning.parent.mkdir(parents=True)
+    tuning.write_text(json.dumps(record("blockpush", "exp-multi", {
+        "train": (0.079, 0.034), "test-small": (0.062, 0.053), "test-large": (0.016, 0.021)})))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "report.md").read_text()
+    assert "||" not in text  # every table row well formed
+    assert "| blockpush_exp-multi_256envs | cpu | 3 x 4 | 300 | 0.079 (0.034) |" in text
     rows = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in text.splitlines()
             if line.startswith("| Block Fit |")}
     large = rows[("Block Fit", "test-large")]

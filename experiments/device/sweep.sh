@@ -9,7 +9,8 @@ source "$(dirname "$0")/setup.sh"
 task=$1 methods=$2
 python3 -m experiments.sweep --task "$task" --methods "$methods" --preset gpu "${@:3}" 2>&1 \
   | grep --line-buffered -v "import .*warp" | tee "/tmp/sweep_${task}.log"
-pack=(experiments/results/"$task"/gpu "/tmp/sweep_${task}.log")
+pack=(experiments/results/"$task"/gpu)  # paths in this tree; then /tmp's, relative to /tmp
+extra=("sweep_${task}.log")
 for method in ${methods//,/ }; do
   run=runs/sweep/$task/gpu/$method
   [ -d "$run/checkpoints/seed_0" ] || continue
@@ -17,6 +18,6 @@ for method in ${methods//,/ }; do
     2>&1 | grep -v "import .*warp"
   pack+=("$run/results.json" "$run/checkpoints/seed_0")
 done
-[ -d /tmp/pictures ] && pack+=(/tmp/pictures)
-tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}" 2>&1 | grep -v "Removing leading"
+if [ -d /tmp/pictures ]; then extra+=(pictures); fi
+tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}" -C /tmp "${extra[@]}"
 ls -la "$OUT"

@@ -100,22 +100,28 @@ def bench_env(task: str, batch: int, repeats: int = 5) -> dict:
             "physics_steps_per_s": batch * physics_per_step / seconds}
 
 
+def time_train(config, env):
+    """(output, compile seconds, run seconds) of `config`'s whole training program."""
+    from train.run import compile_train
+
+    start = time.perf_counter()
+    compiled, keys, _ = compile_train(config, env)
+    compile_s = time.perf_counter() - start
+    start = time.perf_counter()
+    output = jax.block_until_ready(compiled(keys))
+    return output, compile_s, time.perf_counter() - start
+
+
 def bench_train(task: str, method: str, num_envs: int, preset: str, updates: int = 3) -> dict:
     """End-to-end PPO (rollout, GAE, 4 epochs, evaluation) of one seed with `num_envs` envs
     for `updates` updates: env steps/s, and the compile time of the whole program."""
     from train.config import make_config
     from train.envs import make_env
-    from train.run import compile_train
 
     sizes = make_config(task, method, preset)
     config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
                          total_env_steps=updates * num_envs * sizes.num_steps, eval_episodes=1)
-    start = time.perf_counter()
-    compiled, keys, _ = compile_train(config, make_env(task))
-    compile_s = time.perf_counter() - start
-    start = time.perf_counter()
-    jax.block_until_ready(compiled(keys))
-    seconds = time.perf_counter() - start
+    _, compile_s, seconds = time_train(config, make_env(task))
     return {"name": f"{task}-ppo-{method}", "batch": num_envs, "compile_s": round(compile_s, 2),
             "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
 
@@ -163,19 +169,14 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     from train.config import make_config
     from train.envs import make_env
     from train.ppo import evaluation_ids
-    from train.run import compile_train
 
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
     config = make_config(task, "ee-space", preset, seeds=1, total_env_steps=total_env_steps,
                          num_minibatches=minibatches)
     env = make_env(task)
-    start = time.perf_counter()
-    compiled, keys, _ = compile_train(config, env)
-    compile_s = time.perf_counter() - start
-    start = time.perf_counter()
-    output = jax.device_get(jax.block_until_ready(compiled(keys)))
-    seconds = time.perf_counter() - start
+    output, compile_s, seconds = time_train(config, env)
+    output = jax.device_get(output)
     steps = np.asarray(output.curves["env_steps"][0])
     ours_curve = list(zip(steps.tolist(), np.asarray(output.curves["success"][0]).tolist(),
                           (seconds * steps / steps[-1]).tolist()))

@@ -18,12 +18,12 @@ SCRIPT = """
 import json, jax, numpy as np
 from train.config import make_config
 from train.envs import make_env
-from train.run import compile_train
+from train.run import compile_train, train_mesh
 config = make_config("reach1d", "exp-single", "cpu", seeds=4, num_envs=8, num_steps=10,
                      num_minibatches=2, total_env_steps=400, eval_episodes=4)
 env, report = make_env("reach1d"), {}
 for name, devices in (("one", jax.devices()[:1]), ("four", jax.devices())):
-    compiled, keys, mesh = compile_train(config, env, None, devices)
+    compiled, keys, mesh = compile_train(config, env, None, train_mesh(config, devices))
     out = jax.device_get(compiled(keys))
     report[name] = {"devices": int(mesh.devices.size),
                     "curves": {k: np.asarray(v).tolist() for k, v in out.curves.items()},

@@ -64,13 +64,14 @@ def train_mesh(config: TrainConfig, devices=None) -> Mesh:
     return Mesh(np.array(devices[:seeds * envs]).reshape(seeds, envs), ("seeds", ENV_AXIS))
 
 
-def compile_train(config: TrainConfig, env, progress=None, devices=None):
-    """(compiled program, seed keys placed on the mesh, mesh). Each device runs
+def compile_train(config: TrainConfig, env, progress=None, mesh: Mesh | None = None):
+    """(compiled program, seed keys placed on the mesh, mesh), on `mesh` (default
+    `train_mesh(config)` over every visible device). Each device runs
     `jax.vmap(train)` over its own seeds (`shard_map` over `train_mesh`), or over its share
     of their envs. Seeds are independent, so with whole seeds per device the program has
     no communication and a seed's curves and success are those of a one-device run (its
     parameters to float rounding: tests/test_devices.py)."""
-    mesh = train_mesh(config, devices)
+    mesh = train_mesh(config) if mesh is None else mesh
     seeds = PartitionSpec("seeds")
     train = make_train(config, env, progress, env_shards=mesh.shape[ENV_AXIS])
     program = jax.jit(jax.shard_map(jax.vmap(train), mesh=mesh, in_specs=seeds,
@@ -108,7 +109,7 @@ def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size)
     start = time.perf_counter()
-    compiled, keys, mesh = compile_train(config, env, progress)
+    compiled, keys, _ = compile_train(config, env, progress, mesh)
     compile_s = time.perf_counter() - start
     progress.started()
     start = time.perf_counter()

@@ -1,6 +1,7 @@
 """`make bench`: measured throughput of objctrl's programs on this machine's device.
 
-Per block task and batch size (up to 65536 envs on a GPU, to show where it saturates):
+Per block task, MJX implementation (JAX, and Warp where an NVIDIA GPU and warp-lang are
+present: `tasks.physics`) and batch size (up to 65536 envs on a GPU, to show where it saturates):
 the ceiling (raw batched `mjx.step` of the task's scene), the env (controller composition,
 impedance control and physics, random selections) as a ratio of that ceiling, and
 end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env alone at 4096 envs on a GPU
@@ -23,6 +24,7 @@ import numpy as np
 
 import objctrl
 from objctrl.compose import compose
+from tasks import physics
 
 RESULTS = Path(__file__).parent / "results" / "bench"
 
@@ -60,14 +62,14 @@ def reset_batch(env, batch: int):
     return states, time.perf_counter() - start
 
 
-def bench_ceiling(task: str, batch: int, repeats: int = 5) -> dict:
-    """Raw batched `mjx.step` of the task's scene (each env's walls placed, random forces
-    on the robot's joints), as many physics steps as one env step: physics steps/s, the
-    ceiling for `bench_env`."""
+def bench_ceiling(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
+    """Raw batched `mjx.step` of the task's scene under MJX implementation `impl` (each
+    env's walls placed, random forces on the robot's joints), as many physics steps as one
+    env step: physics steps/s, the ceiling for `bench_env`."""
     from mujoco import mjx
     from tasks import block
 
-    env = block.make(task)
+    env = block.make(task, impl=impl, worlds=batch)
     states, _ = reset_batch(env, batch)
     physics_per_step = env.config.control_steps * env.config.substeps
     forces = jax.random.uniform(jax.random.PRNGKey(1), (batch, 3), minval=-100, maxval=100)
@@ -80,21 +82,24 @@ def bench_ceiling(task: str, batch: int, repeats: int = 5) -> dict:
     step = jax.jit(jax.vmap(physics))
     compile_s, seconds = time_call(step, states.info["config"], states.pipeline_state, forces,
                                    repeats=repeats)
-    return {"name": f"{task}-ceiling", "batch": batch, "compile_s": round(compile_s, 2),
+    return {"name": f"{task}-ceiling", "impl": impl, "batch": batch,
+            "compile_s": round(compile_s, 2),
             "physics_steps_per_s": batch * physics_per_step / seconds}
 
 
-def bench_env(task: str, batch: int, repeats: int = 5) -> dict:
-    """Batched `step_selection` with random selections: policy and physics steps/s."""
+def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
+    """Batched `step_selection` with random selections under MJX implementation `impl`:
+    policy and physics steps/s."""
     from tasks import block
 
-    env = block.make(task)
+    env = block.make(task, impl=impl, worlds=batch)
     state, reset_compile_s = reset_batch(env, batch)
     step = jax.jit(jax.vmap(env.step_selection))
     orders = jax.random.randint(jax.random.PRNGKey(1), (batch, 3), 0, env.num_controllers)
     step_compile_s, seconds = time_call(step, state, orders, repeats=repeats)
     physics_per_step = env.config.control_steps * env.config.substeps
-    return {"name": f"{task}-env", "batch": batch, "reset_compile_s": round(reset_compile_s, 2),
+    return {"name": f"{task}-env", "impl": impl, "batch": batch,
+            "reset_compile_s": round(reset_compile_s, 2),
             "step_compile_s": round(step_compile_s, 2),
             "env_steps_per_s": batch / seconds,
             "physics_steps_per_s": batch * physics_per_step / seconds}
@@ -112,31 +117,35 @@ def time_train(config, env):
     return output, compile_s, time.perf_counter() - start
 
 
-def bench_train(task: str, method: str, num_envs: int, preset: str, updates: int = 3) -> dict:
+def bench_train(task: str, method: str, num_envs: int, preset: str, impl: str,
+                updates: int = 3) -> dict:
     """End-to-end PPO (rollout, GAE, 4 epochs, evaluation) of one seed with `num_envs` envs
     for `updates` updates: env steps/s, and the compile time of the whole program."""
     from train.config import make_config
-    from train.envs import make_env
+    from train.envs import make_train_env
 
     sizes = make_config(task, method, preset)
     config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
-                         total_env_steps=updates * num_envs * sizes.num_steps, eval_episodes=1)
-    _, compile_s, seconds = time_train(config, make_env(task))
-    return {"name": f"{task}-ppo-{method}", "batch": num_envs, "compile_s": round(compile_s, 2),
+                         total_env_steps=updates * num_envs * sizes.num_steps, eval_episodes=1,
+                         impl=impl)
+    _, compile_s, seconds = time_train(config, make_train_env(config))
+    return {"name": f"{task}-ppo-{method}", "impl": impl, "batch": num_envs,
+            "compile_s": round(compile_s, 2),
             "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
 
 
-def bench_rollout(task: str, method: str, num_envs: int, preset: str) -> dict:
+def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str) -> dict:
     """The acting half of a PPO update alone: `num_steps` policy steps (network, action
     adapter, env) of `num_envs` envs with fresh parameters, as one scan: env steps/s. Set
     beside `bench_train`, it splits PPO's time into acting and learning."""
     from train.agent import Agent
     from train.config import make_config
-    from train.envs import make_env
+    from train.envs import make_train_env
     from train.ppo import init_stats, policy_step
 
-    config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32)
-    env = make_env(task)
+    config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
+                         impl=impl)
+    env = make_train_env(config)
     agent = Agent(config, env)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
     params = agent.init(jax.random.PRNGKey(1), jax.tree.map(lambda x: x[0], states))
@@ -147,7 +156,7 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str) -> dict:
         return jax.lax.scan(step, states, jax.random.split(key, config.num_steps))[0]
 
     compile_s, seconds = time_call(jax.jit(rollout), states, jax.random.PRNGKey(2), repeats=3)
-    return {"name": f"{task}-rollout-{method}", "batch": num_envs,
+    return {"name": f"{task}-rollout-{method}", "impl": impl, "batch": num_envs,
             "compile_s": round(compile_s, 2),
             "env_steps_per_s": num_envs * config.num_steps / seconds}
 
@@ -167,14 +176,14 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     its evaluations out."""
     from experiments.brax_peer import train_brax_ppo
     from train.config import make_config
-    from train.envs import make_env
+    from train.envs import make_train_env
     from train.ppo import evaluation_ids
 
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
     config = make_config(task, "ee-space", preset, seeds=1, total_env_steps=total_env_steps,
                          num_minibatches=minibatches)
-    env = make_env(task)
+    env = make_train_env(config)
     output, compile_s, seconds = time_train(config, env)
     output = jax.device_get(output)
     steps = np.asarray(output.curves["env_steps"][0])
@@ -189,7 +198,7 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
             "to_threshold": first_reaching(peer["train_curve"], threshold),
             "final_success": peer["final_success"], "eval_curve": peer["eval_curve"],
             "device_put_replicated_shim": peer["device_put_replicated_shim"]}
-    return {"name": f"{task}-peer-ee-space", "batch": config.num_envs,
+    return {"name": f"{task}-peer-ee-space", "impl": config.impl, "batch": config.num_envs,
             "env_steps": int(steps[-1]), "threshold": threshold, "ours": ours, "brax": brax}
 
 
@@ -204,9 +213,22 @@ def main() -> None:
                         help="end-to-end PPO at the second batch size")
     parser.add_argument("--peer", action=argparse.BooleanOptionalAction, default=None,
                         help="train Brax's PPO beside ours on Block Fit (default: on a GPU)")
+    parser.add_argument("--impls", nargs="*", choices=physics.IMPLS,
+                        help="MJX implementations, side by side (default: jax, and warp "
+                             "where it is the default: an NVIDIA GPU with warp-lang)")
     args = parser.parse_args()
+    impls = args.impls or sorted({"jax", physics.default_impl()})
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / f"{device.device_kind.replace(' ', '_')}.json"
+
+    def save(results: list) -> None:
+        """Rewrite the JSON after every measurement, so a cut-off bench keeps what it had."""
+        memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
+        path.write_text(json.dumps({"device": device.device_kind, "platform": device.platform,
+                                    "peak_bytes_in_use": memory, "results": results}, indent=1))
+
     batches = args.batches or ((1024, 4096, 16384, 65536) if device.platform == "gpu"
                                else (1, 64, 1024))
     preset = "gpu" if device.platform == "gpu" else "cpu"
@@ -215,25 +237,27 @@ def main() -> None:
           f"({results[0]['batch']} banks x {results[0]['controllers']} controllers, "
           f"compile {results[0]['compile_s']} s) on {device.device_kind}")
     train_batch = batches[min(1, len(batches) - 1)]  # 4096 on a GPU: the PPO-vs-env target
-    for task in args.tasks:
+    for task, impl in ((task, impl) for task in args.tasks for impl in impls):
         env_rate = {}
         for batch in batches:
-            ceiling, r = bench_ceiling(task, batch), bench_env(task, batch)
+            ceiling, r = bench_ceiling(task, batch, impl), bench_env(task, batch, impl)
             env_rate[batch] = r["env_steps_per_s"]
             r["ceiling_ratio"] = r["physics_steps_per_s"] / ceiling["physics_steps_per_s"]
             results += [ceiling, r]
-            print(f"{r['name']} x{batch}: {r['env_steps_per_s']:.3g} env steps/s, "
+            save(results)
+            print(f"{r['name']} impl={impl} x{batch}: {r['env_steps_per_s']:.3g} env steps/s, "
                   f"{r['physics_steps_per_s']:.3g} physics steps/s = {r['ceiling_ratio']:.2f} "
                   f"of raw mjx.step's {ceiling['physics_steps_per_s']:.3g} (compile reset "
                   f"{r['reset_compile_s']} s, step {r['step_compile_s']} s) on "
                   f"{device.device_kind}", flush=True)
         for method in ("exp-single", "ee-space") if args.train else ():
-            t = bench_train(task, method, train_batch, preset)
-            acting = bench_rollout(task, method, train_batch, preset)
+            t = bench_train(task, method, train_batch, preset, impl)
+            acting = bench_rollout(task, method, train_batch, preset, impl)
             t["env_ratio"] = t["env_steps_per_s"] / env_rate[train_batch]
             t["acting_share"] = t["env_steps_per_s"] / acting["env_steps_per_s"]
             results += [acting, t]
-            print(f"{t['name']} x{train_batch}: {t['env_steps_per_s']:.3g} env steps/s = "
+            save(results)
+            print(f"{t['name']} impl={impl} x{train_batch}: {t['env_steps_per_s']:.3g} env steps/s = "
                   f"{t['env_ratio']:.2f} of the env alone; acting alone runs "
                   f"{acting['env_steps_per_s']:.3g}, so acting takes {t['acting_share']:.0%} of "
                   f"PPO's time (compile {t['compile_s']} s)", flush=True)
@@ -247,14 +271,10 @@ def main() -> None:
                   f"final success {r['final_success']:.3f}", flush=True)
         if peer["brax"]["device_put_replicated_shim"]:
             print("brax ran with the jax.device_put_replicated shim (experiments/brax_peer.py)")
+    save(results)
     memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
     if memory is not None:
         print(f"peak device memory {memory / 2**30:.2f} GiB", flush=True)
-    args.out.mkdir(parents=True, exist_ok=True)
-    name = device.device_kind.replace(" ", "_")
-    (args.out / f"{name}.json").write_text(json.dumps(
-        {"device": device.device_kind, "platform": device.platform,
-         "peak_bytes_in_use": memory, "results": results}, indent=1))
 
 
 if __name__ == "__main__":

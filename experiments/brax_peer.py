@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from brax.envs.base import State, Wrapper
 
 from train.config import TrainConfig
-from train.envs import make_env
+from train.envs import make_train_env
 
 
 def replicate(value, devices):
@@ -81,7 +81,7 @@ def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128
     if config.num_envs % config.num_minibatches:
         raise ValueError(f"Brax's minibatches are whole env sequences: num_minibatches="
                          f"{config.num_minibatches} must divide num_envs={config.num_envs}")
-    env = make_env(config.task)
+    env = make_train_env(config)
     record = {"train": [], "eval": [], "sps": []}
     start = time.perf_counter()
     network = functools.partial(ppo_networks.make_ppo_networks,

@@ -34,7 +34,7 @@ from mujoco import mjx
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
 from objctrl.compose import compose, init_carry
-from tasks import block_layouts
+from tasks import block_layouts, physics
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 
 FIT_CONTROLLERS = ("pos-normal", "pos-error", "force-normal", "rot-x-normal", "rot-y-normal")
@@ -85,6 +85,7 @@ class BlockConfig:
     success_angle_deg: float = 5.0
     success_bonus: float = 1000.0
     alive_penalty: float = 0.1
+    contacts_per_world: int = 24  # Warp's contact room per env: 8 per touching box pair
 
     def __post_init__(self):
         if self.task not in ("blockfit", "blockpush"):
@@ -94,7 +95,7 @@ class BlockConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("substeps", "control_steps", "episode_length", "solver_iterations",
-                     "solver_ls_iterations"):
+                     "solver_ls_iterations", "contacts_per_world"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
 
@@ -106,7 +107,8 @@ def blockfit_config(**overrides) -> BlockConfig:
 def blockpush_config(**overrides) -> BlockConfig:
     """Block Push: Table 3's D_x = 0.5, D_f = 0.1, D_R = 120 deg; appendix B.2 rewards."""
     defaults = dict(task="blockpush", episode_length=60, position_cap=0.5, force_cap=0.1,
-                    rotation_cap_deg=120.0, success_distance=0.05, success_bonus=200.0)
+                    rotation_cap_deg=120.0, success_distance=0.05, success_bonus=200.0,
+                    contacts_per_world=48)
     return BlockConfig(**{**defaults, **overrides})
 
 
@@ -161,15 +163,20 @@ class BlockEnv(Env):
     scaled by D_x and D_R. `step_selection(state, order)` runs the controllers `order`
     (3 bank indices, highest priority first). The bank's index layout is
     `controller_names`: index 0 is the null controller, then one block of W per kind.
+
+    `impl` picks MJX's physics implementation (`tasks.physics`); under "warp", `worlds` is
+    the most envs any one program steps together, which sizes Warp's contact room.
     """
 
-    def __init__(self, config: BlockConfig):
+    def __init__(self, config: BlockConfig, impl: str = "jax", worlds: int = 1):
         self.config = config
+        self.impl = impl
         self.layouts = block_layouts.load(config.task)  # every split: one program serves all
         self.config_ids = self.split_ids(config.split)
         self.num_walls = self.layouts.walls
         self._mj_model = mujoco.MjModel.from_xml_string(scene_xml(config, self.num_walls))
-        self._mjx_model = mjx.put_model(self._mj_model)
+        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, worlds,
+                                                          config.contacts_per_world)
         self._robot_dofs = slice(0, 3)
         self._pushed = config.task == "blockpush"
         kinds = PUSH_CONTROLLERS if self._pushed else FIT_CONTROLLERS
@@ -233,8 +240,8 @@ class BlockEnv(Env):
         if self._pushed:
             qpos = jnp.concatenate([robot, self._sample_pose(
                 pushed_key, self.layouts.pushed_start, config_id, angle)])
-        data = mjx.make_data(self._mjx_model).replace(qpos=qpos)
-        data = mjx.forward(self.model_for(config_id), data)
+        data = mjx.forward(self.model_for(config_id), self._place_walls(
+            self._initial_data.replace(qpos=qpos), config_id))
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
                 "carry": init_carry(), "truncation": jnp.float32(0.0)}
         state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
@@ -327,6 +334,14 @@ class BlockEnv(Env):
         return m.replace(**{field: getattr(m, field).at[w].set(self._walls[key][config_id])
                             for field, key in WALL_GEOM_FIELDS.items()})
 
+    def _place_walls(self, data: mjx.Data, config_id: jax.Array) -> mjx.Data:
+        """`data` with configuration `config_id`'s wall poses. MJX's JAX implementation
+        recomputes every geom's pose from the model (`model_for`) at each step; MuJoCo Warp
+        keeps the poses of the world body's (static) geoms from the data it was given."""
+        w = slice(0, self.num_walls)
+        return data.replace(geom_xpos=data.geom_xpos.at[w].set(self._walls["mid"][config_id]),
+                            geom_xmat=data.geom_xmat.at[w].set(self._walls["xmat"][config_id]))
+
     def mj_model_for(self, config_id: int) -> mujoco.MjModel:
         """A MuJoCo (not MJX) model with configuration `config_id`'s walls, for rendering."""
         model, w = copy.deepcopy(self._mj_model), slice(0, self.num_walls)
@@ -346,7 +361,9 @@ class BlockEnv(Env):
         to_jnp = lambda a: jnp.asarray(a, jnp.float32)
         return {"mid": to_jnp(z(mid)), "direction": to_jnp(z(direction)),
                 "normal": to_jnp(z(normal)), "corner": to_jnp(z(corners[:, :-1])),
-                "quat": to_jnp(quat), "size": to_jnp(size),
+                "quat": to_jnp(quat), "xmat": to_jnp(jax.vmap(jax.vmap(
+                    geometry.planar_rotation))(jnp.asarray(yaw))),
+                "size": to_jnp(size),
                 "rbound": to_jnp(np.linalg.norm(size, axis=-1))}
 
     def _sample_pose(self, rng, boxes, config_id, angle):
@@ -414,7 +431,7 @@ class BlockEnv(Env):
             extra = {}
         return {"goal_distance": distance, "goal_angle": angle,
                 "success": success.astype(jnp.float32), "fell": fell.astype(jnp.float32),
-                **extra}
+                "overflow": physics.overflowed(data, self.impl), **extra}
 
     def _observe(self, state: State) -> jax.Array:
         """Appendix B: robot pose, contact force on it, wall corners and centres (and the
@@ -430,9 +447,11 @@ class BlockEnv(Env):
         return jnp.concatenate(parts)
 
 
-def make(task: str, split: str = "train", **overrides) -> BlockEnv:
-    """The block env of `task` ("blockfit" or "blockpush") on `split`."""
+def make(task: str, split: str = "train", impl: str = "jax", worlds: int = 1,
+         **overrides) -> BlockEnv:
+    """The block env of `task` ("blockfit" or "blockpush") on `split`, its physics under
+    MJX implementation `impl` for batches of up to `worlds` envs."""
     configs = {"blockfit": blockfit_config, "blockpush": blockpush_config}
     if task not in configs:
         raise ValueError(f"unknown block task {task!r}; expected one of {sorted(configs)}")
-    return BlockEnv(configs[task](split=split, **overrides))
+    return BlockEnv(configs[task](split=split, **overrides), impl, worlds)

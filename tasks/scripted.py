@@ -1,7 +1,8 @@
 """Hand-written controller-selection policies: a fixed rule per phase, no learning.
 
 They prove each block task solvable with its own controllers (paper appendix A.1), and
-`python -m tasks.scripted --task blockfit` prints their success per configuration.
+`python -m tasks.scripted --task blockfit [--impls jax warp]` prints their success per
+configuration (under each MJX implementation, on the same starts).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import argparse
 import jax
 import jax.numpy as jnp
 
+from tasks import physics
 from tasks.block import BlockEnv, square_angle_error
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 
@@ -94,7 +96,8 @@ POLICIES = {"blockfit": fit_policy, "blockpush": push_policy}
 
 
 def rollout_success(env: BlockEnv, policy, keys: jax.Array, config_ids: jax.Array):
-    """Whether each episode (one per key and configuration id) ends in success."""
+    """(whether each episode, one per key and configuration id, ends in success, whether it
+    ran out of the physics' contact room: `tasks.physics`)."""
 
     def episode(key, config_id):
         state = env.reset_to(key, config_id)
@@ -106,38 +109,62 @@ def rollout_success(env: BlockEnv, policy, keys: jax.Array, config_ids: jax.Arra
             alive = alive & (state.done == 0)
             return (state, alive, solved), None
 
-        (_, _, solved), _ = jax.lax.scan(step, (state, jnp.bool_(True), jnp.bool_(False)),
-                                         None, length=env.config.episode_length)
-        return solved
+        (state, _, solved), _ = jax.lax.scan(step, (state, jnp.bool_(True), jnp.bool_(False)),
+                                             None, length=env.config.episode_length)
+        return solved, state.metrics["overflow"]
 
     return jax.vmap(episode)(keys, config_ids)
 
 
-def success_per_config(env: BlockEnv, starts: int, seed: int = 0):
-    """Success rate of the task's scripted policy on each configuration of `env`'s split."""
+def success_per_config(env: BlockEnv, starts: int, seed: int = 0) -> dict[str, float]:
+    """Success rate of the task's scripted policy on each configuration of `env`'s split;
+    an episode that ran out of contact room raises instead of counting."""
     ids = env.config_ids
     n = len(ids)
     config_ids = jnp.repeat(jnp.asarray(ids), starts)
     keys = jax.random.split(jax.random.PRNGKey(seed), n * starts)
-    solved = jax.jit(lambda k, c: rollout_success(env, POLICIES[env.config.task], k, c))(
-        keys, config_ids)
+    solved, overflowed = jax.jit(
+        lambda k, c: rollout_success(env, POLICIES[env.config.task], k, c))(keys, config_ids)
+    if jnp.any(overflowed > 0):
+        raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact room "
+                           f"under impl={env.impl}; raise contacts_per_world")
     names = [env.layouts.names[i] for i in ids]
     return dict(zip(names, jnp.reshape(solved, (n, starts)).mean(1).tolist()))
 
 
 def main() -> None:
+    import json
+    from pathlib import Path
+
     import objctrl
     from tasks import block
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--task", choices=sorted(POLICIES), default="blockfit")
     parser.add_argument("--split", default="train")
-    parser.add_argument("--starts", type=int, default=64)
+    parser.add_argument("--starts", type=int, default=64, help="starts per configuration")
+    parser.add_argument("--impls", nargs="+", default=["jax"], choices=physics.IMPLS,
+                        help="MJX implementations to compare, each on the same starts")
+    parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
-    env = block.make(args.task, args.split)
-    for name, rate in success_per_config(env, args.starts).items():
-        print(f"{args.task} {args.split} config {name}: scripted success {rate:.3f}")
+    rates, jax_env = {}, block.make(args.task, args.split)
+    worlds = len(jax_env.config_ids) * args.starts
+    for impl in args.impls:
+        env = jax_env if impl == "jax" else block.make(args.task, args.split, impl, worlds)
+        rates[impl] = success_per_config(env, args.starts)
+        for name, rate in rates[impl].items():
+            print(f"{args.task} {args.split} config {name} impl={impl}: scripted success "
+                  f"{rate:.3f}", flush=True)
+        print(f"{args.task} {args.split} impl={impl}: mean scripted success "
+              f"{sum(rates[impl].values()) / len(rates[impl]):.3f} over {args.starts} starts "
+              f"per configuration", flush=True)
+    if args.out:
+        device = jax.devices()[0]
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"task": args.task, "split": args.split,
+                                        "starts": args.starts, "device": device.device_kind,
+                                        "success": rates}, indent=1))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from tasks import block, scripted
+from tasks import block, physics, scripted
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 
 GOAL_WALL = scripted.FIT_GOAL_WALL
@@ -204,3 +204,37 @@ def test_bad_config_is_rejected_before_compiling():
         block.make("blockfit", split="validation")
     with pytest.raises(ValueError, match="unknown block task"):
         block.make("blockjump")
+
+
+def test_impl_warp_needs_warp_lang():
+    if physics.warp_installed():
+        pytest.skip("warp-lang is installed here")
+    with pytest.raises(ValueError, match="needs warp-lang"):
+        block.make("blockfit", impl="warp")
+    with pytest.raises(ValueError, match="impl must be one of"):
+        block.make("blockfit", impl="cuda")
+
+
+def test_warp_steps_the_same_walls_as_jax_and_reports_overflow(fit):
+    """The optional Warp physics (pip install '.[warp]') on a rotated layout: the same
+    start reaches the same poses under both implementations (Warp keeps static geoms'
+    poses from the data, so each configuration's walls must be placed there), and a world
+    with room for one contact overflows, which the metrics report."""
+    pytest.importorskip("warp")
+    rotated = int(np.flatnonzero(np.asarray(fit.layouts.rotation) != 0)[0])
+    key = jax.random.PRNGKey(3)
+
+    def into_goal_wall(env):
+        state = env.reset_to(key, rotated)
+        for _ in range(4):
+            state = env.step_selection(state, scripted.fit_policy(env, state))
+        return state
+
+    want = jax.jit(lambda: into_goal_wall(fit))()
+    assert np.abs(np.asarray(want.pipeline_state.qfrc_constraint)).max() > 1.0  # in contact
+    warp = block.make("blockfit", impl="warp")
+    got = jax.jit(lambda: into_goal_wall(warp))()
+    np.testing.assert_allclose(got.pipeline_state.qpos, want.pipeline_state.qpos, atol=2e-3)
+    assert float(got.metrics["overflow"]) == 0.0
+    cramped = block.make("blockfit", impl="warp", contacts_per_world=1)
+    assert float(jax.jit(lambda: into_goal_wall(cramped))().metrics["overflow"]) == 1.0

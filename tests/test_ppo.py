@@ -60,12 +60,22 @@ def test_ppo_objective_matches_numpy_transcription():
     np.testing.assert_allclose(loss, expected, rtol=1e-5)
     np.testing.assert_allclose(aux["value_loss"], value_loss, rtol=1e-5)
     np.testing.assert_allclose(aux["clip_fraction"], np.mean(np.abs(ratio - 1) > clip))
+    _, unclipped = ppo.ppo_objective(*map(jnp.asarray, (log_prob, entropy, value, old_log_prob,
+                                                        old_value, advantages, returns)),
+                                     clip, 0.5, 0.01, clip_value=False)
+    np.testing.assert_allclose(unclipped["value_loss"], 0.5 * np.mean((value - returns) ** 2),
+                               rtol=1e-5)
+    assert unclipped["value_loss"] < value_loss
 
 
-def test_clip_range_decays_per_epoch_to_its_floor():
-    config = make_config("reach1d", "ee-space", "cpu")
-    np.testing.assert_allclose([ppo.clip_range(config, e) for e in (0, 1, 10, 500)],
+def test_clip_range_decays_per_epoch_or_per_update_to_its_floor():
+    per_epoch = make_config("reach1d", "ee-space", "cpu", clip_decay_every="epoch")
+    per_update = make_config("reach1d", "ee-space", "cpu", clip_decay_every="update")
+    steps = ((0, 0), (0, 1), (2, 2), (200, 0))  # (update, epoch); 4 epochs per update
+    np.testing.assert_allclose([ppo.clip_range(per_epoch, u, e) for u, e in steps],
                                [0.2, 0.2 * 0.99, 0.2 * 0.99**10, 0.04], rtol=1e-6)
+    np.testing.assert_allclose([ppo.clip_range(per_update, u, e) for u, e in steps],
+                               [0.2, 0.2, 0.2 * 0.99**2, 0.04], rtol=1e-6)
 
 
 def test_running_stats_match_the_whole_data():
@@ -101,6 +111,8 @@ def test_bad_config_is_a_one_line_error_before_compiling(capsys):
         make_config("blockfit", "exp-single", "cpu", {"num_minibatches": "7"})
     with pytest.raises(ConfigError, match="not a valid int"):
         make_config("blockfit", "exp-single", "cpu", {"num_envs": "many"})
+    with pytest.raises(ConfigError, match="clip_decay_every must be one of"):
+        make_config("blockfit", "exp-single", "cpu", {"clip_decay_every": "minibatch"})
     assert cli(["--task", "hexagon", "--method", "exp-single", "--preset", "cpu"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown task") and "\n" not in err
@@ -127,8 +139,9 @@ def test_cli_writes_a_run_that_loads_back(tmp_path):
     assert len(record["curves"]["success"]) == 2 and record["env_steps_per_s"] > 0
     assert any((tmp_path / "tensorboard" / "seed_1").iterdir())
     agent, params, stats = load_policy(tmp_path, seed=1)
-    success = ppo.evaluate(agent, params, stats, jax.random.PRNGKey(0), episodes=4)
+    success, overflowed = ppo.evaluate(agent, params, stats, jax.random.PRNGKey(0), episodes=4)
     assert success.shape == (3,) and np.all((success >= 0) & (success <= 1))
+    assert overflowed == 0
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,15 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from tasks import physics
+
 TASKS = ("blockfit", "blockpush", "reach1d")
 METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi",
            "exp-features")
 EXPANDED_METHODS = ("exp-single", "exp-multi", "exp-features")
 REPEAT_RULES = ("mask", "penalty")
+CLIP_DECAY_STEPS = ("epoch", "update")  # what "every epoch" of appendix C.1 counts
+VALUE_CLIPS = ("policy", "off")
 
 # Table 5 columns that differ between tasks: num steps, value coefficient, minibatches.
 PAPER_PPO = {
@@ -49,7 +53,14 @@ class TrainConfig:
     `num_steps` counts environment steps per env per update (the paper's "num steps"); an
     Expanded-MDP method asks its policy N_c = 3 times per environment step, so its batch
     holds 3 x num_envs x num_steps transitions. The clip range decays by `clip_decay`
-    after every epoch, down to `clip_min` (appendix C.1).
+    "after every epoch", down to `clip_min` (appendix C.1): `clip_decay_every` says whether
+    that epoch is one pass over the batch ("epoch", the literal reading: 4 decays per
+    update) or one rollout-and-train update ("update": stable-baselines' PPO2, the paper's
+    implementation, evaluates its clip schedule once per update). `value_clip` "policy"
+    clips the value around its rollout estimate with the policy's clip range (PPO2's
+    default), "off" leaves the value loss unclipped. `impl` is the MJX physics
+    implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
+    and warp-lang are present.
     """
 
     task: str = "blockfit"
@@ -70,10 +81,13 @@ class TrainConfig:
     clip: float = 0.2
     clip_decay: float = 0.99
     clip_min: float = 0.04
+    clip_decay_every: str = "epoch"
+    value_clip: str = "policy"
     hidden: int = 256  # two hidden layers of this width, policy and value (appendix C.2)
     repeats: str = "mask"  # "mask" repeats out, or "penalty" (the original's -0.1)
     repeat_penalty: float = 0.1
     eval_episodes: int = 16  # per configuration, deterministic policy
+    impl: str = "jax"
     progress_lines: int = 10  # progress printed this many times over the run
 
     def __post_init__(self):
@@ -82,8 +96,14 @@ class TrainConfig:
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; expected one of "
                               f"{', '.join(METHODS)}")
-        if self.repeats not in REPEAT_RULES:
-            raise ConfigError(f"repeats must be one of {REPEAT_RULES}, got {self.repeats!r}")
+        for name, allowed in (("repeats", REPEAT_RULES), ("clip_decay_every", CLIP_DECAY_STEPS),
+                              ("value_clip", VALUE_CLIPS)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        try:
+            physics.check_impl(self.impl)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
         for name in ("seeds", "num_envs", "num_steps", "total_env_steps", "num_minibatches",
                      "update_epochs", "hidden", "eval_episodes", "progress_lines"):
             if getattr(self, name) < 1:
@@ -141,7 +161,7 @@ def make_config(task: str, method: str, preset: str | None = None,
         raise ConfigError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
     fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
     sizes = {**PRESETS.get(preset, {}), **(GPU_TASK_SIZES[task] if preset == "gpu" else {})}
-    merged = {**PAPER_PPO[task], **sizes, **values}
+    merged = {**PAPER_PPO[task], **sizes, "impl": physics.default_impl(), **values}
     for key, text in (overrides or {}).items():
         if key not in fields or key in ("task", "method"):
             raise ConfigError(f"unknown key {key!r}; settable keys: "

@@ -94,18 +94,23 @@ def generalized_advantages(rewards, values, dones, last_value, gamma: float, lam
 
 
 def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages, returns,
-                  clip, vf_coef: float, ent_coef: float, env_axis: str | None = None):
-    """Clipped surrogate + clipped value loss - entropy bonus, as stable-baselines' PPO2
-    (the paper's implementation): advantages normalised per minibatch (over every env
-    shard's part of it), the value clipped around its rollout estimate with the same range."""
+                  clip, vf_coef: float, ent_coef: float, env_axis: str | None = None,
+                  clip_value: bool = True):
+    """Clipped surrogate + value loss - entropy bonus, as stable-baselines' PPO2 (the
+    paper's implementation): advantages normalised per minibatch (over every env shard's
+    part of it); with `clip_value`, the value clipped around its rollout estimate with the
+    same range (PPO2's default), else its plain squared error."""
     mean = across_envs(jax.lax.pmean, advantages.mean(), env_axis)
     std = jnp.sqrt(across_envs(jax.lax.pmean, jnp.mean((advantages - mean) ** 2), env_axis))
     advantages = (advantages - mean) / (std + 1e-8)
     ratio = jnp.exp(log_prob - old_log_prob)
     policy_loss = -jnp.mean(jnp.minimum(ratio * advantages,
                                         jnp.clip(ratio, 1 - clip, 1 + clip) * advantages))
-    value_clipped = old_value + jnp.clip(value - old_value, -clip, clip)
-    value_loss = 0.5 * jnp.mean(jnp.maximum((value - returns) ** 2, (value_clipped - returns) ** 2))
+    value_error = (value - returns) ** 2
+    if clip_value:
+        value_clipped = old_value + jnp.clip(value - old_value, -clip, clip)
+        value_error = jnp.maximum(value_error, (value_clipped - returns) ** 2)
+    value_loss = 0.5 * jnp.mean(value_error)
     entropy = jnp.mean(entropy)
     loss = policy_loss + vf_coef * value_loss - ent_coef * entropy
     return loss, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
@@ -113,9 +118,12 @@ def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages,
                   "clip_fraction": jnp.mean(jnp.abs(ratio - 1) > clip)}
 
 
-def clip_range(config: TrainConfig, epochs_done) -> jax.Array:
-    """Appendix C.1: the clip range decays by `clip_decay` after every epoch, to `clip_min`."""
-    return jnp.maximum(config.clip_min, config.clip * config.clip_decay ** epochs_done)
+def clip_range(config: TrainConfig, update_index, epoch_index) -> jax.Array:
+    """Appendix C.1: the clip range decays by `clip_decay` after every epoch, to `clip_min`;
+    an epoch is a pass over the batch or a whole update, as `config.clip_decay_every` says."""
+    decays = (update_index * config.update_epochs + epoch_index
+              if config.clip_decay_every == "epoch" else update_index)
+    return jnp.maximum(config.clip_min, config.clip * config.clip_decay ** decays)
 
 
 # ---- acting ----------------------------------------------------------------------------
@@ -165,9 +173,11 @@ def evaluation_ids(env) -> np.ndarray:
     return np.concatenate([env.split_ids(split) for split in SPLITS])
 
 
-def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int) -> jax.Array:
+def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int
+             ) -> tuple[jax.Array, jax.Array]:
     """Success rate per configuration (ids in `evaluation_ids` order) of the deterministic
-    policy over `episodes` episodes each; an episode counts once it succeeds."""
+    policy over `episodes` episodes each (an episode counts once it succeeds), and how many
+    of the episodes ran out of the physics' contact room (`tasks.physics`)."""
     env = agent.env
     ids = evaluation_ids(env)
     config_ids = jnp.repeat(jnp.asarray(ids), episodes)
@@ -181,8 +191,9 @@ def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int) -> j
         return (states, alive & (states.done == 0), solved), None
 
     start = (states, jnp.ones(len(config_ids), bool), jnp.zeros(len(config_ids), bool))
-    (_, _, solved), _ = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
-    return solved.reshape(len(ids), episodes).mean(1)
+    (states, _, solved), _ = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
+    overflowed = states.metrics.get("overflow", jnp.zeros(len(config_ids))).sum()
+    return solved.reshape(len(ids), episodes).mean(1), overflowed
 
 
 # ---- training ----------------------------------------------------------------------------
@@ -191,6 +202,7 @@ class TrainOutput(NamedTuple):
     obs_stats: RunningStats
     curves: dict  # per update: env_steps, success, return, episodes, losses, finite
     eval_success: jax.Array  # (C,) per configuration, `evaluation_ids` order
+    eval_overflowed: jax.Array  # evaluation episodes that ran out of contact room
 
 
 def make_train(config: TrainConfig, env, progress: Callable | None = None, env_shards: int = 1):
@@ -223,7 +235,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
         dist, value = jax.vmap(agent.distribution, (None, 0, 0))(params, batch.inputs, batch.mask)
         return ppo_objective(dist.log_prob(batch.action), dist.entropy(), value, batch.log_prob,
                              batch.value, advantages, returns, clip, config.vf_coef,
-                             config.ent_coef, env_axis)
+                             config.ent_coef, env_axis, config.value_clip == "policy")
 
     def train(key):
         init_key, reset_key, key = jax.random.split(key, 3)
@@ -241,8 +253,9 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
             episode_return = episode_return + transitions.reward.sum(0)
             done = next_states.done
+            overflow = next_states.metrics.get("overflow", jnp.zeros_like(done))
             ended = jnp.stack([done.sum(), (done * next_states.metrics["success"]).sum(),
-                               (done * episode_return).sum()])
+                               (done * episode_return).sum(), (done * overflow).sum()])
             carry = (params, opt_state, stats, reset_done(next_states, reset_key),
                      episode_return * (1 - done), key)
             return carry, (transitions, states.obs, ended)
@@ -266,7 +279,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
                 shuffle = lambda x: x.reshape((batch_size,) + x.shape[2:])[order].reshape(
                     (config.num_minibatches, -1) + x.shape[2:])
                 minibatches = jax.tree.map(shuffle, (transitions, advantages, returns))
-                clip = clip_range(config, update_index * config.update_epochs + epoch_index)
+                clip = clip_range(config, update_index, epoch_index)
 
                 def minibatch(carry, batch):
                     params, opt_state = carry
@@ -281,11 +294,13 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 
             (params, opt_state, key), metrics = jax.lax.scan(
                 epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
-            episodes, successes, return_sum = across_envs(jax.lax.psum, ended.sum(0), env_axis)
+            episodes, successes, return_sum, overflows = across_envs(jax.lax.psum, ended.sum(0),
+                                                                     env_axis)
             curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
                      "success": successes / jnp.maximum(episodes, 1.0),
                      "return": return_sum / jnp.maximum(episodes, 1.0),
                      "episodes": episodes,
+                     "overflowed_episodes": overflows,
                      **jax.tree.map(jnp.mean, metrics),
                      "finite": jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in
                                                   jax.tree.leaves((metrics, params))]))}
@@ -299,8 +314,8 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 
         runner, curves = jax.lax.scan(update, runner, jnp.arange(config.num_updates))
         params, _, stats, _, _, key = runner
-        eval_success = across_envs(jax.lax.pmean, evaluate(agent, params, stats, key,
-                                                           config.eval_episodes), env_axis)
-        return TrainOutput(params, stats, curves, eval_success)
+        eval_success, eval_overflowed = evaluate(agent, params, stats, key, config.eval_episodes)
+        return TrainOutput(params, stats, curves, across_envs(jax.lax.pmean, eval_success, env_axis),
+                           across_envs(jax.lax.psum, eval_overflowed, env_axis))
 
     return train

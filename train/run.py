@@ -22,7 +22,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import make_env
+from train.envs import make_env, make_train_env
 from train.ppo import ENV_AXIS, SPLITS, RunningStats, evaluation_ids, make_train
 
 
@@ -104,7 +104,7 @@ def fetch(output):
 
 def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     """Train `config.seeds` seeds in one program; write the run directory if `out_dir`."""
-    env = make_env(config.task)
+    env = make_train_env(config)
     mesh = train_mesh(config)  # each host hears the progress reports of its own devices
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size)
@@ -117,6 +117,7 @@ def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     train_s = time.perf_counter() - start
     output = fetch(output)
     check_finite(output)
+    check_capacity(output, config)
     results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)
     if out_dir is not None:
         write_run(Path(out_dir), config, results, output)
@@ -130,6 +131,18 @@ def check_finite(output) -> None:
         seed, update = np.argwhere(~finite)[0]
         raise FloatingPointError(f"non-finite loss or parameters at update {update + 1} of seed "
                                  f"{seed}; lower learning_rate or check the task's physics")
+
+
+def check_capacity(output, config: TrainConfig) -> None:
+    """Fail loudly if any training episode ran out of Warp's contact or constraint room
+    (tasks.physics): its physics dropped contacts, so the run's numbers do not count."""
+    training = np.asarray(output.curves["overflowed_episodes"])
+    evaluation = np.asarray(output.eval_overflowed)
+    if training.any() or evaluation.any():
+        raise RuntimeError(f"{int(training.sum())} training and {int(evaluation.sum())} "
+                           f"evaluation episodes ran out of MuJoCo Warp's contact room under "
+                           f"impl={config.impl}; raise the task's contacts_per_world or run "
+                           f"with --set impl=jax")
 
 
 def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float,

@@ -1,0 +1,73 @@
+"""Which MJX implementation steps a task's physics: MJX's JAX one or its Warp one.
+
+Every task builds its model and initial data through `put`, so the choice is one switch:
+`impl="jax"` runs anywhere; `impl="warp"` (the optional extra, `pip install .[warp]`) runs
+MuJoCo Warp's kernels, several times faster on an NVIDIA GPU. Warp allocates contacts and
+constraint rows up front: `naconmax` contacts shared by all the worlds (envs) of a batch
+and `njmax` rows per world, sized here from the task's contacts per world and the number
+of worlds. A world that needs more sets a bit of its overflow mask, which `overflowed`
+reads, so a run can refuse to report results computed with contacts dropped. Tasks read
+contact forces from `qfrc_constraint`, a public field of both implementations, so both
+share one code path.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
+
+IMPLS = ("jax", "warp")
+# Capacity bits of MuJoCo Warp's OverflowType (nefc, njmax_nnz, broadphase, narrowphase,
+# ccd, nvmax, epa horizon). Its ITERATIONS / LS_ITERATIONS bits only say that the solver
+# used every iteration it was given, which fixed small iteration counts do by design.
+CAPACITY_OVERFLOW_BITS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4) | (1 << 7) | (1 << 8)
+
+
+def warp_installed() -> bool:
+    return importlib.util.find_spec("warp") is not None
+
+
+def default_impl() -> str:
+    """"warp" where an NVIDIA GPU and warp-lang are present, else "jax"."""
+    on_nvidia = any(d.platform == "gpu" and "NVIDIA" in d.device_kind.upper()
+                    for d in jax.devices())
+    return "warp" if on_nvidia and warp_installed() else "jax"
+
+
+def check_impl(impl: str) -> None:
+    """A one-line error for an unknown implementation or a missing warp-lang."""
+    if impl not in IMPLS:
+        raise ValueError(f"impl must be one of {IMPLS}, got {impl!r}")
+    if impl == "warp" and not warp_installed():
+        raise ValueError("impl=warp needs warp-lang: pip install '.[warp]'")
+
+
+def put(mj_model: mujoco.MjModel, impl: str, worlds: int, contacts_per_world: int
+        ) -> tuple[mjx.Model, mjx.Data]:
+    """The device model and an initial data of `mj_model` under `impl`; for Warp, room for
+    `contacts_per_world` contacts in each of `worlds` worlds (envs stepped together) and
+    their pyramidal friction rows (4 per contact of condim 3) plus one row per dof."""
+    check_impl(impl)
+    model = mjx.put_model(mj_model, impl=impl)
+    if impl == "jax":
+        return model, mjx.make_data(model)
+    # Warp prints a line per world for every overflow bit it warns of: keep the capacity
+    # ones (a bug to fix), not the solver's iteration limits (expected at fixed counts).
+    model = model.replace(opt=model.opt.replace(
+        _impl=model.opt._impl.replace(warn_overflow=CAPACITY_OVERFLOW_BITS)))
+    data = mjx.make_data(mj_model, impl="warp", naconmax=worlds * contacts_per_world,
+                         njmax=4 * contacts_per_world + mj_model.nv)
+    return model, data
+
+
+def overflowed(data: mjx.Data, impl: str) -> jax.Array:
+    """1.0 where a Warp world ran out of contact or constraint capacity since its data was
+    made (the mask is sticky until reset), else 0.0; always 0.0 under JAX, which allocates
+    every possible contact statically."""
+    if impl == "jax":
+        return jnp.float32(0.0)
+    return ((data._impl.overflow & CAPACITY_OVERFLOW_BITS) != 0).astype(jnp.float32)

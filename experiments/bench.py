@@ -8,7 +8,10 @@ end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env alone at 4096 envs
 (64 on CPU), with the share of its time spent acting (policy and env); compile times
 throughout, and the device's peak memory. On a GPU (or with --peer), Brax's own PPO and
 ours train Block Fit EE-Space with the same sizes, side by side. Prints one line per
-measurement and writes them, with the device's name, to experiments/results/bench/<device>.json.
+measurement and merges them, with the device's name and the code revision, into
+experiments/results/bench/<device>.json and its Markdown table <device>.md: a bench split
+over several calls (`--tasks`, `--impls`, `--batches`, `--no-train`) fills one table, each
+ratio taken within one call.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 import objctrl
 from objctrl.compose import compose
 from tasks import physics
+from train.run import code_revision
 
 RESULTS = Path(__file__).parent / "results" / "bench"
 
@@ -202,6 +206,52 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
             "env_steps": int(steps[-1]), "threshold": threshold, "ours": ours, "brax": brax}
 
 
+def row_key(row: dict) -> tuple:
+    return row["name"], row.get("impl", "jax"), row.get("batch")
+
+
+def merge_rows(earlier: list, new: list) -> list:
+    """`earlier` rows not measured again in `new`, then `new`."""
+    measured = {row_key(r) for r in new}
+    return [r for r in earlier if row_key(r) not in measured] + new
+
+
+def markdown(record: dict) -> str:
+    """The bench record as Markdown tables: env against the ceiling, PPO against the env,
+    our PPO against Brax's; every row names the code revision that measured it."""
+    rows = record["results"]
+    by_key = {row_key(r): r for r in rows}
+    fmt = lambda x: f"{x:.3g}" if isinstance(x, (int, float)) else "-"
+    lines = [f"# make bench on {record['device']}", ""]
+    lines += ["| task | impl | envs | raw mjx.step physics steps/s | env steps/s | env physics "
+              "steps/s | env / ceiling | compile step s | revision |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in sorted((r for r in rows if r["name"].endswith("-env")), key=row_key):
+        task, impl = r["name"][:-4], r.get("impl", "jax")
+        ceiling = by_key.get((f"{task}-ceiling", impl, r["batch"]), {})
+        lines.append(f"| {task} | {impl} | {r['batch']} | "
+                     f"{fmt(ceiling.get('physics_steps_per_s'))} | {fmt(r['env_steps_per_s'])} | "
+                     f"{fmt(r['physics_steps_per_s'])} | {fmt(r.get('ceiling_ratio'))} | "
+                     f"{r['step_compile_s']} | {r.get('revision', '-')} |")
+    lines += ["", "| PPO program | impl | envs | env steps/s | PPO / env alone | acting share "
+              "| compile s | revision |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in sorted((r for r in rows if "-ppo-" in r["name"]), key=row_key):
+        lines.append(f"| {r['name']} | {r.get('impl', 'jax')} | {r['batch']} | "
+                     f"{fmt(r['env_steps_per_s'])} | {fmt(r.get('env_ratio'))} | "
+                     f"{fmt(r.get('acting_share'))} | {r['compile_s']} | {r.get('revision', '-')} |")
+    for r in (r for r in rows if "-peer-" in r["name"]):
+        lines += ["", f"{r['name']}, {r['batch']} envs, {r['env_steps']:,} env steps, one seed:",
+                  "", f"| PPO | env steps/s | (env steps, s) to {r['threshold']} train success "
+                  "| final train success |", "| --- | --- | --- | --- |"]
+        for who in ("ours", "brax"):
+            lines.append(f"| {who} | {fmt(r[who]['env_steps_per_s'])} | "
+                         f"{r[who]['to_threshold']} | {r[who]['final_success']:.3f} |")
+    memory = record.get("peak_bytes_in_use")
+    if memory:
+        lines += ["", f"Peak device memory of the last run: {memory / 2**30:.2f} GiB."]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=RESULTS)
@@ -222,12 +272,19 @@ def main() -> None:
     device = jax.devices()[0]
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"{device.device_kind.replace(' ', '_')}.json"
+    earlier = json.loads(path.read_text())["results"] if path.exists() else []
+    revision = code_revision()
 
     def save(results: list) -> None:
-        """Rewrite the JSON after every measurement, so a cut-off bench keeps what it had."""
+        """Merge this run's rows over the file's (a row per task, impl, batch and program)
+        and rewrite it and its Markdown table after every measurement, so a bench cut off,
+        or split over several calls, keeps every row it measured."""
         memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
-        path.write_text(json.dumps({"device": device.device_kind, "platform": device.platform,
-                                    "peak_bytes_in_use": memory, "results": results}, indent=1))
+        rows = merge_rows(earlier, [{**r, "revision": revision} for r in results])
+        record = {"device": device.device_kind, "platform": device.platform,
+                  "peak_bytes_in_use": memory, "results": rows}
+        path.write_text(json.dumps(record, indent=1))
+        path.with_suffix(".md").write_text(markdown(record))
 
     batches = args.batches or ((1024, 4096, 16384, 65536) if device.platform == "gpu"
                                else (1, 64, 1024))

@@ -152,7 +152,7 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str)
     env = make_train_env(config)
     agent = Agent(config, env)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
-    params = agent.init(jax.random.PRNGKey(1), jax.tree.map(lambda x: x[0], states))
+    params = agent.init(jax.random.PRNGKey(1), env.reset(jax.random.PRNGKey(1)))
     stats = init_stats(env.observation_size)
 
     def rollout(states, key):
@@ -177,7 +177,8 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     (the preset's envs, unroll length, minibatches): env steps/s, env steps and seconds to
     `threshold` train-rollout success, and the final deterministic success on train. Our
     seconds include the final evaluation inside our program; Brax's `training/sps` leaves
-    its evaluations out."""
+    its evaluations out. Both run MJX's JAX physics, the implementation Brax's training
+    loop (its pmap and tree reshapes of env states) was written for."""
     from experiments.brax_peer import train_brax_ppo
     from train.config import make_config
     from train.envs import make_train_env
@@ -186,7 +187,7 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
     config = make_config(task, "ee-space", preset, seeds=1, total_env_steps=total_env_steps,
-                         num_minibatches=minibatches)
+                         num_minibatches=minibatches, impl="jax")
     env = make_train_env(config)
     output, compile_s, seconds = time_train(config, env)
     output = jax.device_get(output)

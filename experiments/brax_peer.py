@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from brax.envs.base import State, Wrapper
 
 from train.config import TrainConfig
-from train.envs import make_train_env
+from train.envs import make_train_env, where_done
 
 
 def replicate(value, devices):
@@ -54,15 +54,12 @@ class FreshResetWrapper(Wrapper):
         episode_metrics = {name: total * keep + increments[name]
                            for name, total in state.info["episode_metrics"].items()}
         fresh = jax.vmap(self.env.reset)(keys[:, 0])
-        done = state.done > 0
-        pick = lambda f, s: jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
+        chosen = where_done(self.env, state.done > 0, fresh,
+                            state.replace(info={k: state.info[k] for k in fresh.info}))
         info = {**state.info,  # keeps what outer wrappers (Brax's evaluator) keep there
-                **jax.tree.map(pick, fresh.info, {k: state.info[k] for k in fresh.info}),
-                "reset_key": keys[:, 1], "episode_done": state.done,
+                **chosen.info, "reset_key": keys[:, 1], "episode_done": state.done,
                 "episode_metrics": episode_metrics, "fresh_metrics": fresh.metrics}
-        return state.replace(pipeline_state=jax.tree.map(pick, fresh.pipeline_state,
-                                                         state.pipeline_state),
-                             obs=pick(fresh.obs, state.obs), info=info)
+        return state.replace(pipeline_state=chosen.pipeline_state, obs=chosen.obs, info=info)
 
 
 def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128) -> dict:

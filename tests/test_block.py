@@ -11,6 +11,7 @@ import pytest
 
 from tasks import block, physics, scripted
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+from train.envs import where_done
 
 GOAL_WALL = scripted.FIT_GOAL_WALL
 
@@ -238,3 +239,11 @@ def test_warp_steps_the_same_walls_as_jax_and_reports_overflow(fit):
     assert float(got.metrics["overflow"]) == 0.0
     cramped = block.make("blockfit", impl="warp", contacts_per_world=1)
     assert float(jax.jit(lambda: into_goal_wall(cramped))().metrics["overflow"]) == 1.0
+    # Warp's contact buffer has no batch axis: restarting some envs keeps its shape.
+    batch = block.make("blockfit", impl="warp", worlds=2)
+    reset = jax.jit(jax.vmap(batch.reset))
+    old, fresh = reset(jax.random.split(key)), reset(jax.random.split(jax.random.PRNGKey(4)))
+    mixed = where_done(batch, jnp.array([True, False]), fresh, old)
+    np.testing.assert_array_equal(mixed.pipeline_state.qpos[0], fresh.pipeline_state.qpos[0])
+    np.testing.assert_array_equal(mixed.pipeline_state.qpos[1], old.pipeline_state.qpos[1])
+    assert jax.tree.map(jnp.shape, mixed) == jax.tree.map(jnp.shape, old)

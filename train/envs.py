@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
+
 from train.config import TASKS, TrainConfig
 
 
@@ -28,3 +31,20 @@ def make_train_env(config: TrainConfig):
 
     evaluation = len(evaluation_ids(env)) * config.eval_episodes
     return make_env(config.task, config.impl, config.seeds * max(config.num_envs, evaluation))
+
+
+def where_done(env, done: jax.Array, fresh, states):
+    """Each env's state from `fresh` where `done`, else from `states` (batched states of
+    `env`). Leaves that every env of the batch shares, which have no batch axis (MuJoCo
+    Warp's contact buffer and counts: its vmap leaves them unbatched), are kept from
+    `states`; the next physics step rewrites them."""
+    single = jax.tree.leaves(jax.eval_shape(env.reset, jax.random.PRNGKey(0)))
+
+    def pick(f, s, one):
+        if s.ndim == one.ndim:  # shared by every env
+            return s
+        return jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
+
+    leaves = [pick(f, s, one) for f, s, one in zip(jax.tree.leaves(fresh),
+                                                  jax.tree.leaves(states), single)]
+    return jax.tree.unflatten(jax.tree.structure(states), leaves)

@@ -26,6 +26,7 @@ import optax
 from objctrl.compose import NUM_SLOTS
 from train.agent import Agent
 from train.config import TrainConfig
+from train.envs import where_done
 
 SPLITS = ("train", "test-small", "test-large")
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
@@ -227,9 +228,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 
     def reset_done(states, key):
         fresh = jax.vmap(env.reset)(jax.random.split(key, num_envs))
-        done = states.done > 0
-        pick = lambda f, s: jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
-        return jax.tree.map(pick, fresh, states)
+        return where_done(env, states.done > 0, fresh, states)
 
     def loss_fn(params, batch: Transition, advantages, returns, clip):
         dist, value = jax.vmap(agent.distribution, (None, 0, 0))(params, batch.inputs, batch.mask)
@@ -243,7 +242,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             shard = jax.lax.axis_index(env_axis)
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
         states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-        params = agent.init(init_key, jax.tree.map(lambda x: x[0], states))
+        params = agent.init(init_key, env.reset(init_key))
         runner = (params, optimizer.init(params), init_stats(env.observation_size), states,
                   jnp.zeros(num_envs), key)
 

@@ -144,7 +144,7 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str)
     beside `bench_train`, it splits PPO's time into acting and learning."""
     from train.agent import Agent
     from train.config import make_config
-    from train.envs import make_train_env
+    from train.envs import first_env, make_train_env
     from train.ppo import init_stats, policy_step
 
     config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
@@ -152,7 +152,7 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str)
     env = make_train_env(config)
     agent = Agent(config, env)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
-    params = agent.init(jax.random.PRNGKey(1), env.reset(jax.random.PRNGKey(1)))
+    params = agent.init(jax.random.PRNGKey(1), first_env(env, states))
     stats = init_stats(env.observation_size)
 
     def rollout(states, key):

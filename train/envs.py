@@ -33,18 +33,31 @@ def make_train_env(config: TrainConfig):
     return make_env(config.task, config.impl, config.seeds * max(config.num_envs, evaluation))
 
 
+def _single_state_leaves(env) -> list:
+    """Shapes of one env's state leaves: a batched leaf has one axis more; a leaf that
+    every env of a batch shares (MuJoCo Warp's contact buffer and counts, which its vmap
+    leaves unbatched) has none."""
+    return jax.tree.leaves(jax.eval_shape(env.reset, jax.random.PRNGKey(0)))
+
+
 def where_done(env, done: jax.Array, fresh, states):
     """Each env's state from `fresh` where `done`, else from `states` (batched states of
-    `env`). Leaves that every env of the batch shares, which have no batch axis (MuJoCo
-    Warp's contact buffer and counts: its vmap leaves them unbatched), are kept from
-    `states`; the next physics step rewrites them."""
-    single = jax.tree.leaves(jax.eval_shape(env.reset, jax.random.PRNGKey(0)))
+    `env`); leaves shared by every env are kept from `states`, since the next physics step
+    rewrites them."""
 
     def pick(f, s, one):
-        if s.ndim == one.ndim:  # shared by every env
+        if s.ndim == one.ndim:
             return s
         return jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
 
     leaves = [pick(f, s, one) for f, s, one in zip(jax.tree.leaves(fresh),
-                                                  jax.tree.leaves(states), single)]
+                                                  jax.tree.leaves(states),
+                                                  _single_state_leaves(env))]
+    return jax.tree.unflatten(jax.tree.structure(states), leaves)
+
+
+def first_env(env, states):
+    """The state of the first env of batched `states` (shared leaves as they are)."""
+    leaves = [s if s.ndim == one.ndim else s[0]
+              for s, one in zip(jax.tree.leaves(states), _single_state_leaves(env))]
     return jax.tree.unflatten(jax.tree.structure(states), leaves)

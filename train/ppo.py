@@ -26,7 +26,7 @@ import optax
 from objctrl.compose import NUM_SLOTS
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import where_done
+from train.envs import first_env, where_done
 
 SPLITS = ("train", "test-small", "test-large")
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
@@ -242,7 +242,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             shard = jax.lax.axis_index(env_axis)
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
         states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-        params = agent.init(init_key, env.reset(init_key))
+        params = agent.init(init_key, first_env(env, states))
         runner = (params, optimizer.init(params), init_stats(env.observation_size), states,
                   jnp.zeros(num_envs), key)
 

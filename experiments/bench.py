@@ -224,6 +224,9 @@ def markdown(record: dict) -> str:
     by_key = {row_key(r): r for r in rows}
     fmt = lambda x: f"{x:.3g}" if isinstance(x, (int, float)) else "-"
     lines = [f"# make bench on {record['device']}", ""]
+    for r in (r for r in rows if r["name"] == "compose"):
+        lines += [f"compose: {fmt(r['selections_per_s'])} composed selections/s ({r['batch']} "
+                  f"banks x {r['controllers']} controllers; {r.get('revision', '-')})", ""]
     lines += ["| task | impl | envs | raw mjx.step physics steps/s | env steps/s | env physics "
               "steps/s | env / ceiling | compile step s | revision |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]

@@ -181,8 +181,11 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
 
 
 def code_revision() -> str:
-    """The git commit of the code (`+dirty` if tracked files changed), else
-    $OBJCTRL_REVISION (set it where the tree travels without .git), else "unknown"."""
+    """$OBJCTRL_REVISION where set (on a machine the tree travels to, whose .git, if any,
+    is not this tree's), else the git commit of the code (`+dirty` if tracked files
+    changed), else "unknown"."""
+    if os.environ.get("OBJCTRL_REVISION"):
+        return os.environ["OBJCTRL_REVISION"]
     root = Path(__file__).resolve().parents[1]
     try:
         git = lambda *args: subprocess.run(["git", *args], cwd=root, capture_output=True,
@@ -190,7 +193,7 @@ def code_revision() -> str:
         dirty = git("status", "--porcelain", "--untracked-files=no")
         return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
-        return os.environ.get("OBJCTRL_REVISION", "unknown")
+        return "unknown"
 
 
 def write_json_atomic(path: Path, record: dict) -> None:

@@ -193,8 +193,7 @@ def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int
 
     start = (states, jnp.ones(len(config_ids), bool), jnp.zeros(len(config_ids), bool))
     (states, _, solved), _ = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
-    overflowed = states.metrics.get("overflow", jnp.zeros(len(config_ids))).sum()
-    return solved.reshape(len(ids), episodes).mean(1), overflowed
+    return solved.reshape(len(ids), episodes).mean(1), states.metrics["overflow"].sum()
 
 
 # ---- training ----------------------------------------------------------------------------
@@ -252,9 +251,9 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
             episode_return = episode_return + transitions.reward.sum(0)
             done = next_states.done
-            overflow = next_states.metrics.get("overflow", jnp.zeros_like(done))
-            ended = jnp.stack([done.sum(), (done * next_states.metrics["success"]).sum(),
-                               (done * episode_return).sum(), (done * overflow).sum()])
+            metrics = next_states.metrics
+            ended = jnp.stack([done.sum(), (done * metrics["success"]).sum(),
+                               (done * episode_return).sum(), (done * metrics["overflow"]).sum()])
             carry = (params, opt_state, stats, reset_done(next_states, reset_key),
                      episode_return * (1 - done), key)
             return carry, (transitions, states.obs, ended)

@@ -111,4 +111,5 @@ class Reach1D(Env):
     def _metrics(position, goal) -> dict:
         distance = jnp.abs(position - goal)
         return {"goal_distance": distance,
-                "success": (distance < SUCCESS_DISTANCE).astype(jnp.float32)}
+                "success": (distance < SUCCESS_DISTANCE).astype(jnp.float32),
+                "overflow": jnp.float32(0.0)}  # no physics, so never out of contact room

@@ -3,7 +3,9 @@
 Per block task, MJX implementation (JAX, and Warp where an NVIDIA GPU and warp-lang are
 present: `tasks.physics`) and batch size (up to 65536 envs on a GPU, to show where it saturates):
 the ceiling (raw batched `mjx.step` of the task's scene), the env (controller composition,
-impedance control and physics, random selections) as a ratio of that ceiling, and
+impedance control and physics, random selections) as a ratio of that ceiling, both timed as
+chained rollouts from reset states (MJX's JAX solver stops iterating once every env of the
+batch has converged, so a fresh start's light contacts would flatter them), and
 end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env alone at 4096 envs on a GPU
 (64 on CPU), with the share of its time spent acting (policy and env); compile times
 throughout, and the device's peak memory. On a GPU (or with --peer), Brax's own PPO and
@@ -66,47 +68,67 @@ def reset_batch(env, batch: int):
     return states, time.perf_counter() - start
 
 
+ROLLOUT_STEPS = 16  # env steps per timed rollout: past a Block Fit episode (12), so resets count
+
+
 def bench_ceiling(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
-    """Raw batched `mjx.step` of the task's scene under MJX implementation `impl` (each
-    env's walls placed, random forces on the robot's joints), as many physics steps as one
-    env step: physics steps/s, the ceiling for `bench_env`."""
+    """Raw batched `mjx.step` of the task's scene under MJX implementation `impl`: each
+    env's walls placed, a fresh random force on the robot's joints every env step's worth
+    of physics steps, chained over `ROLLOUT_STEPS` such steps from the reset states (so
+    contacts and the solver's iterations are a rollout's, not a fresh start's): physics
+    steps/s, the ceiling for `bench_env`."""
     from mujoco import mjx
     from tasks import block
 
     env = block.make(task, impl=impl, worlds=batch)
     states, _ = reset_batch(env, batch)
     physics_per_step = env.config.control_steps * env.config.substeps
-    forces = jax.random.uniform(jax.random.PRNGKey(1), (batch, 3), minval=-100, maxval=100)
 
     def physics(config_id, data, force):
         model = env.model_for(config_id)
         data = data.replace(qfrc_applied=data.qfrc_applied.at[:3].set(force))
         return jax.lax.fori_loop(0, physics_per_step, lambda _, d: mjx.step(model, d), data)
 
-    step = jax.jit(jax.vmap(physics))
-    compile_s, seconds = time_call(step, states.info["config"], states.pipeline_state, forces,
-                                   repeats=repeats)
+    def rollout(config_ids, data, key):
+        def step(data, key):
+            forces = jax.random.uniform(key, (batch, 3), minval=-100, maxval=100)
+            return jax.vmap(physics)(config_ids, data, forces), None
+        return jax.lax.scan(step, data, jax.random.split(key, ROLLOUT_STEPS))[0]
+
+    compile_s, seconds = time_call(jax.jit(rollout), states.info["config"],
+                                   states.pipeline_state, jax.random.PRNGKey(1), repeats=repeats)
     return {"name": f"{task}-ceiling", "impl": impl, "batch": batch,
             "compile_s": round(compile_s, 2),
-            "physics_steps_per_s": batch * physics_per_step / seconds}
+            "physics_steps_per_s": batch * physics_per_step * ROLLOUT_STEPS / seconds}
 
 
 def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
-    """Batched `step_selection` with random selections under MJX implementation `impl`:
-    policy and physics steps/s."""
+    """The env alone as PPO's rollout runs it: `ROLLOUT_STEPS` batched `step_selection`s
+    with random selections, finished episodes reset (`train.envs.where_done`), under MJX
+    implementation `impl`: policy and physics steps/s."""
     from tasks import block
+    from train.envs import where_done
 
     env = block.make(task, impl=impl, worlds=batch)
     state, reset_compile_s = reset_batch(env, batch)
-    step = jax.jit(jax.vmap(env.step_selection))
-    orders = jax.random.randint(jax.random.PRNGKey(1), (batch, 3), 0, env.num_controllers)
-    step_compile_s, seconds = time_call(step, state, orders, repeats=repeats)
+
+    def rollout(states, key):
+        def step(states, key):
+            order_key, reset_key = jax.random.split(key)
+            orders = jax.random.randint(order_key, (batch, 3), 0, env.num_controllers)
+            states = jax.vmap(env.step_selection)(states, orders)
+            fresh = jax.vmap(env.reset)(jax.random.split(reset_key, batch))
+            return where_done(env, states.done > 0, fresh, states), None
+        return jax.lax.scan(step, states, jax.random.split(key, ROLLOUT_STEPS))[0]
+
+    step_compile_s, seconds = time_call(jax.jit(rollout), state, jax.random.PRNGKey(1),
+                                        repeats=repeats)
     physics_per_step = env.config.control_steps * env.config.substeps
     return {"name": f"{task}-env", "impl": impl, "batch": batch,
             "reset_compile_s": round(reset_compile_s, 2),
             "step_compile_s": round(step_compile_s, 2),
-            "env_steps_per_s": batch / seconds,
-            "physics_steps_per_s": batch * physics_per_step / seconds}
+            "env_steps_per_s": batch * ROLLOUT_STEPS / seconds,
+            "physics_steps_per_s": batch * physics_per_step * ROLLOUT_STEPS / seconds}
 
 
 def time_train(config, env):
@@ -140,11 +162,12 @@ def bench_train(task: str, method: str, num_envs: int, preset: str, impl: str,
 
 def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str) -> dict:
     """The acting half of a PPO update alone: `num_steps` policy steps (network, action
-    adapter, env) of `num_envs` envs with fresh parameters, as one scan: env steps/s. Set
-    beside `bench_train`, it splits PPO's time into acting and learning."""
+    adapter, env, resets of finished episodes) of `num_envs` envs with fresh parameters, as
+    one scan: env steps/s. Set beside `bench_train`, it splits PPO's time into acting and
+    learning."""
     from train.agent import Agent
     from train.config import make_config
-    from train.envs import first_env, make_train_env
+    from train.envs import first_env, make_train_env, where_done
     from train.ppo import init_stats, policy_step
 
     config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
@@ -156,7 +179,11 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str)
     stats = init_stats(env.observation_size)
 
     def rollout(states, key):
-        step = lambda s, k: (policy_step(agent, params, stats, s, k, False)[0], None)
+        def step(states, key):
+            policy_key, reset_key = jax.random.split(key)
+            states = policy_step(agent, params, stats, states, policy_key, False)[0]
+            fresh = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
+            return where_done(env, states.done > 0, fresh, states), None
         return jax.lax.scan(step, states, jax.random.split(key, config.num_steps))[0]
 
     compile_s, seconds = time_call(jax.jit(rollout), states, jax.random.PRNGKey(2), repeats=3)

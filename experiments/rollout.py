@@ -132,9 +132,6 @@ def render_frames(env: BlockEnv, episode: dict, config_id: int, path: Path, fram
         for t in np.linspace(0, end, frames).round().astype(int):
             data.qpos[:] = np.asarray(episode["poses"])[t].ravel()
             mujoco.mj_forward(model, data)
-            for wall in range(env.num_walls):  # world geoms keep the poses of model build time
-                data.geom_xpos[wall] = model.geom_pos[wall]
-                mujoco.mju_quat2Mat(data.geom_xmat[wall], model.geom_quat[wall])
             renderer.update_scene(data, camera)
             images.append(renderer.render())
     plt.imsave(path, np.concatenate(images, axis=1))

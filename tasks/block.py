@@ -20,7 +20,6 @@ step), and holds the resulting torques for `substeps` physics steps.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from typing import Callable
 
@@ -112,11 +111,17 @@ def blockpush_config(**overrides) -> BlockConfig:
     return BlockConfig(**{**defaults, **overrides})
 
 
-def scene_xml(config: BlockConfig, walls: int) -> str:
-    """MJCF of the robot block, `walls` wall boxes (placed per env) and the pushed block."""
+def scene_xml(config: BlockConfig, walls: int, boxes: tuple | None = None) -> str:
+    """MJCF of the robot block, `walls` wall boxes and the pushed block. The walls are
+    placed per env in the MJX model (`BlockEnv.model_for`); `boxes`, one configuration's
+    (centres, quaternions, half sizes), builds them in place for MuJoCo's own model."""
+    template = ([(0, 0, 0)] * walls, [(1, 0, 0, 0)] * walls,
+                [(1, WALL_HALF_THICKNESS, 0.1)] * walls)
+    text = lambda v: " ".join(f"{float(x):.9g}" for x in v)
     wall_geoms = "\n".join(
-        f'<geom name="wall{i}" type="box" size="1 {WALL_HALF_THICKNESS} 0.1" pos="0 0 0" '
-        f'rgba="0.5 0.5 0.5 1"/>' for i in range(walls))
+        f'<geom name="wall{i}" type="box" size="{text(size)}" pos="{text(mid)}" '
+        f'quat="{text(quat)}" rgba="0.5 0.5 0.5 1"/>'
+        for i, (mid, quat, size) in enumerate(zip(*(boxes or template))))
     h = ROBOT_HALF_SIZE
     pushed = ""
     if config.task == "blockpush":
@@ -245,7 +250,7 @@ class BlockEnv(Env):
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
                 "carry": init_carry(), "truncation": jnp.float32(0.0)}
         state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
-                      done=jnp.float32(0.0), metrics=self._metrics(data, config_id),
+                      done=jnp.float32(0.0), metrics=self.metrics(data, config_id),
                       info=info)
         return state.replace(obs=self._observe(state))
 
@@ -265,12 +270,19 @@ class BlockEnv(Env):
         """Run the controller selection `order` (N_c indices, highest priority first)."""
         config_id = state.info["config"]
 
-        def delta(data, carry):
-            ee = self.end_effector(data)
-            delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry)
-            return delta6, carry
+        return self._advance(state, lambda data, carry: self.selection_delta(
+            data, config_id, order, carry))
 
-        return self._advance(state, delta)
+    def selection_delta(self, data: mjx.Data, config_id: jax.Array, order: jax.Array, carry):
+        """(composed delta pose, next carry) of selection `order` in `data` (eqs. 1-7)."""
+        ee = self.end_effector(data)
+        delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry)
+        return delta6, carry
+
+    def robot_torques(self, data: mjx.Data, delta6: jax.Array) -> jax.Array:
+        """Task-space impedance torques on the robot's joints toward `delta6` (section 3.1)."""
+        return impedance.joint_torques(self._jacobian, data.qvel[self._robot_dofs], delta6,
+                                       self._gains, data.qfrc_bias[self._robot_dofs])
 
     # ---- controllers ---------------------------------------------------------------------
     def end_effector(self, data: mjx.Data) -> ctrl.EndEffectorState:
@@ -343,11 +355,10 @@ class BlockEnv(Env):
                             geom_xmat=data.geom_xmat.at[w].set(self._walls["xmat"][config_id]))
 
     def mj_model_for(self, config_id: int) -> mujoco.MjModel:
-        """A MuJoCo (not MJX) model with configuration `config_id`'s walls, for rendering."""
-        model, w = copy.deepcopy(self._mj_model), slice(0, self.num_walls)
-        for field, key in WALL_GEOM_FIELDS.items():
-            getattr(model, field)[w] = np.asarray(self._walls[key][config_id])
-        return model
+        """MuJoCo's own model with configuration `config_id`'s walls built in (MuJoCo fixes
+        the world body's geom poses when it compiles), for rendering and native physics."""
+        boxes = tuple(np.asarray(self._walls[key][config_id]) for key in ("mid", "quat", "size"))
+        return mujoco.MjModel.from_xml_string(scene_xml(self.config, self.num_walls, boxes))
 
     # ---- internals ------------------------------------------------------------------------
     def _wall_geometry(self) -> dict:
@@ -378,8 +389,7 @@ class BlockEnv(Env):
         def control_step(carry_pair, _):
             data, carry = carry_pair
             delta6, carry = delta_fn(data, carry)
-            tau = impedance.joint_torques(self._jacobian, data.qvel[self._robot_dofs], delta6,
-                                          self._gains, data.qfrc_bias[self._robot_dofs])
+            tau = self.robot_torques(data, delta6)
             data = data.replace(qfrc_applied=data.qfrc_applied.at[self._robot_dofs].set(tau))
             data = jax.lax.fori_loop(0, self.config.substeps,
                                      lambda _, d: mjx.step(model, d), data)
@@ -391,7 +401,7 @@ class BlockEnv(Env):
 
     def _finish(self, state: State, data: mjx.Data, carry) -> State:
         config_id = state.info["config"]
-        previous, metrics = state.metrics, self._metrics(data, config_id)
+        previous, metrics = state.metrics, self.metrics(data, config_id)
         c = self.config
         if self._pushed:
             reward = (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
@@ -409,7 +419,7 @@ class BlockEnv(Env):
                               info=info)
         return state.replace(obs=self._observe(state))
 
-    def _metrics(self, data: mjx.Data, config_id) -> dict:
+    def metrics(self, data: mjx.Data, config_id) -> dict:
         """Progress terms of appendix B (phi), success and falling."""
         goal = jnp.asarray(self.layouts.goal)[config_id]
         robot = data.qpos[:3]

@@ -1,8 +1,10 @@
 """Hand-written controller-selection policies: a fixed rule per phase, no learning.
 
 They prove each block task solvable with its own controllers (paper appendix A.1), and
-`python -m tasks.scripted --task blockfit [--impls jax warp]` prints their success per
-configuration (under each MJX implementation, on the same starts).
+`python -m tasks.scripted --task blockfit [--impls jax warp] [--native N]` prints their
+success per configuration (under each MJX implementation, on the same starts, and with
+`--native` under MuJoCo's own physics on the first N of them, the reference both MJX
+implementations approximate).
 """
 
 from __future__ import annotations
@@ -11,6 +13,9 @@ import argparse
 
 import jax
 import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
 
 from tasks import physics
 from tasks.block import BlockEnv, square_angle_error
@@ -54,7 +59,7 @@ def push_policy(env: BlockEnv, state) -> jax.Array:
     5. block over the top wall: from above it, attract toward the block (pushing it down
        onto the top wall and left); level with it, hold onto the top wall and position
        along it into the stop-wall corner, the goal; if the block reached the stop wall
-       above the goal, rise along the stop wall to get above it.
+       above the goal, rise along the stop wall to get above it (or to its top corner).
     """
     data, config_id = state.pipeline_state, state.info["config"]
     robot = env.to_layout_frame(data.qpos[:2], config_id)
@@ -68,7 +73,11 @@ def push_policy(env: BlockEnv, state) -> jax.Array:
     on_wall = robot[0] < wall_x + WALL_HALF_THICKNESS + ROBOT_HALF_SIZE + 0.03
     under_block = (robot[0] < pushed[0] + PUSHED_HALF_SIZE + ROBOT_HALF_SIZE + 0.02) & (
         robot[1] < corner[1] + 0.05)
-    above_block = (robot[1] > pushed[1] + 0.1) & (robot[0] > pushed[0])
+    stop_top = env.to_layout_frame(corners[PUSH_STOP_WALL], config_id)[1]
+    # high enough to press the block down: 0.1 above it, or as high as rising along the
+    # stop wall goes (its top corner), where a block resting high would keep it below
+    risen = robot[1] > jnp.minimum(pushed[1] + 0.1, stop_top - 0.02)
+    above_block = risen & (robot[0] > pushed[0])
     goal = env.to_layout_frame(jnp.asarray(env.layouts.goal)[config_id, :2], config_id)
     high_at_stop = (pushed[0] < goal[0] + 0.03) & (pushed[1] > goal[1] + 0.03)
 
@@ -132,12 +141,57 @@ def success_per_config(env: BlockEnv, starts: int, seed: int = 0) -> dict[str, f
     return dict(zip(names, jnp.reshape(solved, (n, starts)).mean(1).tolist()))
 
 
+def native_success_per_config(env: BlockEnv, starts: int, native: int, seed: int = 0
+                               ) -> dict[str, float]:
+    """Success of the task's scripted policy on the first `native` of the `starts` starts
+    per configuration that `success_per_config` draws, with MuJoCo's own (C) physics
+    stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule, controllers
+    and impedance torques run in JAX on every control step's state (`mjx.put_data`), so
+    only the physics differs; a Python loop, about a second per episode per CPU core."""
+    policy = POLICIES[env.config.task]
+    reset = jax.jit(env.reset_to)
+    act = jax.jit(lambda state, data: policy(env, state.replace(pipeline_state=data)))
+    ended = jax.jit(lambda data, config_id: (env.metrics(data, config_id)["success"] > 0,
+                                             env.metrics(data, config_id)["fell"] > 0))
+
+    @jax.jit
+    def torques(data, config_id, order, carry):
+        delta6, carry = env.selection_delta(data, config_id, order, carry)
+        return env.robot_torques(data, delta6), carry
+
+    def episode(model, key, config_id) -> bool:
+        state = reset(key, config_id)
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:] = state.pipeline_state.qpos, state.pipeline_state.qvel
+        mujoco.mj_forward(model, data)
+        carry = state.info["carry"]
+        for _ in range(env.episode_length):
+            order = act(state, mjx.put_data(model, data))
+            for _ in range(env.config.control_steps):
+                tau, carry = torques(mjx.put_data(model, data), config_id, order, carry)
+                data.qfrc_applied[:3] = np.asarray(tau)  # the robot's x, y, yaw joints
+                mujoco.mj_step(model, data, nstep=env.config.substeps)
+            success, fell = ended(mjx.put_data(model, data), config_id)
+            if success or fell:
+                return bool(success)
+        return False
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(env.config_ids) * starts)
+    rates = {}
+    for i, config_id in enumerate(env.config_ids):
+        model = env.mj_model_for(int(config_id))
+        solved = [episode(model, keys[i * starts + j], config_id) for j in range(native)]
+        rates[env.layouts.names[config_id]] = float(np.mean(solved))
+    return rates
+
+
 def main() -> None:
     import json
     from pathlib import Path
 
     import objctrl
     from tasks import block
+    from train.run import code_revision
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--task", choices=sorted(POLICIES), default="blockfit")
@@ -145,26 +199,36 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=64, help="starts per configuration")
     parser.add_argument("--impls", nargs="+", default=["jax"], choices=physics.IMPLS,
                         help="MJX implementations to compare, each on the same starts")
+    parser.add_argument("--native", type=int, default=0, metavar="N",
+                        help="also run the first N starts per configuration with MuJoCo's "
+                             "own physics (slow: about a second per episode)")
     parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
     rates, jax_env = {}, block.make(args.task, args.split)
     worlds = len(jax_env.config_ids) * args.starts
-    for impl in args.impls:
-        env = jax_env if impl == "jax" else block.make(args.task, args.split, impl, worlds)
-        rates[impl] = success_per_config(env, args.starts)
-        for name, rate in rates[impl].items():
-            print(f"{args.task} {args.split} config {name} impl={impl}: scripted success "
+    runs = [(impl, args.starts, lambda impl=impl: success_per_config(
+        jax_env if impl == "jax" else block.make(args.task, args.split, impl, worlds),
+        args.starts)) for impl in args.impls]
+    if args.native:
+        runs.append(("native", args.native, lambda: native_success_per_config(
+            jax_env, args.starts, args.native)))
+    for physics_name, starts, run in runs:
+        rates[physics_name] = run()
+        for name, rate in rates[physics_name].items():
+            print(f"{args.task} {args.split} config {name} {physics_name}: scripted success "
                   f"{rate:.3f}", flush=True)
-        print(f"{args.task} {args.split} impl={impl}: mean scripted success "
-              f"{sum(rates[impl].values()) / len(rates[impl]):.3f} over {args.starts} starts "
-              f"per configuration", flush=True)
+        print(f"{args.task} {args.split} {physics_name}: mean scripted success "
+              f"{np.mean(list(rates[physics_name].values())):.3f} over {starts} starts per "
+              f"configuration", flush=True)
     if args.out:
         device = jax.devices()[0]
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"task": args.task, "split": args.split,
-                                        "starts": args.starts, "device": device.device_kind,
-                                        "success": rates}, indent=1))
+                                        "starts": args.starts, "native_starts": args.native,
+                                        "device": device.device_kind,
+                                        "revision": code_revision(), "success": rates},
+                                       indent=1))
 
 
 if __name__ == "__main__":

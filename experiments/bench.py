@@ -244,6 +244,28 @@ def merge_rows(earlier: list, new: list) -> list:
     return [r for r in earlier if row_key(r) not in measured] + new
 
 
+def merge_files(paths: list[Path], out: Path) -> list[Path]:
+    """Merge bench files returned from device machines into `out`'s file of each one's
+    device, in the order given. A returned file holds the rows of the tree it ran in (the
+    committed file, as it was before this merge) as well as its own: only its rows that
+    file lacks count as measured. Returns the files written."""
+    before, merged = {}, {}
+    for path in paths:
+        record = json.loads(path.read_text())
+        target = out / f"{record['device'].replace(' ', '_')}.json"
+        if target not in before:
+            before[target] = (json.loads(target.read_text())["results"]
+                              if target.exists() else [])
+            merged[target] = {**record, "results": before[target]}
+        measured = [r for r in record["results"] if r not in before[target]]
+        merged[target] = {**merged[target], "peak_bytes_in_use": record.get("peak_bytes_in_use"),
+                          "results": merge_rows(merged[target]["results"], measured)}
+    for target, record in merged.items():
+        target.write_text(json.dumps(record, indent=1))
+        target.with_suffix(".md").write_text(markdown(record))
+    return list(merged)
+
+
 def markdown(record: dict) -> str:
     """The bench record as Markdown tables: env against the ceiling, PPO against the env,
     our PPO against Brax's; every row names the code revision that measured it."""
@@ -297,7 +319,14 @@ def main() -> None:
     parser.add_argument("--impls", nargs="*", choices=physics.IMPLS,
                         help="MJX implementations, side by side (default: jax, and warp "
                              "where it is the default: an NVIDIA GPU with warp-lang)")
+    parser.add_argument("--merge", nargs="+", type=Path, metavar="FILE",
+                        help="merge these bench files, returned from device machines, into "
+                             "--out's file of their device (in this order), and stop")
     args = parser.parse_args()
+    if args.merge:
+        for path in merge_files(args.merge, args.out):
+            print(f"merged into {path} and {path.with_suffix('.md')}")
+        return
     impls = args.impls or sorted({"jax", physics.default_impl()})
     objctrl.enable_compilation_cache()
     device = jax.devices()[0]

@@ -1,0 +1,24 @@
+"""`make bench`'s merging of result files returned from device machines."""
+
+import json
+
+from experiments.bench import merge_files
+
+
+def test_merge_keeps_each_rows_latest_measurement_not_the_trees_copy(tmp_path):
+    """Two calls on one device, each returning the committed rows of its tree as well as its
+    own: the second call's copy of a committed row must not undo the first call's
+    re-measurement of it."""
+    row = lambda name, rate, rev: {"name": name, "impl": "jax", "batch": 4096,
+                                   "env_steps_per_s": rate, "step_compile_s": 1.0,
+                                   "physics_steps_per_s": rate * 20, "revision": rev}
+    device = {"device": "GPU X", "platform": "gpu", "peak_bytes_in_use": 1}
+    committed = [row("fit-env", 1.0, "old"), row("push-env", 2.0, "old")]
+    (tmp_path / "GPU_X.json").write_text(json.dumps({**device, "results": committed}))
+    first, second = tmp_path / "first.json", tmp_path / "second.json"
+    first.write_text(json.dumps({**device, "results": [committed[0], row("push-env", 3.0, "new")]}))
+    second.write_text(json.dumps({**device, "results": committed + [row("fit-env", 4.0, "new")]}))
+    [written] = merge_files([first, second], tmp_path)
+    rates = {r["name"]: r["env_steps_per_s"] for r in json.loads(written.read_text())["results"]}
+    assert rates == {"fit-env": 4.0, "push-env": 3.0}
+    assert "| fit | jax | 4096 |" in written.with_suffix(".md").read_text()

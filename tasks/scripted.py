@@ -147,12 +147,14 @@ def native_success_per_config(env: BlockEnv, starts: int, native: int, seed: int
     per configuration that `success_per_config` draws, with MuJoCo's own (C) physics
     stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule, controllers
     and impedance torques run in JAX on every control step's state (`mjx.put_data`), so
-    only the physics differs; a Python loop, about a second per episode per CPU core."""
+    only the physics differs; a Python loop of a few jitted calls per control step."""
     policy = POLICIES[env.config.task]
     reset = jax.jit(env.reset_to)
     act = jax.jit(lambda state, data: policy(env, state.replace(pipeline_state=data)))
-    ended = jax.jit(lambda data, config_id: (env.metrics(data, config_id)["success"] > 0,
-                                             env.metrics(data, config_id)["fell"] > 0))
+    @jax.jit
+    def ended(data, config_id):
+        metrics = env.metrics(data, config_id)
+        return metrics["success"] > 0, metrics["fell"] > 0
 
     @jax.jit
     def torques(data, config_id, order, carry):
@@ -201,7 +203,7 @@ def main() -> None:
                         help="MJX implementations to compare, each on the same starts")
     parser.add_argument("--native", type=int, default=0, metavar="N",
                         help="also run the first N starts per configuration with MuJoCo's "
-                             "own physics (slow: about a second per episode)")
+                             "own physics (slow: a Python loop over control steps)")
     parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args()
     objctrl.enable_compilation_cache()

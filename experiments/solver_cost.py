@@ -1,0 +1,55 @@
+"""Why `make bench` times chained rollouts: one batched `step_selection` from fresh resets
+against the same compiled step from states a few random-selection steps on.
+
+MJX's JAX constraint solver is a `while_loop` that stops once every env of the batch has
+converged, so a step's cost depends on the contacts in its batch. Prints, per block task,
+both times and the share of envs then touching something:
+`python -m experiments.solver_cost [--batch 64] [--steps 6]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from experiments.bench import time_call
+from tasks import block
+
+
+def fresh_against_rolled(task: str, batch: int, steps: int) -> dict:
+    """Seconds of one batched step from reset states and from states `steps` random
+    selections on (no resets), and the share of envs with constraint force by then."""
+    env = block.make(task)
+    configs = jnp.asarray(env.config_ids)[jnp.arange(batch) % len(env.config_ids)]
+    fresh = jax.jit(jax.vmap(env.reset_to))(jax.random.split(jax.random.PRNGKey(0), batch),
+                                            configs)
+    step = jax.jit(jax.vmap(env.step_selection))
+    orders = lambda seed: jax.random.randint(jax.random.PRNGKey(seed), (batch, 3), 0,
+                                             env.num_controllers)
+    rolled = fresh
+    for t in range(steps):
+        rolled = step(rolled, orders(t + 1))
+    touching = np.abs(np.asarray(rolled.pipeline_state.qfrc_constraint)).sum(-1) > 1e-6
+    return {"fresh_s": time_call(step, fresh, orders(0), repeats=5)[1],
+            "rolled_s": time_call(step, rolled, orders(0), repeats=5)[1],
+            "touching": float(touching.mean())}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--batch", type=int, default=64)
+    parser.add_argument("--steps", type=int, default=6)
+    args = parser.parse_args()
+    for task in ("blockfit", "blockpush"):
+        r = fresh_against_rolled(task, args.batch, args.steps)
+        print(f"{task} x{args.batch} on {jax.devices()[0].device_kind}: one step from fresh "
+              f"resets {r['fresh_s'] * 1e3:.0f} ms, after {args.steps} random-selection steps "
+              f"{r['rolled_s'] * 1e3:.0f} ms ({r['rolled_s'] / r['fresh_s']:.2f}x); envs "
+              f"touching something by then {r['touching']:.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -104,10 +104,10 @@ def bench_ceiling(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
 
 def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
     """The env alone as PPO's rollout runs it: `ROLLOUT_STEPS` batched `step_selection`s
-    with random selections, finished episodes reset (`train.envs.where_done`), under MJX
+    with random selections, finished episodes reset (`train.envs.reset_done`), under MJX
     implementation `impl`: policy and physics steps/s."""
     from tasks import block
-    from train.envs import where_done
+    from train.envs import reset_done
 
     env = block.make(task, impl=impl, worlds=batch)
     state, reset_compile_s = reset_batch(env, batch)
@@ -116,9 +116,7 @@ def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
         def step(states, key):
             order_key, reset_key = jax.random.split(key)
             orders = jax.random.randint(order_key, (batch, 3), 0, env.num_controllers)
-            states = jax.vmap(env.step_selection)(states, orders)
-            fresh = jax.vmap(env.reset)(jax.random.split(reset_key, batch))
-            return where_done(env, states.done > 0, fresh, states), None
+            return reset_done(env, jax.vmap(env.step_selection)(states, orders), reset_key), None
         return jax.lax.scan(step, states, jax.random.split(key, ROLLOUT_STEPS))[0]
 
     step_compile_s, seconds = time_call(jax.jit(rollout), state, jax.random.PRNGKey(1),
@@ -167,7 +165,7 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str)
     learning."""
     from train.agent import Agent
     from train.config import make_config
-    from train.envs import first_env, make_train_env, where_done
+    from train.envs import first_env, make_train_env, reset_done
     from train.ppo import init_stats, policy_step
 
     config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
@@ -182,8 +180,7 @@ def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str)
         def step(states, key):
             policy_key, reset_key = jax.random.split(key)
             states = policy_step(agent, params, stats, states, policy_key, False)[0]
-            fresh = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-            return where_done(env, states.done > 0, fresh, states), None
+            return reset_done(env, states, reset_key), None
         return jax.lax.scan(step, states, jax.random.split(key, config.num_steps))[0]
 
     compile_s, seconds = time_call(jax.jit(rollout), states, jax.random.PRNGKey(2), repeats=3)

@@ -12,10 +12,9 @@ from __future__ import annotations
 import argparse
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from experiments.bench import time_call
+from experiments.bench import reset_batch, time_call
 from tasks import block
 
 
@@ -23,9 +22,7 @@ def fresh_against_rolled(task: str, batch: int, steps: int) -> dict:
     """Seconds of one batched step from reset states and from states `steps` random
     selections on (no resets), and the share of envs with constraint force by then."""
     env = block.make(task)
-    configs = jnp.asarray(env.config_ids)[jnp.arange(batch) % len(env.config_ids)]
-    fresh = jax.jit(jax.vmap(env.reset_to))(jax.random.split(jax.random.PRNGKey(0), batch),
-                                            configs)
+    fresh, _ = reset_batch(env, batch)
     step = jax.jit(jax.vmap(env.step_selection))
     orders = lambda seed: jax.random.randint(jax.random.PRNGKey(seed), (batch, 3), 0,
                                              env.num_controllers)

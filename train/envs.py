@@ -56,6 +56,13 @@ def where_done(env, done: jax.Array, fresh, states):
     return jax.tree.unflatten(jax.tree.structure(states), leaves)
 
 
+def reset_done(env, states, key):
+    """Batched `states` with every finished episode restarted from a fresh reset of `env`
+    (one key of `key`'s split per env), as PPO's rollout restarts them."""
+    fresh = jax.vmap(env.reset)(jax.random.split(key, states.done.shape[0]))
+    return where_done(env, states.done > 0, fresh, states)
+
+
 def first_env(env, states):
     """The state of the first env of batched `states` (shared leaves as they are)."""
     leaves = [s if s.ndim == one.ndim else s[0]

@@ -26,7 +26,7 @@ import optax
 from objctrl.compose import NUM_SLOTS
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import first_env, where_done
+from train.envs import first_env, reset_done
 
 SPLITS = ("train", "test-small", "test-large")
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
@@ -225,10 +225,6 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
     policy_steps = num_steps * config.policy_steps_per_env_step
     progress_every = max(1, config.num_updates // config.progress_lines)
 
-    def reset_done(states, key):
-        fresh = jax.vmap(env.reset)(jax.random.split(key, num_envs))
-        return where_done(env, states.done > 0, fresh, states)
-
     def loss_fn(params, batch: Transition, advantages, returns, clip):
         dist, value = jax.vmap(agent.distribution, (None, 0, 0))(params, batch.inputs, batch.mask)
         return ppo_objective(dist.log_prob(batch.action), dist.entropy(), value, batch.log_prob,
@@ -254,7 +250,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             metrics = next_states.metrics
             ended = jnp.stack([done.sum(), (done * metrics["success"]).sum(),
                                (done * episode_return).sum(), (done * metrics["overflow"]).sum()])
-            carry = (params, opt_state, stats, reset_done(next_states, reset_key),
+            carry = (params, opt_state, stats, reset_done(env, next_states, reset_key),
                      episode_return * (1 - done), key)
             return carry, (transitions, states.obs, ended)
 

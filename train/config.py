@@ -29,15 +29,20 @@ PAPER_PPO = {
 
 # Per-device sizes (our choice: the paper does not give its number of envs). On a GPU,
 # `num_steps` is shortened from the paper's to one episode so that a thousand envs per
-# seed still give many updates; the minibatch counts stay the paper's.
+# seed still give many updates. Block Push's are tuned: at the paper's 30 minibatches and
+# per-epoch clip decay its 3-Exp-Multi policy barely left uniform in 1.2M env steps; with
+# minibatches of 384 transitions (8x the gradient steps per sample), PPO2's per-update
+# clip schedule and an unclipped value loss it learned twice as fast over the first 430k
+# (experiments/results/train/*_cut_NVIDIA_H100.log).
 PRESETS = {
     "cpu": dict(num_envs=16, num_steps=50, num_minibatches=10, total_env_steps=6_400,
                 eval_episodes=8),
     "gpu": dict(num_envs=1000, eval_episodes=32),
 }
-GPU_TASK_SIZES = {
+GPU_TASK_PRESETS = {
     "blockfit": dict(num_steps=24, total_env_steps=1_000_000),
-    "blockpush": dict(num_steps=60, total_env_steps=3_000_000),
+    "blockpush": dict(num_envs=512, num_steps=60, num_minibatches=240,
+                      total_env_steps=4_000_000, clip_decay_every="update", value_clip="off"),
     "reach1d": dict(num_steps=32, total_env_steps=1_000_000),
 }
 
@@ -160,7 +165,7 @@ def make_config(task: str, method: str, preset: str | None = None,
     if task not in PAPER_PPO:
         raise ConfigError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
     fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
-    sizes = {**PRESETS.get(preset, {}), **(GPU_TASK_SIZES[task] if preset == "gpu" else {})}
+    sizes = {**PRESETS.get(preset, {}), **(GPU_TASK_PRESETS[task] if preset == "gpu" else {})}
     merged = {**PAPER_PPO[task], **sizes, "impl": physics.default_impl(), **values}
     for key, text in (overrides or {}).items():
         if key not in fields or key in ("task", "method"):

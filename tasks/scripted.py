@@ -127,18 +127,21 @@ def rollout_success(env: BlockEnv, policy, keys: jax.Array, config_ids: jax.Arra
 
 def success_per_config(env: BlockEnv, starts: int, seed: int = 0) -> dict[str, float]:
     """Success rate of the task's scripted policy on each configuration of `env`'s split;
-    an episode that ran out of contact room raises instead of counting."""
+    an episode that ran out of contact room raises instead of counting. Each configuration
+    is one batch of `starts` episodes through one compiled program: on XLA's CPU backend a
+    single batch of every configuration's episodes (11 x 256 Block Push starts) stalled,
+    every thread idle, where batches of up to 2048 ran."""
     ids = env.config_ids
-    n = len(ids)
-    config_ids = jnp.repeat(jnp.asarray(ids), starts)
-    keys = jax.random.split(jax.random.PRNGKey(seed), n * starts)
-    solved, overflowed = jax.jit(
-        lambda k, c: rollout_success(env, POLICIES[env.config.task], k, c))(keys, config_ids)
-    if jnp.any(overflowed > 0):
-        raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact room "
-                           f"under impl={env.impl}; raise contacts_per_world")
-    names = [env.layouts.names[i] for i in ids]
-    return dict(zip(names, jnp.reshape(solved, (n, starts)).mean(1).tolist()))
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(ids) * starts)
+    run = jax.jit(lambda k, c: rollout_success(env, POLICIES[env.config.task], k, c))
+    rates = {}
+    for i, config_id in enumerate(ids):
+        solved, overflowed = run(keys[i * starts:(i + 1) * starts], jnp.full(starts, config_id))
+        if jnp.any(overflowed > 0):
+            raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
+                               f"room under impl={env.impl}; raise contacts_per_world")
+        rates[env.layouts.names[config_id]] = float(solved.mean())
+    return rates
 
 
 def native_success_per_config(env: BlockEnv, starts: int, native: int, seed: int = 0
@@ -208,9 +211,8 @@ def main() -> None:
     args = parser.parse_args()
     objctrl.enable_compilation_cache()
     rates, jax_env = {}, block.make(args.task, args.split)
-    worlds = len(jax_env.config_ids) * args.starts
     runs = [(impl, args.starts, lambda impl=impl: success_per_config(
-        jax_env if impl == "jax" else block.make(args.task, args.split, impl, worlds),
+        jax_env if impl == "jax" else block.make(args.task, args.split, impl, args.starts),
         args.starts)) for impl in args.impls]
     if args.native:
         runs.append(("native", args.native, lambda: native_success_per_config(

@@ -30,10 +30,10 @@ PAPER_PPO = {
 # Per-device sizes (our choice: the paper does not give its number of envs). On a GPU,
 # `num_steps` is shortened from the paper's to one episode so that a thousand envs per
 # seed still give many updates. Block Push's are tuned: at the paper's 30 minibatches and
-# per-epoch clip decay its 3-Exp-Multi policy barely left uniform in 1.2M env steps; with
-# minibatches of 384 transitions (8x the gradient steps per sample), PPO2's per-update
-# clip schedule and an unclipped value loss it learned twice as fast over the first 430k
-# (experiments/results/train/*_cut_NVIDIA_H100.log).
+# per-epoch clip decay its 3-Exp-Multi policy barely left uniform in 1.2M env steps
+# (experiments/results/train/); with minibatches of 384 transitions (8x the gradient steps
+# per sample), PPO2's per-update clip schedule and an unclipped value loss it reached 0.985
+# train success in 4M (experiments/results/blockpush/gpu/exp-multi.json).
 PRESETS = {
     "cpu": dict(num_envs=16, num_steps=50, num_minibatches=10, total_env_steps=6_400,
                 eval_episodes=8),

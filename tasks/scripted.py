@@ -125,18 +125,23 @@ def rollout_success(env: BlockEnv, policy, keys: jax.Array, config_ids: jax.Arra
     return jax.vmap(episode)(keys, config_ids)
 
 
+def start_keys(env: BlockEnv, starts: int, seed: int = 0) -> jax.Array:
+    """The reset keys of `starts` starts on each configuration of `env`'s split, one row
+    per configuration: every physics compared draws the same starts from them."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(env.config_ids) * starts)
+    return keys.reshape(len(env.config_ids), starts, *keys.shape[1:])
+
+
 def success_per_config(env: BlockEnv, starts: int, seed: int = 0) -> dict[str, float]:
     """Success rate of the task's scripted policy on each configuration of `env`'s split;
     an episode that ran out of contact room raises instead of counting. Each configuration
     is one batch of `starts` episodes through one compiled program: on XLA's CPU backend a
     single batch of every configuration's episodes (11 x 256 Block Push starts) stalled,
     every thread idle, where batches of up to 2048 ran."""
-    ids = env.config_ids
-    keys = jax.random.split(jax.random.PRNGKey(seed), len(ids) * starts)
     run = jax.jit(lambda k, c: rollout_success(env, POLICIES[env.config.task], k, c))
     rates = {}
-    for i, config_id in enumerate(ids):
-        solved, overflowed = run(keys[i * starts:(i + 1) * starts], jnp.full(starts, config_id))
+    for config_id, keys in zip(env.config_ids, start_keys(env, starts, seed)):
+        solved, overflowed = run(keys, jnp.full(starts, config_id))
         if jnp.any(overflowed > 0):
             raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
                                f"room under impl={env.impl}; raise contacts_per_world")
@@ -147,10 +152,11 @@ def success_per_config(env: BlockEnv, starts: int, seed: int = 0) -> dict[str, f
 def native_success_per_config(env: BlockEnv, starts: int, native: int, seed: int = 0
                                ) -> dict[str, float]:
     """Success of the task's scripted policy on the first `native` of the `starts` starts
-    per configuration that `success_per_config` draws, with MuJoCo's own (C) physics
-    stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule, controllers
-    and impedance torques run in JAX on every control step's state (`mjx.put_data`), so
-    only the physics differs; a Python loop of a few jitted calls per control step."""
+    per configuration (`start_keys`, as `success_per_config` draws them), with MuJoCo's own
+    (C) physics stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule,
+    controllers and impedance torques run in JAX on every control step's state
+    (`mjx.put_data`), so only the physics differs; a Python loop of a few jitted calls per
+    control step."""
     policy = POLICIES[env.config.task]
     reset = jax.jit(env.reset_to)
     act = jax.jit(lambda state, data: policy(env, state.replace(pipeline_state=data)))
@@ -181,11 +187,10 @@ def native_success_per_config(env: BlockEnv, starts: int, native: int, seed: int
                 return bool(success)
         return False
 
-    keys = jax.random.split(jax.random.PRNGKey(seed), len(env.config_ids) * starts)
     rates = {}
-    for i, config_id in enumerate(env.config_ids):
+    for config_id, keys in zip(env.config_ids, start_keys(env, starts, seed)):
         model = env.mj_model_for(int(config_id))
-        solved = [episode(model, keys[i * starts + j], config_id) for j in range(native)]
+        solved = [episode(model, key, config_id) for key in keys[:native]]
         rates[env.layouts.names[config_id]] = float(np.mean(solved))
     return rates
 

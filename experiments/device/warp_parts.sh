@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The warp-lang wheel (about 150 MB, MJX's Warp implementation: tasks/physics.py) is over
-# one call's transfer limit. Split it here with
-#   ../shared/tools/split-for-transfer.sh warp_lang-1.18.0-py3-none-manylinux_2_28_x86_64.whl 62
-# then carry .part1, .part2, then .part3 with .whl in consecutive calls to the warm machine,
-# each running this script: it keeps every carried piece in /tmp/warp_parts and, once the
-# joined pieces match WARP_SHA256, leaves the wheel in /tmp/warp, which setup.sh installs.
+# one call's transfer limit (64 MiB with the tree). Split it here with
+#   ../shared/tools/split-for-transfer.sh warp_lang-1.18.0-py3-none-manylinux_2_28_x86_64.whl 31
+# (five parts), then carry [".whl", ".part1"], [".part2", ".part3"], [".part4", ".part5"] in
+# consecutive calls to the warm machine, each running this script first and then real work
+# (setup.sh keeps the first call's wheels installed for the later ones): it keeps every
+# carried piece in /tmp/warp_parts and, once the joined pieces match WARP_SHA256, leaves the
+# wheel in /tmp/warp, which setup.sh installs.
 set -euo pipefail
 WARP_WHEEL=warp_lang-1.18.0-py3-none-manylinux_2_28_x86_64.whl
 WARP_SHA256=090962bfae7dd22ade0d8e0258f41635e0e58980f15bcc9e7a7d312819dfe440

@@ -2,18 +2,21 @@
 # carried wheels of ../shared/tools/offline-wheelhouse.sh into /tmp/site and points Python
 # at them and at this tree, with warp-lang once warp_parts.sh has joined it in /tmp/warp.
 # /tmp/site outlives a call while the machine stays warm: a later call need not carry .whl
-# again (so it can carry warp-lang's parts instead) and installs warp-lang only once.
+# again (so it can carry a part of warp-lang instead), and warp-lang is unpacked once.
 # OBJCTRL_REVISION names the code where .git does not travel. It sets -euo pipefail in
 # the shell that sources it: a failing command, a `timeout` that fires included, ends the
 # call there (`set +e +o pipefail` after sourcing to go on past one).
 set -euo pipefail
 shopt -s nullglob
-wheels=(.whl/*.whl /tmp/warp/*.whl)  # what this call carried, and warp-lang once joined
+wheels=(.whl/*.whl)  # what this call carried; a warm machine keeps an earlier call's
 shopt -u nullglob
 if [ ${#wheels[@]} -gt 0 ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site "${wheels[@]}"
-  mkdir -p /tmp/warp/installed && mv /tmp/warp/*.whl /tmp/warp/installed/ 2>/dev/null || true
+fi
+if [ -f /tmp/warp/warp-lang-cuda-only.tar.xz ]; then  # joined by warp_parts.sh
+  mkdir -p /tmp/site && tar -xJf /tmp/warp/warp-lang-cuda-only.tar.xz -C /tmp/site
+  mv /tmp/warp/warp-lang-cuda-only.tar.xz /tmp/warp/installed.tar.xz
 fi
 export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 OBJCTRL_CACHE_DIR=/tmp/jaxcache
 export OUT=${OUT:-/tmp/out}

@@ -130,21 +130,30 @@ def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
 
 
 def time_train(config, env):
-    """(output, compile seconds, run seconds) of `config`'s whole training program."""
+    """(output, compile seconds, first run's seconds, timed run's seconds) of `config`'s
+    whole training program. The timed run is the second: the first also pays what happens
+    once per process on a program's first launch. MuJoCo Warp loads its kernels for every
+    new batch shape then: a PPO program's evaluation batch (every configuration's
+    episodes) loaded two broadphase kernels of 0.67 s each on an H100, which the first
+    PPO program timed under Warp paid and the next found loaded."""
     from train.run import compile_train
 
     start = time.perf_counter()
     compiled, keys, _ = compile_train(config, env)
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
+    jax.block_until_ready(compiled(keys))
+    first_s = time.perf_counter() - start
+    start = time.perf_counter()
     output = jax.block_until_ready(compiled(keys))
-    return output, compile_s, time.perf_counter() - start
+    return output, compile_s, first_s, time.perf_counter() - start
 
 
 def bench_train(task: str, method: str, num_envs: int, preset: str, impl: str,
                 updates: int = 3) -> dict:
     """End-to-end PPO (rollout, GAE, 4 epochs, evaluation) of one seed with `num_envs` envs
-    for `updates` updates: env steps/s, and the compile time of the whole program."""
+    for `updates` updates: env steps/s of its second run (`time_train`), the seconds of
+    its first, and the compile time of the whole program."""
     from train.config import make_config
     from train.envs import make_train_env
 
@@ -152,9 +161,10 @@ def bench_train(task: str, method: str, num_envs: int, preset: str, impl: str,
     config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
                          total_env_steps=updates * num_envs * sizes.num_steps, eval_episodes=1,
                          impl=impl)
-    _, compile_s, seconds = time_train(config, make_train_env(config))
+    _, compile_s, first_s, seconds = time_train(config, make_train_env(config))
     return {"name": f"{task}-ppo-{method}", "impl": impl, "batch": num_envs,
-            "compile_s": round(compile_s, 2),
+            "compile_s": round(compile_s, 2), "first_run_s": round(first_s, 2),
+            "run_s": round(seconds, 2),
             "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
 
 
@@ -213,7 +223,7 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     config = make_config(task, "ee-space", preset, seeds=1, total_env_steps=total_env_steps,
                          num_minibatches=minibatches, impl="jax")
     env = make_train_env(config)
-    output, compile_s, seconds = time_train(config, env)
+    output, compile_s, _, seconds = time_train(config, env)
     output = jax.device_get(output)
     steps = np.asarray(output.curves["env_steps"][0])
     ours_curve = list(zip(steps.tolist(), np.asarray(output.curves["success"][0]).tolist(),
@@ -284,11 +294,15 @@ def markdown(record: dict) -> str:
                      f"{fmt(r['physics_steps_per_s'])} | {fmt(r.get('ceiling_ratio'))} | "
                      f"{r['step_compile_s']} | {r.get('revision', '-')} |")
     lines += ["", "| PPO program | impl | envs | env steps/s | PPO / env alone | acting share "
-              "| compile s | revision |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "| compile s | first run s / timed run s | revision |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in sorted((r for r in rows if "-ppo-" in r["name"]), key=row_key):
+        runs = (f"{r['first_run_s']} / {r['run_s']}" if "first_run_s" in r
+                else "- / first run timed")
         lines.append(f"| {r['name']} | {r.get('impl', 'jax')} | {r['batch']} | "
                      f"{fmt(r['env_steps_per_s'])} | {fmt(r.get('env_ratio'))} | "
-                     f"{fmt(r.get('acting_share'))} | {r['compile_s']} | {r.get('revision', '-')} |")
+                     f"{fmt(r.get('acting_share'))} | {r['compile_s']} | {runs} | "
+                     f"{r.get('revision', '-')} |")
     for r in (r for r in rows if "-peer-" in r["name"]):
         lines += ["", f"{r['name']}, {r['batch']} envs, {r['env_steps']:,} env steps, one seed:",
                   "", f"| PPO | env steps/s | (env steps, s) to {r['threshold']} train success "

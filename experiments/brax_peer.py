@@ -62,9 +62,19 @@ class FreshResetWrapper(Wrapper):
         return state.replace(pipeline_state=chosen.pipeline_state, obs=chosen.obs, info=info)
 
 
+def steady_rate(epoch_rates: list[float]) -> float:
+    """Env steps per second over Brax's training epochs (`training/sps` of each; every
+    epoch runs as many env steps) after the first, whose time includes compiling the
+    pmapped epoch: their harmonic mean, i.e. all their env steps over all their seconds.
+    The one epoch's rate where there is only one; NaN where there is none."""
+    steady = epoch_rates[1:] or epoch_rates
+    return len(steady) / sum(1.0 / rate for rate in steady) if steady else float("nan")
+
+
 def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128) -> dict:
     """Brax PPO on `config.task` with `config`'s sizes (one seed, `config.seed`): env steps
-    per second of its training steps; its train-rollout success once per update of
+    per second of its training epochs after the first (`steady_rate`); its train-rollout
+    success once per update of
     `config.env_steps_per_update` env steps, as (env steps, success, seconds since the
     start), like our curves; its deterministic evaluation (on the train split) likewise."""
     from brax.training.agents.ppo import networks as ppo_networks
@@ -109,6 +119,6 @@ def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128
               log_training_metrics=True, training_metrics_steps=config.env_steps_per_update,
               max_devices_per_host=1, progress_fn=progress)
     return {"name": f"{config.task}-brax-ppo-ee-space", "batch": config.num_envs,
-            "env_steps_per_s": max(record["sps"]) if record["sps"] else float("nan"),
+            "env_steps_per_s": steady_rate(record["sps"]),
             "train_curve": record["train"], "eval_curve": record["eval"],
             "final_success": record["eval"][-1][1], "device_put_replicated_shim": shim}

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.brax_peer import FreshResetWrapper, train_brax_ppo
+from experiments.brax_peer import FreshResetWrapper, steady_rate, train_brax_ppo
 from train.config import make_config
 from train.envs import make_env
 
@@ -36,3 +36,11 @@ def test_brax_ppo_solves_reach1d_with_our_sizes():
     result = train_brax_ppo(config, num_evals=3, eval_envs=32)
     assert result["eval_curve"][0][1] < 0.5 and result["final_success"] >= 0.95
     assert result["train_curve"] and result["env_steps_per_s"] > 0
+
+
+def test_steady_rate_is_the_later_epochs_steps_over_their_seconds():
+    steps = 1000  # every epoch's env steps; the first epoch's seconds include compiling
+    seconds = [30.0, 2.0, 3.0, 5.0]
+    rate = steady_rate([steps / s for s in seconds])
+    assert np.isclose(rate, 3 * steps / sum(seconds[1:]))
+    assert steady_rate([steps / 4.0]) == steps / 4.0 and np.isnan(steady_rate([]))

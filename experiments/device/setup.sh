@@ -14,6 +14,12 @@ if [ ${#wheels[@]} -gt 0 ]; then
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site "${wheels[@]}"
 fi
+# Warp's kernel cache from an earlier machine (`sweep.sh` returns it as
+# $OUT/warp_kernels.tar.xz; keep it in .warp_kernels/ and carry that with the second part):
+# its CUDA kernels load instead of compiling again, about 100 s of a first Warp call.
+if [ -f .warp_kernels/warp_kernels.tar.xz ] && [ ! -d "$HOME/.cache/warp" ]; then
+  mkdir -p "$HOME/.cache" && tar -xJf .warp_kernels/warp_kernels.tar.xz -C "$HOME/.cache"
+fi
 if [ -f /tmp/warp/warp-lang-cuda-only.tar.xz ]; then  # joined by warp_parts.sh
   mkdir -p /tmp/site && tar -xJf /tmp/warp/warp-lang-cuda-only.tar.xz -C /tmp/site
   mv /tmp/warp/warp-lang-cuda-only.tar.xz /tmp/warp/installed.tar.xz

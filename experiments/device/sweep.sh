@@ -4,7 +4,8 @@
 # experiments/results/TASK/gpu/; then, for each method trained here, the selection picture
 # of its seed 0 on the first train configuration. Packs every record of TASK, the
 # pictures and each new run's results.json + seed-0 checkpoint into $OUT/sweep_TASK.tar.gz;
-# the log goes to $OUT/sweep_TASK.log as it is written, so a call cut off keeps it.
+# the log goes to $OUT/sweep_TASK.log as it is written, so a call cut off keeps it. Warp's
+# kernel cache comes back as $OUT/warp_kernels.tar.xz (setup.sh).
 # Usage: OBJCTRL_REVISION=<commit> bash experiments/device/sweep.sh blockfit 1-ctrlr,3-priority
 source "$(dirname "$0")/setup.sh"
 task=$1 methods=$2
@@ -20,4 +21,7 @@ for method in ${methods//,/ }; do
 done
 if [ -d /tmp/pictures ]; then pack+=(-C /tmp pictures); fi
 tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}"
+if [ -d "$HOME/.cache/warp" ]; then  # for setup.sh on the next machine
+  tar -cJf "$OUT/warp_kernels.tar.xz" -C "$HOME/.cache" warp
+fi
 ls -la "$OUT"

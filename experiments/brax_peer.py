@@ -11,6 +11,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from brax.envs.base import State, Wrapper
 
 from train.config import TrainConfig
@@ -62,21 +63,37 @@ class FreshResetWrapper(Wrapper):
         return state.replace(pipeline_state=chosen.pipeline_state, obs=chosen.obs, info=info)
 
 
+def with_numpy_arguments(update_episode_metrics):
+    """Brax's `EpisodeMetricsLogger.update_episode_metrics` given numpy arrays, as it was
+    written for: it picks finished episodes by boolean indexing, and under this JAX its
+    `jax.debug.callback` hands it jax Arrays, so every new count of finished episodes
+    compiled a gather eagerly (hundreds of small compiles, which slowed Brax's timed
+    epochs about 5x on Reach1D). Same means, no compiles."""
+
+    @functools.wraps(update_episode_metrics)
+    def update(self, episode_metrics, dones, train_metrics):
+        return update_episode_metrics(self, *jax.device_get((episode_metrics, dones,
+                                                             train_metrics)))
+    return update
+
+
 def steady_rate(epoch_rates: list[float]) -> float:
-    """Env steps per second over Brax's training epochs (`training/sps` of each; every
-    epoch runs as many env steps) after the first, whose time includes compiling the
-    pmapped epoch: their harmonic mean, i.e. all their env steps over all their seconds.
-    The one epoch's rate where there is only one; NaN where there is none."""
+    """Env steps per second of Brax's training epochs once compiled: the median of the
+    epochs' `training/sps` after the first. Under this JAX the pmapped epoch compiles on
+    its first call and again on its second (same shapes and shardings; it retraces), so
+    the first two epochs' times include compiling, the rest do not (on Reach1D: 1.6k, 2.2k,
+    32k, 32k env steps/s). The one epoch's rate where there is only one; NaN where none."""
     steady = epoch_rates[1:] or epoch_rates
-    return len(steady) / sum(1.0 / rate for rate in steady) if steady else float("nan")
+    return float(np.median(steady)) if steady else float("nan")
 
 
 def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128) -> dict:
     """Brax PPO on `config.task` with `config`'s sizes (one seed, `config.seed`): env steps
     per second of its training epochs after the first (`steady_rate`); its train-rollout
-    success once per update of
-    `config.env_steps_per_update` env steps, as (env steps, success, seconds since the
-    start), like our curves; its deterministic evaluation (on the train split) likewise."""
+    success once per update of `config.env_steps_per_update` env steps, as (env steps,
+    success, seconds since the start), like our curves; its deterministic evaluation (on
+    the train split) likewise."""
+    from brax.training import logger
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as ppo
 
@@ -105,19 +122,26 @@ def train_brax_ppo(config: TrainConfig, num_evals: int = 5, eval_envs: int = 128
         if "training/sps" in metrics:
             record["sps"].append(float(metrics["training/sps"]))
 
-    ppo.train(environment=env, num_timesteps=config.num_updates * config.env_steps_per_update,
-              episode_length=env.episode_length, num_envs=config.num_envs,
-              wrap_env_fn=lambda env, **_: FreshResetWrapper(env),
-              learning_rate=config.learning_rate, entropy_cost=config.ent_coef,
-              discounting=config.gamma, unroll_length=config.num_steps,
-              batch_size=config.num_envs // config.num_minibatches,
-              num_minibatches=config.num_minibatches, num_updates_per_batch=config.update_epochs,
-              normalize_observations=True, clipping_epsilon=config.clip,
-              gae_lambda=config.gae_lambda, max_grad_norm=config.max_grad_norm,
-              vf_loss_coefficient=config.vf_coef, network_factory=network, seed=config.seed,
-              num_evals=num_evals, num_eval_envs=eval_envs, deterministic_eval=True,
-              log_training_metrics=True, training_metrics_steps=config.env_steps_per_update,
-              max_devices_per_host=1, progress_fn=progress)
+    logged = logger.EpisodeMetricsLogger.update_episode_metrics
+    logger.EpisodeMetricsLogger.update_episode_metrics = with_numpy_arguments(logged)
+    try:
+        ppo.train(environment=env,
+                  num_timesteps=config.num_updates * config.env_steps_per_update,
+                  episode_length=env.episode_length, num_envs=config.num_envs,
+                  wrap_env_fn=lambda env, **_: FreshResetWrapper(env),
+                  learning_rate=config.learning_rate, entropy_cost=config.ent_coef,
+                  discounting=config.gamma, unroll_length=config.num_steps,
+                  batch_size=config.num_envs // config.num_minibatches,
+                  num_minibatches=config.num_minibatches,
+                  num_updates_per_batch=config.update_epochs,
+                  normalize_observations=True, clipping_epsilon=config.clip,
+                  gae_lambda=config.gae_lambda, max_grad_norm=config.max_grad_norm,
+                  vf_loss_coefficient=config.vf_coef, network_factory=network, seed=config.seed,
+                  num_evals=num_evals, num_eval_envs=eval_envs, deterministic_eval=True,
+                  log_training_metrics=True, training_metrics_steps=config.env_steps_per_update,
+                  max_devices_per_host=1, progress_fn=progress)
+    finally:
+        logger.EpisodeMetricsLogger.update_episode_metrics = logged
     return {"name": f"{config.task}-brax-ppo-ee-space", "batch": config.num_envs,
             "env_steps_per_s": steady_rate(record["sps"]),
             "train_curve": record["train"], "eval_curve": record["eval"],

@@ -38,9 +38,6 @@ def test_brax_ppo_solves_reach1d_with_our_sizes():
     assert result["train_curve"] and result["env_steps_per_s"] > 0
 
 
-def test_steady_rate_is_the_later_epochs_steps_over_their_seconds():
-    steps = 1000  # every epoch's env steps; the first epoch's seconds include compiling
-    seconds = [30.0, 2.0, 3.0, 5.0]
-    rate = steady_rate([steps / s for s in seconds])
-    assert np.isclose(rate, 3 * steps / sum(seconds[1:]))
-    assert steady_rate([steps / 4.0]) == steps / 4.0 and np.isnan(steady_rate([]))
+def test_steady_rate_leaves_out_the_epochs_that_compiled():
+    assert steady_rate([1.6e3, 2.2e3, 3.2e4, 3.4e4]) == 3.2e4  # Brax's 4 epochs of 5 evals
+    assert steady_rate([500.0]) == 500.0 and np.isnan(steady_rate([]))

@@ -208,11 +208,16 @@ def first_reaching(curve, threshold: float):
 
 def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 0.9) -> dict:
     """Our PPO and Brax's (`experiments/brax_peer.py`), EE-Space, one seed, the same sizes
-    (the preset's envs, unroll length, minibatches): env steps/s, env steps and seconds to
-    `threshold` train-rollout success, and the final deterministic success on train. Our
-    seconds include the final evaluation inside our program; Brax's `training/sps` leaves
-    its evaluations out. Both run MJX's JAX physics, the implementation Brax's training
-    loop (its pmap and tree reshapes of env states) was written for."""
+    (the preset's envs, unroll length, minibatches): env steps/s of training, env steps
+    and seconds to `threshold` train-rollout success, and the final deterministic success
+    on train. Brax's rate is that of its compiled training epochs, which leave its
+    evaluations out; ours is likewise training's alone: the extra env steps of a run of
+    `total_env_steps` over one of half as many, over the extra seconds, which leaves out
+    the final evaluation inside our program (on a CPU, Block Fit's 17 configurations x 8
+    episodes for 12 steps: about 8% of the compute of 20k training env steps). Our seconds to `threshold` count
+    training from its start; Brax's count from its start, its compiling and evaluations
+    included. Both run MJX's JAX physics, the implementation Brax's training loop (its
+    pmap and tree reshapes of env states) was written for."""
     from experiments.brax_peer import train_brax_ppo
     from train.config import make_config
     from train.envs import make_train_env
@@ -220,16 +225,21 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
 
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
-    config = make_config(task, "ee-space", preset, seeds=1, total_env_steps=total_env_steps,
-                         num_minibatches=minibatches, impl="jax")
+    run = lambda steps: make_config(task, "ee-space", preset, seeds=1, total_env_steps=steps,
+                                    num_minibatches=minibatches, impl="jax")
+    config, half = run(total_env_steps), run(total_env_steps // 2)
     env = make_train_env(config)
+    half_s = time_train(half, env)[3]
     output, compile_s, _, seconds = time_train(config, env)
     output = jax.device_get(output)
     steps = np.asarray(output.curves["env_steps"][0])
+    half_steps = half.num_updates * half.env_steps_per_update
+    rate = (int(steps[-1]) - half_steps) / (seconds - half_s)
     ours_curve = list(zip(steps.tolist(), np.asarray(output.curves["success"][0]).tolist(),
-                          (seconds * steps / steps[-1]).tolist()))
+                          (steps / rate).tolist()))
     train = np.isin(evaluation_ids(env), env.split_ids("train"))
-    ours = {"env_steps_per_s": int(steps[-1]) / seconds, "compile_s": round(compile_s, 2),
+    ours = {"env_steps_per_s": rate, "with_evaluation_env_steps_per_s": int(steps[-1]) / seconds,
+            "compile_s": round(compile_s, 2),
             "to_threshold": first_reaching(ours_curve, threshold),
             "final_success": float(np.asarray(output.eval_success)[0][train].mean())}
     peer = train_brax_ppo(config)

@@ -213,10 +213,9 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     on train. Brax's rate is that of its compiled training epochs, which leave its
     evaluations out; ours is likewise training's alone: the extra env steps of a run of
     `total_env_steps` over one of half as many, over the extra seconds, which leaves out
-    the final evaluation inside our program (on a CPU, Block Fit's 17 configurations x 8
-    episodes for 12 steps: about 8% of the compute of 20k training env steps). Our seconds to `threshold` count
-    training from its start; Brax's count from its start, its compiling and evaluations
-    included. Both run MJX's JAX physics, the implementation Brax's training loop (its
+    the final evaluation inside our program (`with_evaluation_env_steps_per_s` keeps it).
+    Our seconds to `threshold` count training from its start; Brax's count from its
+    start, its compiling and evaluations included. Both run MJX's JAX physics, the implementation Brax's training loop (its
     pmap and tree reshapes of env states) was written for."""
     from experiments.brax_peer import train_brax_ppo
     from train.config import make_config

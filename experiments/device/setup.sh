@@ -16,7 +16,7 @@ if [ ${#wheels[@]} -gt 0 ]; then
 fi
 # Warp's kernel cache from an earlier machine (`sweep.sh` returns it as
 # $OUT/warp_kernels.tar.xz; keep it in .warp_kernels/ and carry that with the second part):
-# its CUDA kernels load instead of compiling again, about 100 s of a first Warp call.
+# its CUDA kernels load instead of compiling again (95 s of a first Block Push call).
 if [ -f .warp_kernels/warp_kernels.tar.xz ] && [ ! -d "$HOME/.cache/warp" ]; then
   mkdir -p "$HOME/.cache" && tar -xJf .warp_kernels/warp_kernels.tar.xz -C "$HOME/.cache"
 fi

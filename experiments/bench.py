@@ -22,6 +22,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -129,13 +130,19 @@ def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
             "physics_steps_per_s": batch * physics_per_step * ROLLOUT_STEPS / seconds}
 
 
-def time_train(config, env):
-    """(output, compile seconds, first run's seconds, timed run's seconds) of `config`'s
-    whole training program. The timed run is the second: the first also pays what happens
-    once per process on a program's first launch. MuJoCo Warp loads its kernels for every
-    new batch shape then: a PPO program's evaluation batch (every configuration's
-    episodes) loaded two broadphase kernels of 0.67 s each on an H100, which the first
-    PPO program timed under Warp paid and the next found loaded."""
+class TrainTiming(NamedTuple):
+    output: Any  # the timed run's TrainOutput
+    compile_s: float
+    first_s: float  # the first run
+    run_s: float  # the second, timed run
+
+
+def time_train(config, env) -> TrainTiming:
+    """The timings of `config`'s whole training program. The timed run is the second: the
+    first also pays what happens once per process on a program's first launch. MuJoCo
+    Warp loads its kernels for every new batch shape then: a PPO program's evaluation
+    batch (every configuration's episodes) loaded two broadphase kernels of 0.67 s each on
+    an H100, which the first PPO program timed under Warp paid and the next found loaded."""
     from train.run import compile_train
 
     start = time.perf_counter()
@@ -146,7 +153,7 @@ def time_train(config, env):
     first_s = time.perf_counter() - start
     start = time.perf_counter()
     output = jax.block_until_ready(compiled(keys))
-    return output, compile_s, first_s, time.perf_counter() - start
+    return TrainTiming(output, compile_s, first_s, time.perf_counter() - start)
 
 
 def bench_train(task: str, method: str, num_envs: int, preset: str, impl: str,
@@ -215,8 +222,9 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     `total_env_steps` over one of half as many, over the extra seconds, which leaves out
     the final evaluation inside our program (`with_evaluation_env_steps_per_s` keeps it).
     Our seconds to `threshold` count training from its start; Brax's count from its
-    start, its compiling and evaluations included. Both run MJX's JAX physics, the implementation Brax's training loop (its
-    pmap and tree reshapes of env states) was written for."""
+    start, its compiling and evaluations included. Both run MJX's JAX physics, the
+    implementation Brax's training loop (its pmap and tree reshapes of env states) was
+    written for."""
     from experiments.brax_peer import train_brax_ppo
     from train.config import make_config
     from train.envs import make_train_env
@@ -228,7 +236,7 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
                                     num_minibatches=minibatches, impl="jax")
     config, half = run(total_env_steps), run(total_env_steps // 2)
     env = make_train_env(config)
-    half_s = time_train(half, env)[3]
+    half_s = time_train(half, env).run_s
     output, compile_s, _, seconds = time_train(config, env)
     output = jax.device_get(output)
     steps = np.asarray(output.curves["env_steps"][0])

@@ -322,11 +322,13 @@ def markdown(record: dict) -> str:
                      f"{r.get('revision', '-')} |")
     for r in (r for r in rows if "-peer-" in r["name"]):
         lines += ["", f"{r['name']}, {r['batch']} envs, {r['env_steps']:,} env steps, one seed:",
-                  "", f"| PPO | env steps/s | (env steps, s) to {r['threshold']} train success "
+                  "", f"| PPO | env steps/s | env steps, seconds to {r['threshold']} train success "
                   "| final train success |", "| --- | --- | --- | --- |"]
         for who in ("ours", "brax"):
-            lines.append(f"| {who} | {fmt(r[who]['env_steps_per_s'])} | "
-                         f"{r[who]['to_threshold']} | {r[who]['final_success']:.3f} |")
+            reached = r[who]["to_threshold"]
+            reached = f"{reached[0]:,}, {reached[1]:.0f} s" if reached else "not reached"
+            lines.append(f"| {who} | {fmt(r[who]['env_steps_per_s'])} | {reached} | "
+                         f"{r[who]['final_success']:.3f} |")
     memory = record.get("peak_bytes_in_use")
     if memory:
         lines += ["", f"Peak device memory of the last run: {memory / 2**30:.2f} GiB."]

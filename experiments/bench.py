@@ -6,8 +6,9 @@ the ceiling (raw batched `mjx.step` of the task's scene), the env (controller co
 impedance control and physics, random selections) as a ratio of that ceiling, both timed as
 chained rollouts from reset states (MJX's JAX solver stops iterating once every env of the
 batch has converged, so a fresh start's light contacts would flatter them), and
-end-to-end PPO (3-Exp-Single, EE-Space) as a ratio of the env alone at 4096 envs on a GPU
-(64 on CPU), with the share of its time spent acting (policy and env); compile times
+PPO training (3-Exp-Single, EE-Space; `training_rate`, which leaves out what a run pays
+once) as a ratio of the env alone at 4096 envs on a GPU (64 on CPU), with the share of its
+time spent acting (policy and env); compile times
 throughout, and the device's peak memory. On a GPU (or with --peer), Brax's own PPO and
 ours train Block Fit EE-Space with the same sizes, side by side. Prints one line per
 measurement and merges them, with the device's name and the code revision, into
@@ -22,7 +23,7 @@ import argparse
 import json
 import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -156,23 +157,43 @@ def time_train(config, env) -> TrainTiming:
     return TrainTiming(output, compile_s, first_s, time.perf_counter() - start)
 
 
+class TrainingRate(NamedTuple):
+    timing: TrainTiming  # of the run of `updates` updates
+    half_run_s: float  # the timed run of half as many
+    env_steps_per_s: float  # training's alone
+
+
+def training_rate(config_for: Callable, updates: int, env) -> TrainingRate:
+    """Env steps per second of PPO's training alone: the extra env steps of a run of
+    `updates` updates (`config_for(updates)`) over a run of half as many, over the extra
+    seconds (`time_train`'s timed runs). What every run pays once, its resets and its final
+    evaluation of every configuration, cancels: a short bench run would otherwise spread
+    that evaluation (an episode of sequential steps, latency-bound) over a few updates."""
+    full, half = config_for(updates), config_for(updates // 2)
+    half_run_s = time_train(half, env).run_s
+    timing = time_train(full, env)
+    extra_steps = (full.num_updates - half.num_updates) * full.env_steps_per_update
+    return TrainingRate(timing, half_run_s, extra_steps / (timing.run_s - half_run_s))
+
+
 def bench_train(task: str, method: str, num_envs: int, preset: str, impl: str,
-                updates: int = 3) -> dict:
-    """End-to-end PPO (rollout, GAE, 4 epochs, evaluation) of one seed with `num_envs` envs
-    for `updates` updates: env steps/s of its second run (`time_train`), the seconds of
-    its first, and the compile time of the whole program."""
+                updates: int = 4) -> dict:
+    """PPO training (rollout, GAE, 4 epochs of minibatch gradients) of one seed with
+    `num_envs` envs: env steps/s of `training_rate` over runs of `updates` and half as many
+    updates, the timed and first runs' seconds of the longer, and its compile time."""
     from train.config import make_config
     from train.envs import make_train_env
 
     sizes = make_config(task, method, preset)
-    config = make_config(task, method, preset, seeds=1, num_envs=num_envs, num_minibatches=32,
-                         total_env_steps=updates * num_envs * sizes.num_steps, eval_episodes=1,
-                         impl=impl)
-    _, compile_s, first_s, seconds = time_train(config, make_train_env(config))
+    config_for = lambda n: make_config(task, method, preset, seeds=1, num_envs=num_envs,
+                                       num_minibatches=32, eval_episodes=1, impl=impl,
+                                       total_env_steps=n * num_envs * sizes.num_steps)
+    env = make_train_env(config_for(updates))
+    rate = training_rate(config_for, updates, env)
     return {"name": f"{task}-ppo-{method}", "impl": impl, "batch": num_envs,
-            "compile_s": round(compile_s, 2), "first_run_s": round(first_s, 2),
-            "run_s": round(seconds, 2),
-            "env_steps_per_s": config.num_updates * config.env_steps_per_update / seconds}
+            "updates": updates, "compile_s": round(rate.timing.compile_s, 2),
+            "first_run_s": round(rate.timing.first_s, 2), "run_s": round(rate.timing.run_s, 2),
+            "half_run_s": round(rate.half_run_s, 2), "env_steps_per_s": rate.env_steps_per_s}
 
 
 def bench_rollout(task: str, method: str, num_envs: int, preset: str, impl: str) -> dict:
@@ -218,9 +239,9 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     (the preset's envs, unroll length, minibatches): env steps/s of training, env steps
     and seconds to `threshold` train-rollout success, and the final deterministic success
     on train. Brax's rate is that of its compiled training epochs, which leave its
-    evaluations out; ours is likewise training's alone: the extra env steps of a run of
-    `total_env_steps` over one of half as many, over the extra seconds, which leaves out
-    the final evaluation inside our program (`with_evaluation_env_steps_per_s` keeps it).
+    evaluations out; ours is likewise training's alone (`training_rate` over runs of
+    `total_env_steps` and half as many), which leaves out the final evaluation inside our
+    program (`with_evaluation_env_steps_per_s` keeps it).
     Our seconds to `threshold` count training from its start; Brax's count from its
     start, its compiling and evaluations included. Both run MJX's JAX physics, the
     implementation Brax's training loop (its pmap and tree reshapes of env states) was
@@ -232,21 +253,20 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
 
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
-    run = lambda steps: make_config(task, "ee-space", preset, seeds=1, total_env_steps=steps,
-                                    num_minibatches=minibatches, impl="jax")
-    config, half = run(total_env_steps), run(total_env_steps // 2)
+    config_for = lambda n: make_config(task, "ee-space", preset, seeds=1, impl="jax",
+                                       num_minibatches=minibatches,
+                                       total_env_steps=n * sizes.env_steps_per_update)
+    config = config_for(total_env_steps // sizes.env_steps_per_update)
     env = make_train_env(config)
-    half_s = time_train(half, env).run_s
-    output, compile_s, _, seconds = time_train(config, env)
-    output = jax.device_get(output)
+    measured = training_rate(config_for, config.num_updates, env)
+    output, rate = jax.device_get(measured.timing.output), measured.env_steps_per_s
     steps = np.asarray(output.curves["env_steps"][0])
-    half_steps = half.num_updates * half.env_steps_per_update
-    rate = (int(steps[-1]) - half_steps) / (seconds - half_s)
     ours_curve = list(zip(steps.tolist(), np.asarray(output.curves["success"][0]).tolist(),
                           (steps / rate).tolist()))
     train = np.isin(evaluation_ids(env), env.split_ids("train"))
-    ours = {"env_steps_per_s": rate, "with_evaluation_env_steps_per_s": int(steps[-1]) / seconds,
-            "compile_s": round(compile_s, 2),
+    ours = {"env_steps_per_s": rate,
+            "with_evaluation_env_steps_per_s": int(steps[-1]) / measured.timing.run_s,
+            "compile_s": round(measured.timing.compile_s, 2),
             "to_threshold": first_reaching(ours_curve, threshold),
             "final_success": float(np.asarray(output.eval_success)[0][train].mean())}
     peer = train_brax_ppo(config)

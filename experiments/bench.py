@@ -331,15 +331,17 @@ def markdown(record: dict) -> str:
                      f"{fmt(r['physics_steps_per_s'])} | {fmt(r.get('ceiling_ratio'))} | "
                      f"{r['step_compile_s']} | {r.get('revision', '-')} |")
     lines += ["", "| PPO program | impl | envs | env steps/s | PPO / env alone | acting share "
-              "| compile s | first run s / timed run s | revision |",
+              "| compile s | run s: first / timed / half the updates | revision |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in sorted((r for r in rows if "-ppo-" in r["name"]), key=row_key):
-        runs = (f"{r['first_run_s']} / {r['run_s']}" if "first_run_s" in r
-                else "- / first run timed")
+        runs = " / ".join(str(r.get(k, "-")) for k in ("first_run_s", "run_s", "half_run_s"))
         lines.append(f"| {r['name']} | {r.get('impl', 'jax')} | {r['batch']} | "
                      f"{fmt(r['env_steps_per_s'])} | {fmt(r.get('env_ratio'))} | "
                      f"{fmt(r.get('acting_share'))} | {r['compile_s']} | {runs} | "
                      f"{r.get('revision', '-')} |")
+    lines += ["", "A row with a half run's seconds rates training alone (`training_rate`); a "
+              "row without rates its whole timed run, the final evaluation included; a row "
+              "without a first run's seconds timed its first run."]
     for r in (r for r in rows if "-peer-" in r["name"]):
         lines += ["", f"{r['name']}, {r['batch']} envs, {r['env_steps']:,} env steps, one seed:",
                   "", f"| PPO | env steps/s | env steps, seconds to {r['threshold']} train success "

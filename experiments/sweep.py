@@ -21,6 +21,7 @@ from pathlib import Path
 
 from train.__main__ import add_run_arguments, parse_overrides, start
 from train.config import METHODS, ConfigError, TrainConfig, make_config
+from train.envs import task_config
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
@@ -45,9 +46,13 @@ def finished(config: TrainConfig, path: Path) -> bool:
     is an error, not something to overwrite: the user chooses to delete it or move on."""
     if not path.exists():
         return False
-    recorded = json.loads(path.read_text())["config"]
-    changed = {k: (recorded.get(k), v) for k, v in dataclasses.asdict(config).items()
-               if recorded.get(k) != v and k not in DISPLAY_ONLY_KEYS}
+    record = json.loads(path.read_text())
+    changed = {k: (record["config"].get(k), v) for k, v in dataclasses.asdict(config).items()
+               if record["config"].get(k) != v and k not in DISPLAY_ONLY_KEYS}
+    if "task_config" in record:  # a record older than task configs holds its TrainConfig alone
+        changed.update({f"task's {k}": (record["task_config"].get(k), v)
+                        for k, v in task_config(config.task).items()
+                        if record["task_config"].get(k) != v})
     if changed:
         details = ", ".join(f"{k} {old!r} there, {new!r} now" for k, (old, new) in changed.items())
         raise ConfigError(f"{path} was made with another config ({details}); delete it or "

@@ -107,7 +107,12 @@ def blockpush_config(**overrides) -> BlockConfig:
     """Block Push: Table 3's D_x = 0.5, D_f = 0.1, D_R = 120 deg; appendix B.2 rewards."""
     defaults = dict(task="blockpush", episode_length=60, position_cap=0.5, force_cap=0.1,
                     rotation_cap_deg=120.0, success_distance=0.05, success_bonus=200.0,
-                    contacts_per_world=48)
+                    contacts_per_world=48, solver_iterations=12)
+    # At 8 solver iterations MJX's JAX solver (and MuJoCo's own, at those settings) stops
+    # short of converging on a few contact states that decide a push: the scripted policy
+    # solved 700 of 704 starts (64 per train configuration) under JAX, 704 under Warp,
+    # 703 under JAX at 10, and 704 under JAX at 12 and at 20 (`python -m tasks.scripted
+    # --task blockpush --set solver_iterations=N`).
     return BlockConfig(**{**defaults, **overrides})
 
 
@@ -457,11 +462,27 @@ class BlockEnv(Env):
         return jnp.concatenate(parts)
 
 
+CONFIGS = {"blockfit": blockfit_config, "blockpush": blockpush_config}
+
+
 def make(task: str, split: str = "train", impl: str = "jax", worlds: int = 1,
          **overrides) -> BlockEnv:
     """The block env of `task` ("blockfit" or "blockpush") on `split`, its physics under
     MJX implementation `impl` for batches of up to `worlds` envs."""
-    configs = {"blockfit": blockfit_config, "blockpush": blockpush_config}
-    if task not in configs:
-        raise ValueError(f"unknown block task {task!r}; expected one of {sorted(configs)}")
-    return BlockEnv(configs[task](split=split, **overrides), impl, worlds)
+    if task not in CONFIGS:
+        raise ValueError(f"unknown block task {task!r}; expected one of {sorted(CONFIGS)}")
+    return BlockEnv(CONFIGS[task](split=split, **overrides), impl, worlds)
+
+
+def parse_overrides(task: str, pairs: list[str]) -> dict:
+    """`task`'s config values from `key=value` texts, each read as its field's type; a
+    one-line ValueError for a malformed pair or an unknown key."""
+    defaults = dataclasses.asdict(CONFIGS[task]())
+    overrides = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        if not sep or key not in defaults:
+            raise ValueError(f"expected key=value with a key of {task}'s config "
+                             f"({', '.join(defaults)}), got {pair!r}")
+        overrides[key] = type(defaults[key])(text)
+    return overrides

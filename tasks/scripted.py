@@ -1,10 +1,11 @@
 """Hand-written controller-selection policies: a fixed rule per phase, no learning.
 
 They prove each block task solvable with its own controllers (paper appendix A.1), and
-`python -m tasks.scripted --task blockfit [--impls jax warp] [--native N]` prints their
-success per configuration (under each MJX implementation, on the same starts, and with
-`--native` under MuJoCo's own physics on the first N of them, the reference both MJX
-implementations approximate).
+`python -m tasks.scripted --task blockfit [--impls jax warp] [--native N] [--set K=V]`
+prints their success per configuration (under each MJX implementation, on the same
+starts, and with `--native` under MuJoCo's own physics on the first N of them, the
+reference both MJX implementations approximate; `--set` changes a key of the task's
+config, such as its solver iterations, for all of them).
 """
 
 from __future__ import annotations
@@ -196,6 +197,7 @@ def native_success_per_config(env: BlockEnv, starts: int, native: int, seed: int
 
 
 def main() -> None:
+    import dataclasses
     import json
     from pathlib import Path
 
@@ -212,12 +214,20 @@ def main() -> None:
     parser.add_argument("--native", type=int, default=0, metavar="N",
                         help="also run the first N starts per configuration with MuJoCo's "
                              "own physics (slow: a Python loop over control steps)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a key of the task's config (e.g. "
+                        "solver_iterations=8) for every physics compared")
     parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args()
+    try:
+        overrides = block.parse_overrides(args.task, args.overrides)
+    except ValueError as error:
+        parser.error(str(error))
     objctrl.enable_compilation_cache()
-    rates, jax_env = {}, block.make(args.task, args.split)
+    rates, jax_env = {}, block.make(args.task, args.split, **overrides)
     runs = [(impl, args.starts, lambda impl=impl: success_per_config(
-        jax_env if impl == "jax" else block.make(args.task, args.split, impl, args.starts),
+        jax_env if impl == "jax" else block.make(args.task, args.split, impl, args.starts,
+                                                 **overrides),
         args.starts)) for impl in args.impls]
     if args.native:
         runs.append(("native", args.native, lambda: native_success_per_config(
@@ -236,7 +246,9 @@ def main() -> None:
         args.out.write_text(json.dumps({"task": args.task, "split": args.split,
                                         "starts": args.starts, "native_starts": args.native,
                                         "device": device.device_kind,
-                                        "revision": code_revision(), "success": rates},
+                                        "revision": code_revision(),
+                                        "task_config": dataclasses.asdict(jax_env.config),
+                                        "success": rates},
                                        indent=1))
 
 

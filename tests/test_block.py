@@ -212,6 +212,12 @@ def test_bad_config_is_rejected_before_compiling():
         block.make("blockfit", split="validation")
     with pytest.raises(ValueError, match="unknown block task"):
         block.make("blockjump")
+    assert block.parse_overrides("blockpush", ["solver_iterations=8", "friction=0.3"]) == {
+        "solver_iterations": 8, "friction": 0.3}
+    with pytest.raises(ValueError, match="key of blockpush's config"):
+        block.parse_overrides("blockpush", ["iterations=8"])
+    with pytest.raises(ValueError, match="invalid literal"):
+        block.parse_overrides("blockpush", ["solver_iterations=many"])
 
 
 def test_impl_warp_needs_warp_lang():

@@ -1,6 +1,7 @@
 """`make sweep` (experiments/sweep.py): a sweep killed midway resumes without recomputing
 what finished, and ends with the records an uninterrupted sweep writes."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -9,7 +10,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
+from experiments.sweep import finished
 from experiments.sweep import main as sweep
+from train.config import ConfigError, make_config
+from train.envs import task_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--task", "reach1d", "--methods", "ee-space,exp-single", "--seeds", "2",
@@ -61,3 +67,18 @@ def test_a_record_made_with_another_config_is_a_one_line_error(tmp_path, capsys)
     assert sweep([*ARGS, "--methods", "ee-space,warp-drive", "--results", str(tmp_path)]) == 2
     assert "unknown method 'warp-drive'" in capsys.readouterr().err
     assert os.listdir(record.parent) == ["ee-space.json"]
+
+
+def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
+    """The record keeps its task's config (solver settings included): a record of Block
+    Push made at 8 solver iterations does not pass for one at the task's 12."""
+    config = make_config("blockpush", "ee-space", "cpu", seeds=2)
+    record = tmp_path / "ee-space.json"
+    physics = task_config("blockpush")
+    assert physics["solver_iterations"] == 12
+    record.write_text(json.dumps({"config": dataclasses.asdict(config),
+                                  "task_config": {**physics, "solver_iterations": 8}}))
+    with pytest.raises(ConfigError, match="task's solver_iterations 8 there, 12 now"):
+        finished(config, record)
+    record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": physics}))
+    assert finished(config, record)

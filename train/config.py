@@ -33,7 +33,7 @@ PAPER_PPO = {
 # per-epoch clip decay its 3-Exp-Multi policy barely left uniform in 1.2M env steps
 # (experiments/results/train/); with minibatches of 384 transitions (8x the gradient steps
 # per sample), PPO2's per-update clip schedule and an unclipped value loss it reached 0.985
-# train success in 4M (experiments/results/blockpush/gpu/exp-multi.json).
+# train success in 4M (experiments/results/blockpush/gpu_8_solver_iterations/exp-multi.json).
 PRESETS = {
     "cpu": dict(num_envs=16, num_steps=50, num_minibatches=10, total_env_steps=6_400,
                 eval_episodes=8),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 
@@ -18,6 +20,16 @@ def make_env(task: str, impl: str = "jax", worlds: int = 1):
         from train.reach1d import Reach1D
         return Reach1D()
     raise ValueError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
+
+
+def task_config(task: str) -> dict:
+    """The settings of `task`'s env (physics, controllers, rewards), as a run record keeps
+    them beside its TrainConfig: a block task's config; none for Reach1D, whose settings
+    are its code."""
+    if task in ("blockfit", "blockpush"):
+        from tasks import block
+        return dataclasses.asdict(block.CONFIGS[task]())
+    return {}
 
 
 def make_train_env(config: TrainConfig):

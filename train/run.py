@@ -22,7 +22,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import make_env, make_train_env
+from train.envs import make_env, make_train_env, task_config
 from train.ppo import ENV_AXIS, SPLITS, RunningStats, evaluation_ids, make_train
 
 
@@ -163,6 +163,7 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
     agent = Agent(config, env)
     return {
         "config": dataclasses.asdict(config),
+        "task_config": task_config(config.task),
         "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
                          "policy_input_size": agent.input_size,
                          "policy_steps_per_env_step": config.policy_steps_per_env_step},

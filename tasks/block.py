@@ -472,17 +472,3 @@ def make(task: str, split: str = "train", impl: str = "jax", worlds: int = 1,
     if task not in CONFIGS:
         raise ValueError(f"unknown block task {task!r}; expected one of {sorted(CONFIGS)}")
     return BlockEnv(CONFIGS[task](split=split, **overrides), impl, worlds)
-
-
-def parse_overrides(task: str, pairs: list[str]) -> dict:
-    """`task`'s config values from `key=value` texts, each read as its field's type; a
-    one-line ValueError for a malformed pair or an unknown key."""
-    defaults = dataclasses.asdict(CONFIGS[task]())
-    overrides = {}
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        if not sep or key not in defaults:
-            raise ValueError(f"expected key=value with a key of {task}'s config "
-                             f"({', '.join(defaults)}), got {pair!r}")
-        overrides[key] = type(defaults[key])(text)
-    return overrides

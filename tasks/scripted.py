@@ -203,6 +203,8 @@ def main() -> None:
 
     import objctrl
     from tasks import block
+    from train.__main__ import parse_overrides
+    from train.config import ConfigError, typed_overrides
     from train.run import code_revision
 
     parser = argparse.ArgumentParser(description=__doc__)
@@ -220,8 +222,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args()
     try:
-        overrides = block.parse_overrides(args.task, args.overrides)
-    except ValueError as error:
+        overrides = typed_overrides(block.BlockConfig, parse_overrides(args.overrides),
+                                    fixed=("task", "split"))
+    except ConfigError as error:
         parser.error(str(error))
     objctrl.enable_compilation_cache()
     rates, jax_env = {}, block.make(args.task, args.split, **overrides)

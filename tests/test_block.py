@@ -11,6 +11,7 @@ import pytest
 
 from tasks import block, physics, scripted
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+from train.config import ConfigError, typed_overrides
 from train.envs import where_done
 
 GOAL_WALL = scripted.FIT_GOAL_WALL
@@ -212,12 +213,12 @@ def test_bad_config_is_rejected_before_compiling():
         block.make("blockfit", split="validation")
     with pytest.raises(ValueError, match="unknown block task"):
         block.make("blockjump")
-    assert block.parse_overrides("blockpush", ["solver_iterations=8", "friction=0.3"]) == {
-        "solver_iterations": 8, "friction": 0.3}
-    with pytest.raises(ValueError, match="key of blockpush's config"):
-        block.parse_overrides("blockpush", ["iterations=8"])
-    with pytest.raises(ValueError, match="invalid literal"):
-        block.parse_overrides("blockpush", ["solver_iterations=many"])
+    texts = {"solver_iterations": "8", "friction": "0.3"}  # tasks.scripted's --set
+    assert typed_overrides(block.BlockConfig, texts) == {"solver_iterations": 8, "friction": 0.3}
+    with pytest.raises(ConfigError, match="unknown key 'iterations'"):
+        typed_overrides(block.BlockConfig, {"iterations": "8"})
+    with pytest.raises(ConfigError, match="solver_iterations='many' is not a valid int"):
+        typed_overrides(block.BlockConfig, {"solver_iterations": "many"})
 
 
 def test_impl_warp_needs_warp_lang():

@@ -156,6 +156,17 @@ def _parse(field: dataclasses.Field, text: str):
         raise ConfigError(f"{field.name}={text!r} is not a valid {field.type}") from None
 
 
+def typed_overrides(config_class, texts: dict[str, str], fixed: tuple[str, ...] = ()) -> dict:
+    """Values for dataclass `config_class`'s fields from the CLI's `--set key=value` texts,
+    each read as its field's type; a ConfigError for an unknown key, one in `fixed`, or a
+    value that does not read as its type."""
+    fields = {f.name: f for f in dataclasses.fields(config_class) if f.name not in fixed}
+    for key in texts:
+        if key not in fields:
+            raise ConfigError(f"unknown key {key!r}; settable keys: {', '.join(fields)}")
+    return {key: _parse(fields[key], text) for key, text in texts.items()}
+
+
 def make_config(task: str, method: str, preset: str | None = None,
                 overrides: dict[str, str] | None = None, **values) -> TrainConfig:
     """The paper's defaults for `task`, then `preset` ("cpu" or "gpu"), then `values`, then
@@ -164,12 +175,7 @@ def make_config(task: str, method: str, preset: str | None = None,
         raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
     if task not in PAPER_PPO:
         raise ConfigError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
-    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
     sizes = {**PRESETS.get(preset, {}), **(GPU_TASK_PRESETS[task] if preset == "gpu" else {})}
-    merged = {**PAPER_PPO[task], **sizes, "impl": physics.default_impl(), **values}
-    for key, text in (overrides or {}).items():
-        if key not in fields or key in ("task", "method"):
-            raise ConfigError(f"unknown key {key!r}; settable keys: "
-                              f"{', '.join(k for k in fields if k not in ('task', 'method'))}")
-        merged[key] = _parse(fields[key], text)
+    merged = {**PAPER_PPO[task], **sizes, "impl": physics.default_impl(), **values,
+              **typed_overrides(TrainConfig, overrides or {}, fixed=("task", "method"))}
     return TrainConfig(task=task, method=method, **merged)

@@ -112,7 +112,8 @@ def blockpush_config(**overrides) -> BlockConfig:
     # short of converging on a few contact states that decide a push: the scripted policy
     # solved 700 of 704 starts (64 per train configuration) under JAX, 704 under Warp,
     # 703 under JAX at 10, and 704 under JAX at 12 and at 20 (`python -m tasks.scripted
-    # --task blockpush --set solver_iterations=N`).
+    # --task blockpush --set solver_iterations=N`). At 12, over 256 starts per configuration,
+    # JAX solved 2815 of 2816 and Warp 2811 (experiments/results/scripted/).
     return BlockConfig(**{**defaults, **overrides})
 
 

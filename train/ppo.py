@@ -174,11 +174,12 @@ def evaluation_ids(env) -> np.ndarray:
     return np.concatenate([env.split_ids(split) for split in SPLITS])
 
 
-def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int
-             ) -> tuple[jax.Array, jax.Array]:
+def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
+             deterministic: bool = True) -> tuple[jax.Array, jax.Array]:
     """Success rate per configuration (ids in `evaluation_ids` order) of the deterministic
-    policy over `episodes` episodes each (an episode counts once it succeeds), and how many
-    of the episodes ran out of the physics' contact room (`tasks.physics`)."""
+    policy (its mode; or its samples, with `deterministic=False`) over `episodes` episodes
+    each (an episode counts once it succeeds), and how many of the episodes ran out of the
+    physics' contact room (`tasks.physics`)."""
     env = agent.env
     ids = evaluation_ids(env)
     config_ids = jnp.repeat(jnp.asarray(ids), episodes)
@@ -187,7 +188,7 @@ def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int
 
     def step(carry, key):
         states, alive, solved = carry
-        states, _ = policy_step(agent, params, stats, states, key, deterministic=True)
+        states, _ = policy_step(agent, params, stats, states, key, deterministic)
         solved = solved | (alive & (states.metrics["success"] > 0))
         return (states, alive & (states.done == 0), solved), None
 

@@ -238,8 +238,9 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     """Our PPO and Brax's (`experiments/brax_peer.py`), EE-Space, one seed, the same sizes
     (the preset's envs, unroll length, minibatches): env steps/s of training, env steps
     and seconds to `threshold` train-rollout success, and the final deterministic success
-    on train; for ours also that of the final policy's samples, on the same starts (how
-    much a wide Gaussian's mean solves less than what it samples). Brax's rate is that of its compiled training epochs, which leave its
+    on train. Ours is also evaluated once more on one new set of starts both ways, its
+    mode and its samples (`same_starts`): how much less a wide Gaussian's mean solves than
+    what it samples. Brax's rate is that of its compiled training epochs, which leave its
     evaluations out; ours is likewise training's alone (`training_rate` over runs of
     `total_env_steps` and half as many), which leaves out the final evaluation inside our
     program (`with_evaluation_env_steps_per_s` keeps it).
@@ -268,14 +269,16 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     train = np.isin(evaluation_ids(env), env.split_ids("train"))
     agent, (params, stats) = Agent(config, env), jax.tree.map(
         lambda x: x[0], (output.params, output.obs_stats))
-    sampled, _ = jax.jit(lambda key: evaluate(agent, params, stats, key, config.eval_episodes,
-                                              deterministic=False))(jax.random.PRNGKey(config.seed))
+    same_starts = jax.jit(lambda key: {  # one key: the same starts for both
+        way: evaluate(agent, params, stats, key, config.eval_episodes, way == "mode")[0]
+        for way in ("mode", "samples")})(jax.random.PRNGKey(config.seed))
     ours = {"env_steps_per_s": rate,
             "with_evaluation_env_steps_per_s": int(steps[-1]) / measured.timing.run_s,
             "compile_s": round(measured.timing.compile_s, 2),
             "to_threshold": first_reaching(ours_curve, threshold),
             "final_success": float(np.asarray(output.eval_success)[0][train].mean()),
-            "final_success_sampled": float(np.asarray(sampled)[train].mean())}
+            "same_starts": {way: float(np.asarray(success)[train].mean())
+                            for way, success in same_starts.items()}}
     peer = train_brax_ppo(config)
     brax = {"env_steps_per_s": peer["env_steps_per_s"],
             "to_threshold": first_reaching(peer["train_curve"], threshold),
@@ -358,9 +361,10 @@ def markdown(record: dict) -> str:
             reached = f"{reached[0]:,}, {reached[1]:.0f} s" if reached else "not reached"
             lines.append(f"| {who} | {fmt(r[who]['env_steps_per_s'])} | {reached} | "
                          f"{r[who]['final_success']:.3f} |")
-        if "final_success_sampled" in r["ours"]:
-            lines += ["", "Our final policy's samples, on the same starts as its mode: "
-                      f"{r['ours']['final_success_sampled']:.3f} train success."]
+        if "same_starts" in r["ours"]:
+            same = r["ours"]["same_starts"]
+            lines += ["", "Our final policy once more, both ways on one new set of train "
+                      f"starts: its mode {same['mode']:.3f}, its samples {same['samples']:.3f}."]
     memory = record.get("peak_bytes_in_use")
     if memory:
         lines += ["", f"Peak device memory of the last run: {memory / 2**30:.2f} GiB."]
@@ -448,8 +452,8 @@ def main() -> None:
             print(f"blockfit EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
                   f"{peer['threshold']} train success at (env steps, s) {r['to_threshold']}, "
                   f"final success {r['final_success']:.3f}", flush=True)
-        print(f"blockfit EE-Space, ours, sampling its final policy: "
-              f"{peer['ours']['final_success_sampled']:.3f} final success", flush=True)
+        print("blockfit EE-Space, ours once more on the same new starts: mode {mode:.3f}, "
+              "samples {samples:.3f}".format(**peer["ours"]["same_starts"]), flush=True)
         if peer["brax"]["device_put_replicated_shim"]:
             print("brax ran with the jax.device_put_replicated shim (experiments/brax_peer.py)")
     save(results)

@@ -176,10 +176,10 @@ def evaluation_ids(env) -> np.ndarray:
 
 def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
              deterministic: bool = True) -> tuple[jax.Array, jax.Array]:
-    """Success rate per configuration (ids in `evaluation_ids` order) of the deterministic
-    policy (its mode; its samples with `deterministic=False`) over `episodes` episodes
-    each (an episode counts once it succeeds), and how many of the episodes ran out of the
-    physics' contact room (`tasks.physics`). The starts depend on `key` alone."""
+    """Success rate per configuration (ids in `evaluation_ids` order) of the policy's mode
+    (or, with `deterministic=False`, its samples) over `episodes` episodes each (an
+    episode counts once it succeeds), and how many of the episodes ran out of the physics'
+    contact room (`tasks.physics`). The starts depend on `key` alone."""
     env = agent.env
     ids = evaluation_ids(env)
     config_ids = jnp.repeat(jnp.asarray(ids), episodes)

@@ -23,7 +23,7 @@ train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)
 
 sweep: install
-	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET))
+	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS))
 
 report: install
 	$(PY) -m experiments.report $(if $(PRESET),--preset $(PRESET))

@@ -1,12 +1,13 @@
 """python -m experiments.sweep --task blockfit [--methods ee-space,exp-single] [--seeds 8]
-[--preset cpu|gpu] [--set key=value ...] [--results DIR] [--runs DIR]
+[--preset cpu|gpu] [--set key=value ...] [--results DIR] [--runs DIR] [--jobs N]
 
 Trains every method (default: all seven) on one task, each method's seeds in one program
 (`train.run.run`), and writes one record per (task, method) to
 `DIR/<task>/<preset>/<method>.json` (default DIR: experiments/results). It resumes: a method
 whose record exists with the same config is skipped, so an interrupted sweep (Ctrl-C or a
 killed process) starts again at the first unfinished method and never recomputes or loses
-a finished one; records are written atomically. Checkpoints and tensorboard scalars go to
+a finished one; records are written atomically. With `--jobs N`, N methods train at once,
+each in its own process on the same device. Checkpoints and tensorboard scalars go to
 `runs/sweep/<task>/<preset>/<method>/`. `make report` reads the records.
 """
 
@@ -15,7 +16,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import signal
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -42,22 +47,78 @@ def plan(task: str, methods: list[str], seeds: int, preset: str,
 
 
 def finished(config: TrainConfig, path: Path) -> bool:
-    """Whether `path` already holds `config`'s record. A record made with another config
-    is an error, not something to overwrite: the user chooses to delete it or move on."""
+    """Whether `path` already holds `config`'s record. A record that names no code
+    revision or no task config cannot be told from a run of other code or physics: it is
+    not finished, and is trained again. A record made with another config is an error, not
+    something to overwrite: the user chooses to delete it or move on."""
     if not path.exists():
         return False
-    record = json.loads(path.read_text())
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ConfigError(f"{path} is not a readable record ({error}); delete it to train "
+                          f"that method again") from None
+    if "revision" not in record or "task_config" not in record:
+        print(f"{path} names no code revision or task config: training it again", flush=True)
+        return False
     changed = {k: (record["config"].get(k), v) for k, v in dataclasses.asdict(config).items()
                if record["config"].get(k) != v and k not in DISPLAY_ONLY_KEYS}
-    if "task_config" in record:  # a record older than task configs holds its TrainConfig alone
-        changed.update({f"task's {k}": (record["task_config"].get(k), v)
-                        for k, v in task_config(config.task).items()
-                        if record["task_config"].get(k) != v})
+    changed.update({f"task's {k}": (record["task_config"].get(k), v)
+                    for k, v in task_config(config.task).items()
+                    if record["task_config"].get(k) != v})
     if changed:
         details = ", ".join(f"{k} {old!r} there, {new!r} now" for k, (old, new) in changed.items())
         raise ConfigError(f"{path} was made with another config ({details}); delete it or "
                           f"pass --results elsewhere")
     return True
+
+
+def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str]) -> int:
+    """Train `methods` at once, `args.jobs` at a time, each in its own process of this
+    sweep on the same device (compiling in parallel on the host's cores; GPU memory split
+    evenly). Each writes its own record, so the sweep resumes as a sequential one does.
+    Returns the number of methods that failed."""
+    jobs = min(args.jobs, len(methods))
+    env = {**os.environ, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.9 / jobs:.3f}"}
+    sets = [f"--set={pair}" for pair in args.overrides]
+    pending, running, failed = list(methods), {}, []
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a `timeout` ends them all
+    try:
+        _schedule(pending, running, failed, jobs, launch=lambda method: subprocess.Popen(
+            [sys.executable, "-m", "experiments.sweep", "--task", args.task, "--methods",
+             method, "--seeds", str(args.seeds), "--preset", preset, "--results",
+             str(args.results), "--runs", str(args.runs), f"--concurrent={jobs}", *sets],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    finally:
+        for process, _ in running.values():
+            process.terminate()
+    if failed:
+        print(f"failed: {', '.join(failed)}", file=sys.stderr, flush=True)
+    return len(failed)
+
+
+def _schedule(pending: list, running: dict, failed: list, jobs: int, launch) -> None:
+    """Run `launch(method)` for every pending method, `jobs` at a time, relaying each
+    process's output line by line behind its method's name."""
+
+    def relay(method: str, process: subprocess.Popen) -> None:
+        for line in process.stdout:
+            print(f"[{method}] {line}", end="", flush=True)
+
+    while pending or running:
+        while pending and len(running) < jobs:
+            method = pending.pop(0)
+            process = launch(method)
+            thread = threading.Thread(target=relay, args=(method, process), daemon=True)
+            thread.start()
+            running[method] = (process, thread)
+        time.sleep(0.5)
+        for method, (process, thread) in list(running.items()):
+            if process.poll() is not None:
+                thread.join()
+                del running[method]
+                if process.returncode:
+                    failed.append(method)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="comma-separated; default all: " + ",".join(METHODS))
     parser.add_argument("--results", type=Path, default=RESULTS_DIR)
     parser.add_argument("--runs", type=Path, default=Path("runs") / "sweep")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="methods trained at once, each in its own process (default 1)")
+    parser.add_argument("--concurrent", type=int, default=1, help=argparse.SUPPRESS)
     add_run_arguments(parser)  # --seeds, --preset, --set (for every method), --distributed
     args = parser.parse_args(argv)
     try:
@@ -75,9 +139,18 @@ def main(argv: list[str] | None = None) -> int:
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
                        preset, parse_overrides(args.overrides))
         todo = [c for c in configs if not finished(c, record_path(args.results, c, preset))]
+        if args.jobs < 1:
+            raise ConfigError(f"--jobs must be at least 1, not {args.jobs}")
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    began = time.perf_counter()
+    if args.jobs > 1 and len(todo) > 1:
+        failures = run_concurrently(args, preset, [c.method for c in todo])
+        print(f"sweep of {args.task}: {len(todo) - failures} of {len(todo)} methods trained "
+              f"{min(args.jobs, len(todo))} at a time in {time.perf_counter() - began:.0f} s; "
+              f"records in {args.results / args.task / preset}", flush=True)
+        return 1 if failures else 0
     import jax
 
     import objctrl
@@ -97,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
         began = time.perf_counter()
         results = run(config, args.runs / config.task / preset / config.method)
+        results["concurrent_runs"] = args.concurrent  # runs sharing the device with this one
         if jax.process_index() == 0:
             write_json_atomic(record_path(args.results, config, preset), results)
         durations.append(time.perf_counter() - began)
@@ -106,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{index}/{len(todo)}] {config.method} done in {durations[-1]:.0f} s: {summary}; "
               f"about {left / 60:.0f} min left", flush=True)
     print(f"sweep of {args.task} complete: {len(configs)} methods in "
-          f"{args.results / args.task / preset}")
+          f"{args.results / args.task / preset} ({time.perf_counter() - began:.0f} s)")
     return 0
 
 

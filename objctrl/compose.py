@@ -3,18 +3,27 @@
 `compose(bank, order, ee, carry)` is the one function every task and action space uses:
 it gathers the selected rows in priority order and returns the 6D delta target
 (translation, then axis-angle rotation, world frame) that task-space impedance executes.
+Axes and rotation targets are normalised as they are gathered: the paper's u and r_d are
+unit vectors, and P(u) = u u^T is a projector only for those.
 
-Translation (eqs. 1-4 with A.2-A.3): for slot i,
-    Delta_x^i = N([u^0..u^{i-1}]) (clip(K delta^i, D) + K_I integral^i),
-where delta^i is delta_x (position) or delta_f (force) and only position and force rows
-contribute axes to the nullspaces. Each controller's own error is capped before it is
-projected, as in the original implementation (shared/reference/original_setup.md); the
-force integral term is bounded by its own clip instead.
+Translation (eqs. 1-4 with A.2-A.3): for slot i, with N_i = N([u^0..u^{i-1}]) over the
+position and force rows above it and delta^i = delta_x (position) or delta_f (force),
+    cap_stage "error": Delta_x^i = N_i clip(K delta^i, D) + N_i K_I integral^i
+    cap_stage "term":  Delta_x^i = clip(N_i K delta^i, D) + N_i K_I integral^i.
+"error" caps each controller's own error before projection, as the original
+implementation (shared/reference/original_setup.md) and our default; "term" caps the
+projected term, appendix A.3 as written. In both the force integral is bounded by its own
+clip instead of D_f, which on the Franka tasks (D_f = 1e-4 m) would silence it.
 Rotation (eqs. 5-7): only the two highest-priority rotation rows act. With a0 = R_c u^0,
     Delta_R^0 = clip(K delta_R(r_d^0, u^0, R_c), D),
-    Delta_R^1 = clip(K delta_R(N([a0]) r_d^1, N([a0]) R_c u^1), D),
-and the result applies Delta_R^1 first, then Delta_R^0. Delta_R^1 turns about a0 itself,
-so the higher-priority axis ends exactly where Delta_R^0 alone would take it.
+    Delta_R^1 = clip(K theta a0, D),  theta = the signed angle about a0 that turns
+                N([a0]) R_c u^1 onto N([a0]) r_d^1 (eq. 6's delta_R of the projected vectors),
+and Delta_R applies Delta_R^1 first, then Delta_R^0 (eq. 7). Delta_R^1 turns about a0
+itself, so the higher-priority axis ends exactly where Delta_R^0 alone takes it, the
+projected vectors antiparallel included (a half-turn about a0). Where the robot cannot turn
+about a0 (`EndEffectorState.turnable`; the planar block turns about z only, and its
+rotation axes lie in the plane) the second rotation row contributes nothing: any rotation
+it could execute would move a0.
 """
 
 from __future__ import annotations
@@ -25,11 +34,12 @@ import jax.numpy as jnp
 
 from objctrl import geometry
 from objctrl.controllers import FORCE, NULL, POSITION, ROTATION, ControllerBank, \
-    EndEffectorState, rotation_error, translation_error
+    EndEffectorState, translation_error
 
 NUM_SLOTS = 3  # N_c of the paper: at most 3 translation and 2 rotation controllers
 MAX_ROTATION_SLOTS = 2
 INTEGRAL_LIMIT = 1000.0  # clip of the accumulated force error (original implementation)
+CAP_STAGES = ("error", "term")  # where D_x / D_f apply: before or after projection
 
 
 @flax.struct.dataclass
@@ -68,13 +78,19 @@ def is_repeated_selection(bank: ControllerBank, order: jnp.ndarray) -> jnp.ndarr
 
 
 def _row(bank: ControllerBank, index: jnp.ndarray) -> ControllerBank:
-    return jax.tree.map(lambda field: field[index], bank)
+    """Row `index` of the bank, its axis (and a rotation row's target r_d) made unit."""
+    row = jax.tree.map(lambda field: field[index], bank)
+    is_rotation = row.kind == ROTATION
+    target = jnp.where(is_rotation, geometry.safe_normalize(row.target), row.target)
+    return row.replace(axis=geometry.safe_normalize(row.axis), target=target)
 
 
 def compose_translation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorState,
-                        carry: CompositionCarry, integral_limit: float = INTEGRAL_LIMIT):
+                        carry: CompositionCarry, integral_limit: float = INTEGRAL_LIMIT,
+                        cap_stage: str = "error"):
     """Eqs. 1-4 with the integral term and caps; returns (Delta_x, terms, new carry)."""
     basis = jnp.zeros((order.shape[0], 3), jnp.float32)  # orthonormal higher-priority axes
+    project = lambda v: v - basis.T @ (basis @ v)  # N([u^0..u^{i-1}]) v
     terms, integrals = [], []
     for slot in range(order.shape[0]):
         row = _row(bank, order[slot])
@@ -84,8 +100,13 @@ def compose_translation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffecto
         integral = jnp.where(is_force & kept, carry.force_integral[slot], 0.0)
         integral = jnp.where(is_force, jnp.clip(integral + error, -integral_limit,
                                                 integral_limit), 0.0)
-        raw = geometry.clip_norm(row.gain * error, row.cap) + row.integral_gain * integral
-        terms.append(raw - basis.T @ (basis @ raw))  # N([u^0..u^{i-1}]) raw
+        if cap_stage == "error":
+            term = project(geometry.clip_norm(row.gain * error, row.cap)
+                           + row.integral_gain * integral)
+        else:
+            term = (geometry.clip_norm(project(row.gain * error), row.cap)
+                    + project(row.integral_gain * integral))
+        terms.append(term)
         is_translation = (row.kind == POSITION) | is_force
         basis = basis.at[slot].set(geometry.next_basis_vector(basis, row.axis, is_translation))
         integrals.append(integral)
@@ -107,30 +128,37 @@ def compose_rotation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorSt
         is_rotation = row.kind == ROTATION
         as_first = is_rotation & ~have_first
         as_second = is_rotation & have_first & ~have_second
-        alone = geometry.clip_norm(row.gain * rotation_error(row.target, row.axis, ee.rotation),
+        current = ee.rotation @ row.axis
+        alone = geometry.clip_norm(row.gain * geometry.rotation_between(current, row.target),
                                    row.cap)
-        nullspace = jnp.eye(3) - jnp.outer(first_axis, first_axis)
-        projected = geometry.rotation_between(nullspace @ (ee.rotation @ row.axis),
-                                              nullspace @ row.target)
-        projected = geometry.clip_norm(row.gain * projected, row.cap)
+        about_first = geometry.signed_angle_about(first_axis, current, row.target)
+        about_first = geometry.clip_norm(row.gain * about_first * first_axis, row.cap)
         first = jnp.where(as_first, alone, first)
-        first_axis = jnp.where(as_first, ee.rotation @ row.axis, first_axis)
-        second = jnp.where(as_second, projected, second)
+        first_axis = jnp.where(as_first, current, first_axis)
+        second = jnp.where(as_second, about_first, second)
         have_first = have_first | as_first
         have_second = have_second | as_second
-    return geometry.compose_axis_angles(first=second, then=first), jnp.stack([first, second])
+    if ee.turnable is not None:
+        can_turn = geometry.safe_norm(ee.turnable @ first_axis) > 1.0 - geometry.RANK_TOL
+        second = jnp.where(can_turn, second, 0.0)
+    composed = geometry.compose_axis_angles(first=second, then=first)
+    return jnp.where(jnp.any(second != 0.0), composed, first), jnp.stack([first, second])
 
 
 def compose(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorState,
-            carry: CompositionCarry, integral_limit: float = INTEGRAL_LIMIT):
+            carry: CompositionCarry, integral_limit: float = INTEGRAL_LIMIT,
+            cap_stage: str = "error"):
     """The composed 6D delta target (Delta_x, Delta_R) of the controllers `order`.
 
     `order` holds N_c bank indices, highest priority first; null controllers may repeat.
+    `cap_stage` ("error" or "term", see the module docstring) is where D_x and D_f apply.
     Returns (delta (6,), new carry, CompositionInfo).
     """
+    if cap_stage not in CAP_STAGES:
+        raise ValueError(f"cap_stage must be one of {CAP_STAGES}, not {cap_stage!r}")
     order = jnp.asarray(order, jnp.int32)
     delta_x, translation_terms, carry = compose_translation(bank, order, ee, carry,
-                                                            integral_limit)
+                                                            integral_limit, cap_stage)
     delta_r, rotation_terms = compose_rotation(bank, order, ee)
     info = CompositionInfo(translation_terms=translation_terms, rotation_terms=rotation_terms,
                            repeated_selection=is_repeated_selection(bank, order))

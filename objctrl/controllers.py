@@ -37,10 +37,6 @@ class ControllerBank:
     cap: jnp.ndarray  # (N,): D_x (m), D_f (m) or D_R (rad)
     integral_gain: jnp.ndarray  # (N,): K_I of a force controller, 0 otherwise
 
-    @property
-    def size(self) -> int:
-        return self.kind.shape[-1]
-
 
 @flax.struct.dataclass
 class EndEffectorState:
@@ -49,6 +45,9 @@ class EndEffectorState:
     position: jnp.ndarray  # (3,)
     rotation: jnp.ndarray  # (3, 3)
     force: jnp.ndarray  # (3,) contact force on the end-effector
+    # (3, 3) projector onto the world axes the robot can turn the end-effector about:
+    # None for every axis (a 6-DoF arm), e_z e_z^T for the planar block.
+    turnable: jnp.ndarray | None = None
 
 
 def _bank(kind: int, target, axis, gain, cap, integral_gain=0.0) -> ControllerBank:

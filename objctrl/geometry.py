@@ -31,10 +31,14 @@ def safe_normalize(v: jnp.ndarray) -> jnp.ndarray:
 
 
 def clip_norm(v: jnp.ndarray, max_norm: jnp.ndarray) -> jnp.ndarray:
-    """Scale v so that |v| <= max_norm, keeping its direction (appendix A.3, eqs. 9-10)."""
+    """Scale v so that |v| <= max_norm, keeping its direction (appendix A.3, eqs. 9-10).
+
+    max_norm may be infinite (no cap); the gradient stays finite for every input.
+    """
     n = safe_norm(v, keepdims=True)
     max_norm = jnp.asarray(max_norm)[..., None]
-    scale = jnp.where(n > max_norm, max_norm / jnp.where(n > 0.0, n, 1.0), 1.0)
+    over = n > max_norm
+    scale = jnp.where(over, jnp.where(over, max_norm, 1.0) / jnp.where(over, n, 1.0), 1.0)
     return v * scale
 
 
@@ -57,8 +61,13 @@ def orthonormal_basis(rows: jnp.ndarray, valid: jnp.ndarray) -> jnp.ndarray:
 
 
 def next_basis_vector(basis: jnp.ndarray, u: jnp.ndarray, valid: jnp.ndarray) -> jnp.ndarray:
-    """The unit component of u orthogonal to the rows of `basis`, or 0 if there is none."""
+    """The unit component of u orthogonal to the rows of `basis`, or 0 if there is none.
+
+    Two Gram-Schmidt passes: one leaves a float32 residual of nearly parallel axes with a
+    component along the basis of order eps / angle; the second brings it to order eps.
+    """
     residual = u - basis.T @ (basis @ u)
+    residual = residual - basis.T @ (basis @ residual)
     independent = valid & (safe_norm(residual) > RANK_TOL * jnp.maximum(safe_norm(u), EPS))
     return jnp.where(independent, safe_normalize(residual), 0.0)
 
@@ -75,6 +84,12 @@ def any_perpendicular(a: jnp.ndarray) -> jnp.ndarray:
     return safe_normalize(jnp.cross(a, least_aligned))
 
 
+def safe_atan2(y: jnp.ndarray, x: jnp.ndarray, valid: jnp.ndarray) -> jnp.ndarray:
+    """atan2(y, x) where `valid`, else 0, with a finite gradient everywhere (double `where`:
+    atan2's gradient is NaN at (0, 0) even where the result is masked out)."""
+    return jnp.where(valid, jnp.arctan2(jnp.where(valid, y, 0.0), jnp.where(valid, x, 1.0)), 0.0)
+
+
 def rotation_between(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
     """Axis-angle (angle times unit axis, world frame) of the shortest rotation taking a to b.
 
@@ -89,11 +104,26 @@ def rotation_between(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
     b = safe_normalize(b)
     cross = jnp.cross(a, b)
     sin = safe_norm(cross)
-    cos = jnp.dot(a, b)
-    angle = jnp.arctan2(sin, cos)
+    angle = safe_atan2(sin, jnp.dot(a, b), valid)
     axis = jnp.where(sin > RANK_TOL, safe_normalize(cross),
-                     jnp.where(cos < 0.0, any_perpendicular(a), 0.0))
+                     jnp.where(jnp.dot(a, b) < 0.0, any_perpendicular(a), 0.0))
     return jnp.where(valid, angle * axis, 0.0)
+
+
+def signed_angle_about(axis: jnp.ndarray, a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+    """The angle in (-pi, pi] of the rotation about the unit `axis` that turns a's component
+    normal to `axis` onto b's (right-handed about `axis`).
+
+    atan2(axis . (a' x b'), a' . b') with a' = N([axis]) a, b' = N([axis]) b: exactly the
+    paper's delta_R of the two projected vectors (eq. 6) read as a signed angle about
+    `axis`, so the rotation it names never moves `axis`; antiparallel a' and b' give a
+    half-turn about `axis`. 0 where `axis` is zero or a' or b' is shorter than `RANK_TOL`
+    (a or b along `axis`: no direction to turn).
+    """
+    a = a - jnp.dot(axis, a) * axis
+    b = b - jnp.dot(axis, b) * axis
+    valid = (safe_norm(axis) > RANK_TOL) & (safe_norm(a) > RANK_TOL) & (safe_norm(b) > RANK_TOL)
+    return safe_atan2(jnp.dot(axis, jnp.cross(a, b)), jnp.dot(a, b), valid)
 
 
 def axis_angle_to_quat(rotvec: jnp.ndarray) -> jnp.ndarray:

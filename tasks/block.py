@@ -297,7 +297,8 @@ class BlockEnv(Env):
         contact = data.qfrc_constraint[self._robot_dofs]
         return ctrl.EndEffectorState(position=jnp.array([x, y, 0.0]),
                                      rotation=geometry.planar_rotation(yaw),
-                                     force=-jnp.array([contact[0], contact[1], 0.0]))
+                                     force=-jnp.array([contact[0], contact[1], 0.0]),
+                                     turnable=jnp.diag(jnp.array([0.0, 0.0, 1.0])))
 
     def controller_bank(self, data: mjx.Data, config_id: jax.Array,
                         ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:

@@ -68,8 +68,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{config.num_updates} updates of {config.env_steps_per_update:,} env steps "
           f"(preset {preset}); writing {out}", flush=True)
     results = run(config, out)
+    sampled = results["final_sampled"]["per_split"]
     for split, summary in results["final"]["per_split"].items():
-        print(f"{split}: success {summary['mean']:.3f} (sd {summary['std']:.3f})")
+        print(f"{split}: success {summary['mean']:.3f} (sd {summary['std']:.3f}) of the "
+              f"policy's mode, {sampled[split]['mean']:.3f} of its samples")
     print(f"compile {results['compile_s']} s, train {results['train_s']} s, "
           f"{results['env_steps_per_s']:,.0f} env steps/s on {results['device']}")
     return 0

@@ -202,7 +202,8 @@ class TrainOutput(NamedTuple):
     params: Any
     obs_stats: RunningStats
     curves: dict  # per update: env_steps, success, return, episodes, losses, finite
-    eval_success: jax.Array  # (C,) per configuration, `evaluation_ids` order
+    eval_success: jax.Array  # (C,) the policy's mode, per configuration (`evaluation_ids`)
+    eval_sampled_success: jax.Array  # (C,) the policy's samples, on the same starts
     eval_overflowed: jax.Array  # evaluation episodes that ran out of contact room
 
 
@@ -309,8 +310,13 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 
         runner, curves = jax.lax.scan(update, runner, jnp.arange(config.num_updates))
         params, _, stats, _, _, key = runner
-        eval_success, eval_overflowed = evaluate(agent, params, stats, key, config.eval_episodes)
-        return TrainOutput(params, stats, curves, across_envs(jax.lax.pmean, eval_success, env_axis),
-                           across_envs(jax.lax.psum, eval_overflowed, env_axis))
+        # The mode and the samples on the same starts (the starts depend on the key alone).
+        mode, mode_overflowed = evaluate(agent, params, stats, key, config.eval_episodes)
+        sampled, sampled_overflowed = evaluate(agent, params, stats, key, config.eval_episodes,
+                                               deterministic=False)
+        mean = lambda x: across_envs(jax.lax.pmean, x, env_axis)
+        return TrainOutput(params, stats, curves, mean(mode), mean(sampled),
+                           across_envs(jax.lax.psum, mode_overflowed + sampled_overflowed,
+                                       env_axis))
 
     return train

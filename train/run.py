@@ -149,14 +149,6 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
               num_devices: int = 1) -> dict:
     """The run record: config, code revision, devices, per-seed curves, final success by
     configuration and split."""
-    ids = evaluation_ids(env)
-    success = np.asarray(output.eval_success)  # (seeds, C)
-    splits = [s for s in SPLITS for _ in env.split_ids(s)]
-    per_split = {}
-    for split in SPLITS:
-        seed_means = success[:, [i for i, s in enumerate(splits) if s == split]].mean(1)
-        per_split[split] = {"mean": float(seed_means.mean()), "std": float(seed_means.std()),
-                            "per_seed": seed_means.round(4).tolist()}
     curves = output.curves
     env_steps = int(config.num_updates * config.env_steps_per_update)
     device = jax.devices()[0]
@@ -175,10 +167,24 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "curves": {"env_steps": np.asarray(curves["env_steps"][0]).tolist(),
                    **{k: np.asarray(curves[k]).round(4).tolist() for k in
                       ("success", "return", "episodes", "entropy", "value_loss", "approx_kl")}},
-        "final": {"per_split": per_split,
-                  "per_config": {f"{splits[j]}/{env.config_names[i]}": success[:, j].round(4).tolist()
-                                 for j, i in enumerate(ids)}},
+        "final": success_summary(env, output.eval_success),
+        "final_sampled": success_summary(env, output.eval_sampled_success),
     }
+
+
+def success_summary(env, success) -> dict:
+    """Per-split (mean, sd and per-seed means) and per-configuration success of a
+    (seeds, C) array in `evaluation_ids` order."""
+    success = np.asarray(success)
+    splits = [s for s in SPLITS for _ in env.split_ids(s)]
+    per_split = {}
+    for split in SPLITS:
+        seed_means = success[:, [i for i, s in enumerate(splits) if s == split]].mean(1)
+        per_split[split] = {"mean": float(seed_means.mean()), "std": float(seed_means.std()),
+                            "per_seed": seed_means.round(4).tolist()}
+    return {"per_split": per_split,
+            "per_config": {f"{splits[j]}/{env.config_names[i]}": success[:, j].round(4).tolist()
+                           for j, i in enumerate(evaluation_ids(env))}}
 
 
 def code_revision() -> str:

@@ -8,7 +8,8 @@
 # and, for each method trained here, draws the selection picture of its seed 0 on the
 # first train configuration into $OUT/pictures. The log goes to $OUT/sweep_TASK.log as it
 # is written. Warp's kernel cache comes back as $OUT/warp_kernels.tar.xz (setup.sh).
-# Usage: OBJCTRL_REVISION=<commit> [SWEEP_S=480] bash experiments/device/sweep.sh blockfit 1-ctrlr,3-priority
+# Usage: OBJCTRL_REVISION=<commit> [SWEEP_S=480] [PICTURES=0] bash experiments/device/sweep.sh
+#   blockfit 1-ctrlr,3-priority [--jobs 2]   (further arguments go to experiments.sweep)
 source "$(dirname "$0")/setup.sh"
 set +e +o pipefail  # a sweep stopped at its limit still packs what it finished
 task=$1 methods=$2
@@ -25,6 +26,7 @@ tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}"
 if [ -d "$HOME/.cache/warp" ]; then  # for setup.sh on the next machine
   tar -cJf "$OUT/warp_kernels.tar.xz" -C "$HOME/.cache" warp
 fi
+[ "${PICTURES:-1}" = 1 ] || trained=()  # PICTURES=0: no selection pictures (saves time)
 for run in "${trained[@]}"; do
   python3 -m experiments.rollout --task "$task" --run "$run" --no-frames --out "$OUT/pictures" \
     2>&1 | grep -v "import .*warp"

@@ -32,7 +32,7 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
-from objctrl.compose import compose, init_carry
+from objctrl.compose import CAP_STAGES, compose, init_carry
 from tasks import block_layouts, physics
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 
@@ -78,6 +78,7 @@ class BlockConfig:
     force_gain: float = 2e-4  # K_f (see above)
     force_integral_gain: float = 1e-4  # K_I
     force_target: float = 10.0  # f_d (appendix A.1)
+    cap_stage: str = "error"  # where D_x and D_f apply (objctrl.compose)
     pushed_mass: float = 1.0
     pushed_friction: float = 5.0  # table friction on the pushed block (N, N m)
     success_distance: float = 0.16
@@ -89,6 +90,8 @@ class BlockConfig:
     def __post_init__(self):
         if self.task not in ("blockfit", "blockpush"):
             raise ValueError(f"unknown block task {self.task!r}")
+        if self.cap_stage not in CAP_STAGES:
+            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
         for name in ("timestep", "robot_mass", "stiffness", "rotation_stiffness",
                      "position_cap", "force_cap", "rotation_cap_deg", "pushed_mass"):
             if not getattr(self, name) > 0:
@@ -282,7 +285,8 @@ class BlockEnv(Env):
     def selection_delta(self, data: mjx.Data, config_id: jax.Array, order: jax.Array, carry):
         """(composed delta pose, next carry) of selection `order` in `data` (eqs. 1-7)."""
         ee = self.end_effector(data)
-        delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry)
+        delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry,
+                                   cap_stage=self.config.cap_stage)
         return delta6, carry
 
     def robot_torques(self, data: mjx.Data, delta6: jax.Array) -> jax.Array:

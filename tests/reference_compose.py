@@ -33,9 +33,17 @@ def delta_r(r_d, current_axis):
     return np.arccos(np.clip(a @ b, -1, 1)) * cross / np.linalg.norm(cross)
 
 
-def compose(bank, order, x_c, rot_c, f_c, integral, slot_controller, limit=1000.0):
-    """Returns (delta6, translation terms (3,3), new integral (3,3))."""
-    kind, target, axis = bank["kind"], bank["target"], bank["axis"]
+def unit(v):
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-9 else np.zeros(3)
+
+
+def compose(bank, order, x_c, rot_c, f_c, integral, slot_controller, limit=1000.0,
+            cap_stage="error"):
+    """Returns (delta6, translation terms (3,3), new integral (3,3)). cap_stage "error"
+    caps K delta before projection (the original implementation), "term" caps the
+    projected K delta (appendix A.3 as written); the integral term is never capped."""
+    kind, target, axis = bank["kind"], bank["target"], np.array([unit(a) for a in bank["axis"]])
     gain, cap, k_i = bank["gain"], bank["cap"], bank["integral_gain"]
     placed_axes, terms, new_integral = [], [], []
     for slot, c in enumerate(order):
@@ -44,12 +52,15 @@ def compose(bank, order, x_c, rot_c, f_c, integral, slot_controller, limit=1000.
             p = np.outer(axis[c], axis[c])
             current = f_c if kind[c] == FORCE else x_c
             err = p @ (target[c] - current)
-            raw = clip(gain[c] * err, cap[c])
             if kind[c] == FORCE:
                 prev = integral[slot] if slot_controller[slot] == c else np.zeros(3)
                 acc = np.clip(prev + err, -limit, limit)
-                raw = raw + k_i[c] * acc
-            terms.append(nullspace(placed_axes) @ raw)
+            n = nullspace(placed_axes)
+            if cap_stage == "error":
+                term = n @ clip(gain[c] * err, cap[c])
+            else:
+                term = clip(n @ (gain[c] * err), cap[c])
+            terms.append(term + n @ (k_i[c] * acc))
             placed_axes.append(axis[c])
         else:
             terms.append(np.zeros(3))
@@ -59,12 +70,12 @@ def compose(bank, order, x_c, rot_c, f_c, integral, slot_controller, limit=1000.
     if rotations:
         c0 = rotations[0]
         a0 = rot_c @ axis[c0]
-        d0 = clip(gain[c0] * delta_r(target[c0], a0), cap[c0])
+        d0 = clip(gain[c0] * delta_r(unit(target[c0]), a0), cap[c0])
         d1 = np.zeros(3)
         if len(rotations) == 2:
             c1 = rotations[1]
             n0 = nullspace([a0])
-            d1 = clip(gain[c1] * delta_r(n0 @ target[c1], n0 @ rot_c @ axis[c1]), cap[c1])
+            d1 = clip(gain[c1] * delta_r(n0 @ unit(target[c1]), n0 @ rot_c @ axis[c1]), cap[c1])
         rot_total = Rotation.from_rotvec(d0) * Rotation.from_rotvec(d1)
     delta = np.concatenate([np.sum(terms, 0), rot_total.as_rotvec()])
     return delta, np.array(terms), np.array(new_integral)

@@ -35,7 +35,7 @@ bench: install
 	$(PY) -m experiments.bench
 
 scripted: install
-	$(PY) -m tasks.scripted --task $(TASK) --starts 64
+	$(PY) -m experiments.scripted --task $(TASK) --starts 64
 
 figures: install
 	$(PY) -m experiments.figures

@@ -29,9 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import objctrl
 from objctrl.compose import compose
+import tasks
 from tasks import physics
+from train.compilation_cache import enable_compilation_cache
 from train.run import code_revision
 
 RESULTS = Path(__file__).parent / "results" / "bench"
@@ -52,7 +53,7 @@ def time_call(fn, *args, repeats: int = 20) -> tuple[float, float]:
 
 def bench_compose(batch: int = 4096, n_controllers: int = 40) -> dict:
     """jit(vmap(compose)) over `batch` random banks of `n_controllers`: selections/s."""
-    from tests.banks import random_batch  # the same random banks the tests check
+    from experiments.banks import random_batch  # the same random banks the tests check
 
     inputs = random_batch(np.random.default_rng(0), batch, n_controllers)
     inputs = jax.device_put(inputs)
@@ -64,7 +65,8 @@ def bench_compose(batch: int = 4096, n_controllers: int = 40) -> dict:
 def reset_batch(env, batch: int):
     """(states, compile seconds): `batch` envs cycling through the train configurations."""
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
-    configs = jnp.asarray(env.config_ids)[jnp.arange(batch) % len(env.config_ids)]
+    train_ids = env.split_ids("train")
+    configs = jnp.asarray(train_ids)[jnp.arange(batch) % len(train_ids)]
     start = time.perf_counter()
     states = jax.block_until_ready(jax.jit(jax.vmap(env.reset_to))(keys, configs))
     return states, time.perf_counter() - start
@@ -80,20 +82,21 @@ def bench_ceiling(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
     contacts and the solver's iterations are a rollout's, not a fresh start's): physics
     steps/s, the ceiling for `bench_env`."""
     from mujoco import mjx
-    from tasks import block
 
-    env = block.make(task, impl=impl, worlds=batch)
+    env = tasks.make(task, impl=impl, worlds=batch)
     states, _ = reset_batch(env, batch)
-    physics_per_step = env.config.control_steps * env.config.substeps
+    physics_per_step = env.physics_steps_per_step
+    torques = jax.eval_shape(lambda d: env.robot_torques(d, jnp.zeros(6)),
+                             jax.tree.map(lambda x: x[0], states.pipeline_state)).shape
 
     def physics(config_id, data, force):
         model = env.model_for(config_id)
-        data = data.replace(qfrc_applied=data.qfrc_applied.at[:3].set(force))
+        data = env.apply_torques(data, force)
         return jax.lax.fori_loop(0, physics_per_step, lambda _, d: mjx.step(model, d), data)
 
     def rollout(config_ids, data, key):
         def step(data, key):
-            forces = jax.random.uniform(key, (batch, 3), minval=-100, maxval=100)
+            forces = jax.random.uniform(key, (batch, *torques), minval=-100, maxval=100)
             return jax.vmap(physics)(config_ids, data, forces), None
         return jax.lax.scan(step, data, jax.random.split(key, ROLLOUT_STEPS))[0]
 
@@ -108,10 +111,9 @@ def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
     """The env alone as PPO's rollout runs it: `ROLLOUT_STEPS` batched `step_selection`s
     with random selections, finished episodes reset (`train.envs.reset_done`), under MJX
     implementation `impl`: policy and physics steps/s."""
-    from tasks import block
     from train.envs import reset_done
 
-    env = block.make(task, impl=impl, worlds=batch)
+    env = tasks.make(task, impl=impl, worlds=batch)
     state, reset_compile_s = reset_batch(env, batch)
 
     def rollout(states, key):
@@ -123,12 +125,13 @@ def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
 
     step_compile_s, seconds = time_call(jax.jit(rollout), state, jax.random.PRNGKey(1),
                                         repeats=repeats)
-    physics_per_step = env.config.control_steps * env.config.substeps
-    return {"name": f"{task}-env", "impl": impl, "batch": batch,
-            "reset_compile_s": round(reset_compile_s, 2),
-            "step_compile_s": round(step_compile_s, 2),
-            "env_steps_per_s": batch * ROLLOUT_STEPS / seconds,
-            "physics_steps_per_s": batch * physics_per_step * ROLLOUT_STEPS / seconds}
+    row = {"name": f"{task}-env", "impl": impl, "batch": batch,
+           "reset_compile_s": round(reset_compile_s, 2),
+           "step_compile_s": round(step_compile_s, 2),
+           "env_steps_per_s": batch * ROLLOUT_STEPS / seconds}
+    if hasattr(env, "physics_steps_per_step"):  # a task with simulated physics
+        row["physics_steps_per_s"] = row["env_steps_per_s"] * env.physics_steps_per_step
+    return row
 
 
 class TrainTiming(NamedTuple):
@@ -252,7 +255,8 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     from train.agent import Agent
     from train.config import make_config
     from train.envs import make_train_env
-    from train.ppo import evaluate, evaluation_ids
+    from tasks.base import evaluation_ids
+    from train.ppo import evaluate
 
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
@@ -394,7 +398,7 @@ def main() -> None:
             print(f"merged into {path} and {path.with_suffix('.md')}")
         return
     impls = args.impls or sorted({"jax", physics.default_impl()})
-    objctrl.enable_compilation_cache()
+    enable_compilation_cache()
     device = jax.devices()[0]
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"{device.device_kind.replace(' ', '_')}.json"

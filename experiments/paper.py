@@ -10,7 +10,6 @@ METHOD_NAMES = {"ee-space": "EE-Space", "1-ctrlr": "1-Ctrlr", "3-priority": "3-P
                 "exp-features": "3-Exp-Features"}
 TASK_NAMES = {"blockfit": "Block Fit", "blockpush": "Block Push", "hexscrew": "Hex-Screw",
               "door": "Door-Open", "reach1d": "Reach1D (test task)"}
-SPLITS = ("train", "test-small", "test-large")
 
 _TABLE_METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi")
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import paper
+from tasks.base import SPLITS
 from experiments.sweep import RESULTS_DIR
 from train.config import METHODS
 
@@ -65,7 +66,7 @@ def split_table(records: dict, tasks: tuple[str, ...]) -> list[str]:
     lines = ["| Task | Split | " + " | ".join(paper.METHOD_NAMES[m] for m in METHODS) + " |",
              "| --- | --- |" + " --- |" * len(METHODS)]
     for task in tasks:
-        for split in paper.SPLITS:
+        for split in SPLITS:
             cells = []
             for method in METHODS:
                 record = records.get(task, {}).get(method)
@@ -138,13 +139,13 @@ def runs_table(records: dict) -> list[str]:
 def single_runs_table(results_dir: Path) -> list[str]:
     """Markdown rows of the single runs outside the sweep (results_dir/train/*.json:
     tuning runs with other sizes than the preset's), success per split."""
-    lines = ["| Run | Device | Seeds x envs | Env steps per seed | " + " | ".join(paper.SPLITS)
-             + " |", "|" + " --- |" * (4 + len(paper.SPLITS))]
+    lines = ["| Run | Device | Seeds x envs | Env steps per seed | " + " | ".join(SPLITS)
+             + " |", "|" + " --- |" * (4 + len(SPLITS))]
     for path in sorted((Path(results_dir) / "train").glob("*.json")):
         r = json.loads(path.read_text())
         c = r["config"]
         cells = [f"{split_result(r, split)[0]:.3f} ({split_result(r, split)[1]:.3f})"
-                 for split in paper.SPLITS]
+                 for split in SPLITS]
         lines.append(f"| {path.stem} | {r['device']} | {c['seeds']} x {c['num_envs']} | "
                      f"{r['env_steps_per_seed']:,} | " + " | ".join(cells) + " |")
     return lines if len(lines) > 2 else []

@@ -2,7 +2,7 @@
 [--start S] [--out DIR]
 
 One episode of a block task from a fixed start, by the hand-written policy
-(`tasks/scripted.py`) or, with `--run`, by a trained checkpoint (`train.run.load_policy`),
+(`Task.scripted_policy`) or, with `--run`, by a trained checkpoint (`train.run.load_policy`),
 jitted as one `lax.scan`. Draws the controller-selection picture of the paper's appendix
 (the trajectory over the walls, and which controller held each priority at each policy
 step) and, unless --no-frames, a strip of frames rendered by MuJoCo's renderer
@@ -22,17 +22,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from objctrl.compose import NUM_SLOTS
-from tasks import scripted
-from tasks.block import BlockEnv, make
+import tasks
+from tasks.block import BlockEnv
 
 NO_SELECTION = -1  # EE-Space steps select no controller
-SCRIPTED = {"blockfit": scripted.fit_policy, "blockpush": scripted.push_policy}
 
 
-def scripted_advance(env: BlockEnv, policy: Callable) -> Callable:
-    """`advance(state, key) -> (next state, selection)` of a hand-written selection policy."""
+def scripted_advance(env) -> Callable:
+    """`advance(state, key) -> (next state, selection)` of the task's hand-written selection
+    policy (`scripted_policy`)."""
     def advance(state, key):
-        order = policy(env, state)
+        order = env.scripted_policy(state)
         return env.step_selection(state, order), order
     return advance
 
@@ -140,7 +140,7 @@ def render_frames(env: BlockEnv, episode: dict, config_id: int, path: Path, fram
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.rollout",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--task", choices=sorted(SCRIPTED), required=True)
+    parser.add_argument("--task", required=True, help=", ".join(tasks.names()))
     parser.add_argument("--run", type=Path, help="a training run directory; default: scripted")
     parser.add_argument("--seed", type=int, default=0, help="which seed of --run")
     parser.add_argument("--config", help="configuration name; default the first train one")
@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", action=argparse.BooleanOptionalAction, default=True,
                         help="also render the MuJoCo frame strip (needs an OpenGL context)")
     args = parser.parse_args(argv)
-    env = make(args.task)
+    env = tasks.make(args.task)
     name = args.config or env.config_names[env.config_ids[0]]
     if name not in env.config_names:
         print(f"error: unknown configuration {name!r}; expected one of "
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     config_id = env.config_names.index(name)
     if args.run is None:
-        advance, policy = scripted_advance(env, SCRIPTED[args.task]), "scripted"
+        advance, policy = scripted_advance(env), "scripted"
     else:
         from train.run import load_policy
 

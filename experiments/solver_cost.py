@@ -15,13 +15,13 @@ import jax
 import numpy as np
 
 from experiments.bench import reset_batch, time_call
-from tasks import block
+import tasks
 
 
 def fresh_against_rolled(task: str, batch: int, steps: int) -> dict:
     """Seconds of one batched step from reset states and from states `steps` random
     selections on (no resets), and the share of envs with constraint force by then."""
-    env = block.make(task)
+    env = tasks.make(task)
     fresh, _ = reset_batch(env, batch)
     step = jax.jit(jax.vmap(env.step_selection))
     orders = lambda seed: jax.random.randint(jax.random.PRNGKey(seed), (batch, 3), 0,

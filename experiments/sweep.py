@@ -26,7 +26,7 @@ from pathlib import Path
 
 from train.__main__ import add_run_arguments, parse_overrides, start
 from train.config import METHODS, ConfigError, TrainConfig, make_config
-from train.envs import task_config
+from tasks import task_config
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
@@ -50,7 +50,8 @@ def finished(config: TrainConfig, path: Path) -> bool:
     """Whether `path` already holds `config`'s record. A record that names no code
     revision or no task config cannot be told from a run of other code or physics: it is
     not finished, and is trained again. A record made with another config is an error, not
-    something to overwrite: the user chooses to delete it or move on."""
+    something to overwrite: the user chooses to delete it or move on. A setting newer than
+    the record counts as recorded at its default."""
     if not path.exists():
         return False
     try:
@@ -61,8 +62,10 @@ def finished(config: TrainConfig, path: Path) -> bool:
     if "revision" not in record or "task_config" not in record:
         print(f"{path} names no code revision or task config: training it again", flush=True)
         return False
-    changed = {k: (record["config"].get(k), v) for k, v in dataclasses.asdict(config).items()
-               if record["config"].get(k) != v and k not in DISPLAY_ONLY_KEYS}
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    recorded = {**defaults, **record["config"]}  # a key newer than the record: its default
+    changed = {k: (recorded.get(k), v) for k, v in dataclasses.asdict(config).items()
+               if recorded.get(k) != v and k not in DISPLAY_ONLY_KEYS}
     changed.update({f"task's {k}": (record["task_config"].get(k), v)
                     for k, v in task_config(config.task).items()
                     if record["task_config"].get(k) != v})
@@ -153,10 +156,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if failures else 0
     import jax
 
-    import objctrl
+    from train.compilation_cache import enable_compilation_cache
     from train.run import run, write_json_atomic
 
-    objctrl.enable_compilation_cache()
+    enable_compilation_cache()
     if preset == "cpu":
         print(f"cpu preset: a small smoke version of the sweep ({configs[0].num_envs} envs x "
               f"{configs[0].num_updates * configs[0].env_steps_per_update:,} env steps per seed),"

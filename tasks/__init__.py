@@ -1,1 +1,103 @@
-"""MJX environments of the paper's tasks (section 4, appendix B), Brax `Env` interface."""
+"""The tasks of the paper (section 4, appendix B) behind one registry and one contract.
+
+A task is one module of this package that defines `TASKS`, a tuple of `TaskSpec`s: how
+to make its env (a `tasks.base.Task`), its config dataclass, its column of the paper's
+PPO table and its GPU preset. `make(name, split=..., impl=..., worlds=...)` builds one,
+`names()` lists them, and `spec(name)` gives the rest. A name may also be an import path
+`package.module:factory` of any Brax `Env` factory (called with no arguments): such an env
+trains on its train split alone, with the defaults of `tasks.base.adapt` for the extras
+it lacks. Nothing outside `tasks/` names a task.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import importlib
+import importlib.util
+import io
+import pkgutil
+from typing import Any, Callable, Mapping
+
+# MJX prints "Failed to import warp" on import where warp-lang is absent (the CPU default):
+# import it once here, quietly unless warp-lang is installed.
+with (contextlib.nullcontext() if importlib.util.find_spec("warp")
+      else contextlib.redirect_stdout(io.StringIO())):
+    from mujoco import mjx  # noqa: F401
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+    """What the registry knows of a task.
+
+    `make(split, impl, worlds, **overrides)` returns its env; `config(**overrides)` its
+    config dataclass (a run record keeps it); `paper_ppo` the task's column of the paper's
+    PPO table (appendix C.1, Table 5) and `gpu_preset` the sizes of a GPU run, both as
+    `train.config.TrainConfig` keys.
+    """
+
+    name: str
+    make: Callable[..., Any]
+    config: Callable[..., Any] | None = None
+    paper_ppo: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    gpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+
+_REGISTRY: dict[str, TaskSpec] = {}
+_MODULES_READ = []  # non-empty once this package's modules have been read for TASKS
+
+
+def register(task: TaskSpec) -> TaskSpec:
+    """Add `task` to the registry (a name registered again is replaced)."""
+    _REGISTRY[task.name] = task
+    return task
+
+
+def _discover() -> None:
+    """Register the `TASKS` of every module of this package, once."""
+    if _MODULES_READ:
+        return
+    for module in pkgutil.iter_modules(__path__):
+        for task in getattr(importlib.import_module(f"{__name__}.{module.name}"), "TASKS", ()):
+            _REGISTRY.setdefault(task.name, task)
+        _MODULES_READ.append(module.name)
+
+
+def names() -> tuple[str, ...]:
+    """The registered task names."""
+    _discover()
+    return tuple(sorted(_REGISTRY))
+
+
+def spec(name: str) -> TaskSpec:
+    """The registered task `name`, or the env factory at import path `package.module:factory`;
+    a ValueError listing the registered tasks for anything else."""
+    _discover()
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    module_name, colon, attribute = name.partition(":")
+    if colon and module_name and attribute:
+        try:
+            factory = getattr(importlib.import_module(module_name), attribute)
+        except (ImportError, AttributeError) as error:
+            raise ValueError(f"cannot load task factory {name!r}: {error}") from None
+        return register(TaskSpec(name, make=lambda split="train", impl="jax", worlds=1,
+                                 **overrides: factory(**overrides)))
+    raise ValueError(f"unknown task {name!r}; registered: {', '.join(names())}, or an import "
+                     f"path package.module:factory")
+
+
+def make(name: str, split: str = "train", impl: str = "jax", worlds: int = 1, **overrides):
+    """The env of task `name` on `split`, its physics under MJX implementation `impl` for
+    batches of up to `worlds` envs, with config `overrides`; the contract's defaults
+    (`tasks.base.adapt`) filled in where a foreign env lacks them."""
+    from tasks.base import adapt
+
+    return adapt(spec(name).make(split=split, impl=impl, worlds=worlds, **overrides))
+
+
+def task_config(name: str) -> dict:
+    """The settings of task `name`'s env (physics, controllers, rewards) as a run record
+    keeps them beside its TrainConfig; empty for a task whose settings are its code."""
+    config = spec(name).config
+    return {} if config is None else dataclasses.asdict(config())

@@ -22,19 +22,21 @@ from __future__ import annotations
 
 import dataclasses
 from typing import Callable
-
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
-from objctrl.compose import CAP_STAGES, compose, init_carry
-from tasks import block_layouts, physics
-from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+from objctrl.compose import CAP_STAGES, init_carry
+from tasks import TaskSpec, block_layouts, physics
+from tasks.base import ControlledTask, check_split
+from tasks.block_layouts import (PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS,
+                                 square_angle_error, wrap_angle)
+from tasks.block_policies import POLICIES
 
 FIT_CONTROLLERS = ("pos-normal", "pos-error", "force-normal", "rot-x-normal", "rot-y-normal")
 PUSH_CONTROLLERS = FIT_CONTROLLERS + ("pos-side", "curl-corner")
@@ -114,7 +116,7 @@ def blockpush_config(**overrides) -> BlockConfig:
     # At 8 solver iterations MJX's JAX solver (and MuJoCo's own, at those settings) stops
     # short of converging on a few contact states that decide a push: the scripted policy
     # solved 700 of 704 starts (64 per train configuration) under JAX, 704 under Warp,
-    # 703 under JAX at 10, and 704 under JAX at 12 and at 20 (`python -m tasks.scripted
+    # 703 under JAX at 10, and 704 under JAX at 12 and at 20 (`python -m experiments.scripted
     # --task blockpush --set solver_iterations=N`). At 12, over 256 starts per configuration,
     # JAX solved 2815 of 2816 and Warp 2811 (experiments/results/scripted/).
     return BlockConfig(**{**defaults, **overrides})
@@ -161,16 +163,7 @@ def scene_xml(config: BlockConfig, walls: int, boxes: tuple | None = None) -> st
 </mujoco>"""
 
 
-def wrap_angle(a):
-    return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
-
-
-def square_angle_error(yaw, goal_yaw):
-    """|yaw - goal| modulo the square block's quarter-turn symmetry, in [0, pi/4]."""
-    return jnp.abs((yaw - goal_yaw + jnp.pi / 4) % (jnp.pi / 2) - jnp.pi / 4)
-
-
-class BlockEnv(Env):
+class BlockEnv(ControlledTask):
     """Block Fit / Block Push with Brax's `Env` interface.
 
     `step(state, action)` is EE-Space: action in [-1, 1]^3 is a delta pose (x, y, yaw)
@@ -218,10 +211,6 @@ class BlockEnv(Env):
         return "mjx"
 
     @property
-    def num_controllers(self) -> int:
-        return len(self.controller_names)
-
-    @property
     def config_names(self) -> tuple[str, ...]:
         return self.layouts.names
 
@@ -231,13 +220,9 @@ class BlockEnv(Env):
 
     def split_ids(self, split: str) -> np.ndarray:
         """Configuration ids (indices into `layouts`) of "train", "test-small" or "test-large"."""
-        if split not in block_layouts.SPLITS:
-            raise ValueError(f"unknown split {split!r}; expected one of {block_layouts.SPLITS}")
+        check_split(split)
         return np.array([i for i, s in enumerate(self.layouts.splits) if s == split])
 
-    @property
-    def dt(self) -> float:
-        return self.config.timestep * self.config.substeps * self.config.control_steps
 
     def reset(self, rng: jax.Array) -> State:
         """A random configuration of the config's split and a random start in its region."""
@@ -273,26 +258,15 @@ class BlockEnv(Env):
             error = target - data.qpos[self._robot_dofs]
             return jnp.array([error[0], error[1], 0.0, 0.0, 0.0, error[2]]), carry
 
-        return self._advance(state, delta)
-
-    def step_selection(self, state: State, order: jax.Array) -> State:
-        """Run the controller selection `order` (N_c indices, highest priority first)."""
-        config_id = state.info["config"]
-
-        return self._advance(state, lambda data, carry: self.selection_delta(
-            data, config_id, order, carry))
-
-    def selection_delta(self, data: mjx.Data, config_id: jax.Array, order: jax.Array, carry):
-        """(composed delta pose, next carry) of selection `order` in `data` (eqs. 1-7)."""
-        ee = self.end_effector(data)
-        delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry,
-                                   cap_stage=self.config.cap_stage)
-        return delta6, carry
+        return self.advance(state, delta)
 
     def robot_torques(self, data: mjx.Data, delta6: jax.Array) -> jax.Array:
         """Task-space impedance torques on the robot's joints toward `delta6` (section 3.1)."""
         return impedance.joint_torques(self._jacobian, data.qvel[self._robot_dofs], delta6,
                                        self._gains, data.qfrc_bias[self._robot_dofs])
+
+    def apply_torques(self, data: mjx.Data, tau: jax.Array) -> mjx.Data:
+        return data.replace(qfrc_applied=data.qfrc_applied.at[self._robot_dofs].set(tau))
 
     # ---- controllers ---------------------------------------------------------------------
     def end_effector(self, data: mjx.Data) -> ctrl.EndEffectorState:
@@ -339,6 +313,11 @@ class BlockEnv(Env):
         ee = self.end_effector(state.pipeline_state)
         return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
                              ee)
+
+    def scripted_policy(self, state: State) -> jax.Array:
+        """The hand-written selection of `state` (tasks.block_policies): proof that the task
+        is solvable with its controllers."""
+        return POLICIES[self.config.task](self, state)
 
     def pushed_pose(self, data: mjx.Data) -> jax.Array:
         return data.qpos[3:6]
@@ -393,24 +372,9 @@ class BlockEnv(Env):
         local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
         return jnp.append(block_layouts.rotate(local[:2], angle), local[2] + angle)
 
-    def _advance(self, state: State, delta_fn: Callable) -> State:
-        """T control steps of `delta_fn(data, carry) -> (delta6, carry)`, then reward."""
-        model = self.model_for(state.info["config"])
-
-        def control_step(carry_pair, _):
-            data, carry = carry_pair
-            delta6, carry = delta_fn(data, carry)
-            tau = self.robot_torques(data, delta6)
-            data = data.replace(qfrc_applied=data.qfrc_applied.at[self._robot_dofs].set(tau))
-            data = jax.lax.fori_loop(0, self.config.substeps,
-                                     lambda _, d: mjx.step(model, d), data)
-            return (data, carry), None
-
-        (data, carry), _ = jax.lax.scan(control_step, (state.pipeline_state, state.info["carry"]),
-                                        None, length=self.config.control_steps)
-        return self._finish(state, data, carry)
-
-    def _finish(self, state: State, data: mjx.Data, carry) -> State:
+    def finish(self, state: State, data: mjx.Data, carry) -> State:
+        """Appendix B.1-B.2 reward (progress, alive penalty, success bonus), success, falling
+        and the time limit after a policy step that ended in `data`."""
         config_id = state.info["config"]
         previous, metrics = state.metrics, self.metrics(data, config_id)
         c = self.config
@@ -468,13 +432,27 @@ class BlockEnv(Env):
         return jnp.concatenate(parts)
 
 
-CONFIGS = {"blockfit": blockfit_config, "blockpush": blockpush_config}
+def _maker(config: Callable[..., BlockConfig]) -> Callable[..., BlockEnv]:
+    """make(split, impl, worlds, **overrides) of the block task whose config is `config`."""
+    return lambda split="train", impl="jax", worlds=1, **overrides: BlockEnv(
+        config(split=split, **overrides), impl, worlds)
 
 
-def make(task: str, split: str = "train", impl: str = "jax", worlds: int = 1,
-         **overrides) -> BlockEnv:
-    """The block env of `task` ("blockfit" or "blockpush") on `split`, its physics under
-    MJX implementation `impl` for batches of up to `worlds` envs."""
-    if task not in CONFIGS:
-        raise ValueError(f"unknown block task {task!r}; expected one of {sorted(CONFIGS)}")
-    return BlockEnv(CONFIGS[task](split=split, **overrides), impl, worlds)
+# Table 5's columns, and our GPU presets: the paper gives no number of envs. On a GPU
+# `num_steps` is shortened from the paper's to one episode so that a thousand envs per seed
+# still give many updates. Block Push's preset was tuned on 3-Exp-Multi alone (and is used
+# for every method): at the paper's 30 minibatches and per-epoch clip decay its policy
+# barely left uniform in 1.2M env steps (experiments/results/train/); minibatches of 384
+# transitions (8x the gradient steps per sample), PPO2's per-update clip schedule and an
+# unclipped value loss reached 0.985 train success in 4M
+# (experiments/results/blockpush/gpu_8_solver_iterations/exp-multi.json).
+TASKS = (
+    TaskSpec("blockfit", make=_maker(blockfit_config), config=blockfit_config,
+             paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50),
+             gpu_preset=dict(num_steps=24, total_env_steps=1_000_000)),
+    TaskSpec("blockpush", make=_maker(blockpush_config), config=blockpush_config,
+             paper_ppo=dict(num_steps=240, vf_coef=0.1, num_minibatches=30),
+             gpu_preset=dict(num_envs=512, num_steps=60, num_minibatches=240,
+                             total_env_steps=4_000_000, clip_decay_every="update",
+                             value_clip="off")),
+)

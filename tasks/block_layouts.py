@@ -16,8 +16,9 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
+from tasks.base import SPLITS
+
 LAYOUT_DIR = Path(__file__).parent / "layouts"
-SPLITS = ("train", "test-small", "test-large")
 WALL_HALF_THICKNESS = 0.05
 ROBOT_HALF_SIZE = 0.15  # the paper's Fit threshold 0.16 m is "about half the block width"
 PUSHED_HALF_SIZE = 0.05  # Push threshold 0.05 m is "about half the target block width"
@@ -113,3 +114,12 @@ def load(task: str) -> Layouts:
     return Layouts(names, splits, np.array(corners, np.float32), np.array(angles, np.float32),
                    np.array(goals, np.float32), np.array(robots, np.float32),
                    np.array(pusheds, np.float32), np.array(ledges, np.float32))
+
+
+def wrap_angle(a):
+    return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
+
+
+def square_angle_error(yaw, goal_yaw):
+    """|yaw - goal| modulo the square block's quarter-turn symmetry, in [0, pi/4]."""
+    return jnp.abs((yaw - goal_yaw + jnp.pi / 4) % (jnp.pi / 2) - jnp.pi / 4)

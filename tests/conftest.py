@@ -1,5 +1,5 @@
 """Test setup: the persistent compilation cache, so a re-run compiles nothing twice."""
 
-import objctrl
+from train.compilation_cache import enable_compilation_cache
 
-objctrl.enable_compilation_cache()
+enable_compilation_cache()

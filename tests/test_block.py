@@ -9,12 +9,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from tasks import block, physics, scripted
+import tasks
+from experiments import scripted
+from tasks import block, block_policies, physics
 from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 from train.config import ConfigError, typed_overrides
 from train.envs import where_done
 
-GOAL_WALL = scripted.FIT_GOAL_WALL
+GOAL_WALL = block_policies.FIT_GOAL_WALL
 
 
 def cycling_configs(env, n):
@@ -24,7 +26,7 @@ def cycling_configs(env, n):
 
 @pytest.fixture(scope="module")
 def fit():
-    return block.make("blockfit")
+    return tasks.make("blockfit")
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +149,7 @@ def test_scripted_policy_solves_train_configurations_under_native_mujoco(fit):
 def test_scripted_push_policy_solves_train_configurations():
     """The Block Push rule solves every train configuration (8 starts each here; the
     64-start figures come from `make scripted TASK=blockpush`)."""
-    rates = scripted.success_per_config(block.make("blockpush"), starts=8)
+    rates = scripted.success_per_config(tasks.make("blockpush"), starts=8)
     assert min(rates.values()) >= 0.75 and np.mean(list(rates.values())) >= 0.9, rates
 
 
@@ -160,7 +162,7 @@ def test_one_program_serves_every_configuration(fit):
 
 
 def test_blockpush_runs_finite_with_appendix_rewards():
-    env = block.make("blockpush")
+    env = tasks.make("blockpush")
     n = 8
     reset = jax.jit(jax.vmap(env.reset_to))
     select = jax.jit(jax.vmap(env.step_selection))
@@ -185,13 +187,13 @@ def test_push_walls_stop_the_pushed_block_and_the_robot_under_the_largest_delta(
     (position along its normal) presses the pushed block into the wall; neither body goes
     into the wall or into the other, and the robot stays pressed against the block (with
     1 solver iteration it is thrown off). Layout 1: vertical wall at x = 0, facing +x."""
-    env = block.make("blockpush")
+    env = tasks.make("blockpush")
     state = jax.jit(jax.vmap(env.reset_to))(jax.random.split(jax.random.PRNGKey(0), 1),
                                             jnp.zeros(1, jnp.int32))
     data = state.pipeline_state
     poses = jnp.array([[0.55, 0.0, 0.0, 0.25, 0.0, 0.0]])  # robot, then pushed block
     state = state.replace(pipeline_state=data.replace(qpos=poses, qvel=jnp.zeros_like(data.qvel)))
-    order = jnp.array([[env.controller_index("pos-normal", scripted.PUSH_VERTICAL_WALL), 0, 0]])
+    order = jnp.array([[env.controller_index("pos-normal", block_policies.PUSH_VERTICAL_WALL), 0, 0]])
     select = jax.jit(jax.vmap(env.step_selection))
     qpos = []
     for _ in range(8):
@@ -208,12 +210,12 @@ def test_push_walls_stop_the_pushed_block_and_the_robot_under_the_largest_delta(
 
 def test_bad_config_is_rejected_before_compiling():
     with pytest.raises(ValueError, match="substeps"):
-        block.make("blockfit", substeps=0)
+        tasks.make("blockfit", substeps=0)
     with pytest.raises(ValueError, match="split"):
-        block.make("blockfit", split="validation")
-    with pytest.raises(ValueError, match="unknown block task"):
-        block.make("blockjump")
-    texts = {"solver_iterations": "8", "friction": "0.3"}  # tasks.scripted's --set
+        tasks.make("blockfit", split="validation")
+    with pytest.raises(ValueError, match="unknown task 'blockjump'; registered: blockfit"):
+        tasks.make("blockjump")
+    texts = {"solver_iterations": "8", "friction": "0.3"}  # experiments.scripted's --set
     assert typed_overrides(block.BlockConfig, texts) == {"solver_iterations": 8, "friction": 0.3}
     with pytest.raises(ConfigError, match="unknown key 'iterations'"):
         typed_overrides(block.BlockConfig, {"iterations": "8"})
@@ -225,9 +227,9 @@ def test_impl_warp_needs_warp_lang():
     if physics.warp_installed():
         pytest.skip("warp-lang is installed here")
     with pytest.raises(ValueError, match="needs warp-lang"):
-        block.make("blockfit", impl="warp")
+        tasks.make("blockfit", impl="warp")
     with pytest.raises(ValueError, match="impl must be one of"):
-        block.make("blockfit", impl="cuda")
+        tasks.make("blockfit", impl="cuda")
 
 
 def test_warp_steps_the_same_walls_as_jax_and_reports_overflow(fit):
@@ -242,19 +244,19 @@ def test_warp_steps_the_same_walls_as_jax_and_reports_overflow(fit):
     def into_goal_wall(env):
         state = env.reset_to(key, rotated)
         for _ in range(4):
-            state = env.step_selection(state, scripted.fit_policy(env, state))
+            state = env.step_selection(state, env.scripted_policy(state))
         return state
 
     want = jax.jit(lambda: into_goal_wall(fit))()
     assert np.abs(np.asarray(want.pipeline_state.qfrc_constraint)).max() > 1.0  # in contact
-    warp = block.make("blockfit", impl="warp")
+    warp = tasks.make("blockfit", impl="warp")
     got = jax.jit(lambda: into_goal_wall(warp))()
     np.testing.assert_allclose(got.pipeline_state.qpos, want.pipeline_state.qpos, atol=2e-3)
     assert float(got.metrics["overflow"]) == 0.0
-    cramped = block.make("blockfit", impl="warp", contacts_per_world=1)
+    cramped = tasks.make("blockfit", impl="warp", contacts_per_world=1)
     assert float(jax.jit(lambda: into_goal_wall(cramped))().metrics["overflow"]) == 1.0
     # Warp's contact buffer has no batch axis: restarting some envs keeps its shape.
-    batch = block.make("blockfit", impl="warp", worlds=2)
+    batch = tasks.make("blockfit", impl="warp", worlds=2)
     reset = jax.jit(jax.vmap(batch.reset))
     old, fresh = reset(jax.random.split(key)), reset(jax.random.split(jax.random.PRNGKey(4)))
     mixed = where_done(batch, jnp.array([True, False]), fresh, old)

@@ -9,7 +9,8 @@ from objctrl import geometry
 from objctrl.compose import compose, init_carry
 from objctrl.controllers import FORCE, NULL, POSITION, ROTATION
 from tests import reference_compose
-from tests.banks import random_batch, row
+from experiments.banks import random_batch
+from tests.banks import row
 
 BATCH, N_CONTROLLERS = 4096, 40
 COMPOSE = jax.jit(jax.vmap(compose))  # one compiled program shared by every test here

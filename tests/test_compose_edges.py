@@ -16,7 +16,8 @@ from objctrl import controllers as C
 from objctrl import geometry
 from objctrl.compose import compose, init_carry
 from tests import reference_compose
-from tests.banks import random_batch, row
+from experiments.banks import random_batch
+from tests.banks import row
 
 INF = np.inf
 E_X, E_Y, E_Z = np.eye(3, dtype=np.float32)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from objctrl import actions
+from tasks.base import evaluation_ids
 from train import ppo
 from train.__main__ import main as cli
 from train.config import METHODS, ConfigError, make_config
@@ -161,7 +162,7 @@ def test_every_method_runs_a_full_update_on_blockfit(fit, method):
     keys = jax.random.split(jax.random.PRNGKey(0), 2)
     out = train(keys)
     assert np.asarray(out.curves["finite"]).all()
-    assert out.eval_success.shape == (2, len(ppo.evaluation_ids(fit)))
+    assert out.eval_success.shape == (2, len(evaluation_ids(fit)))
     assert np.all((out.eval_success >= 0) & (out.eval_success <= 1))
     again = train(keys)
     for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(again)):

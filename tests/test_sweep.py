@@ -15,7 +15,7 @@ import pytest
 from experiments.sweep import finished
 from experiments.sweep import main as sweep
 from train.config import ConfigError, make_config
-from train.envs import task_config
+from tasks import task_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--task", "reach1d", "--methods", "ee-space,exp-single", "--seeds", "2",
@@ -59,7 +59,8 @@ def test_a_record_made_with_another_config_is_a_one_line_error(tmp_path, capsys)
     record = tmp_path / "reach1d" / "cpu" / "ee-space.json"
     record.parent.mkdir(parents=True)
     record.write_text(json.dumps({"config": {"task": "reach1d", "method": "ee-space",
-                                             "seeds": 3}}))
+                                             "seeds": 3}, "revision": "0" * 40,
+                                  "task_config": {}}))
     assert sweep([*ARGS, "--methods", "ee-space", "--results", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"error: {record} was made with another config") and "\n" not in err
@@ -67,6 +68,22 @@ def test_a_record_made_with_another_config_is_a_one_line_error(tmp_path, capsys)
     assert sweep([*ARGS, "--methods", "ee-space,warp-drive", "--results", str(tmp_path)]) == 2
     assert "unknown method 'warp-drive'" in capsys.readouterr().err
     assert os.listdir(record.parent) == ["ee-space.json"]
+
+
+def test_a_record_without_revision_runs_again_and_an_unreadable_one_is_an_error(tmp_path):
+    config = make_config("reach1d", "ee-space", "cpu", seeds=2)
+    record = tmp_path / "ee-space.json"
+    whole = {"config": dataclasses.asdict(config), "task_config": {}}
+    record.write_text(json.dumps(whole))
+    assert not finished(config, record)  # no revision: cannot be told from other code
+    record.write_text(json.dumps({**whole, "revision": "abc"}))
+    assert finished(config, record)
+    older = {k: v for k, v in whole["config"].items() if k != "time_limit"}
+    record.write_text(json.dumps({**whole, "config": older, "revision": "abc"}))
+    assert finished(config, record)  # a setting newer than the record, at its default
+    record.write_text(json.dumps({**whole, "revision": "abc"})[:60])
+    with pytest.raises(ConfigError, match=f"{record} is not a readable record"):
+        finished(config, record)
 
 
 def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
@@ -77,8 +94,10 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
     physics = task_config("blockpush")
     assert physics["solver_iterations"] == 12
     record.write_text(json.dumps({"config": dataclasses.asdict(config),
-                                  "task_config": {**physics, "solver_iterations": 8}}))
+                                  "task_config": {**physics, "solver_iterations": 8},
+                                  "revision": "abc"}))
     with pytest.raises(ConfigError, match="task's solver_iterations 8 there, 12 now"):
         finished(config, record)
-    record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": physics}))
+    record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": physics,
+                                  "revision": "abc"}))
     assert finished(config, record)

@@ -11,7 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from train.config import METHODS, PRESETS, TASKS, ConfigError, make_config
+import tasks
+from train.config import METHODS, PRESETS, ConfigError, make_config
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,7 +48,8 @@ def parse_overrides(pairs: list[str]) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m train", description=__doc__.split("\n")[0])
-    parser.add_argument("--task", required=True, help=", ".join(TASKS))
+    parser.add_argument("--task", required=True,
+                        help=f"{', '.join(tasks.names())}, or package.module:factory")
     parser.add_argument("--method", required=True, help=", ".join(METHODS))
     parser.add_argument("--out", type=Path)
     add_run_arguments(parser)
@@ -59,16 +61,20 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    import objctrl
+    from train.compilation_cache import enable_compilation_cache
     from train.run import run
 
-    objctrl.enable_compilation_cache()
+    enable_compilation_cache()
     out = args.out or Path("runs") / config.task / config.method
     print(f"training {config.task} {config.method}: {config.seeds} seeds x {config.num_envs} envs, "
           f"{config.num_updates} updates of {config.env_steps_per_update:,} env steps "
           f"(preset {preset}); writing {out}", flush=True)
     results = run(config, out)
     sampled = results["final_sampled"]["per_split"]
+    if not results["has_success"]:
+        returns = [curve[-1] for curve in results["curves"]["return"]]
+        print(f"episode return at the last update: {sum(returns) / len(returns):.2f} (mean "
+              f"over seeds; this env has no success metric)")
     for split, summary in results["final"]["per_split"].items():
         print(f"{split}: success {summary['mean']:.3f} (sd {summary['std']:.3f}) of the "
               f"policy's mode, {sampled[split]['mean']:.3f} of its samples")

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 
 from objctrl import actions
 from objctrl.compose import NUM_SLOTS
-from train.config import TrainConfig
+from train.config import ConfigError, TrainConfig
 from train.networks import (ActorCritic, Categorical, ControllerFeaturesActorCritic,
                             FeatureInput, MASKED_LOGIT)
 
@@ -26,6 +26,9 @@ class Agent:
         self.config, self.env = config, env
         self.method = config.method
         n = env.num_controllers
+        if self.method != "ee-space" and n == 0:
+            raise ConfigError(f"task {config.task!r} has no controllers: train it with method "
+                              f"ee-space")
         self.gaussian = self.method in ("ee-space", "3-priority")
         self.combinations = (jnp.asarray(actions.valid_combinations(n))
                              if self.method == "3-combo" else None)

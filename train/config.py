@@ -10,40 +10,23 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import tasks
 from tasks import physics
 
-TASKS = ("blockfit", "blockpush", "reach1d")
 METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi",
            "exp-features")
 EXPANDED_METHODS = ("exp-single", "exp-multi", "exp-features")
 REPEAT_RULES = ("mask", "penalty")
 CLIP_DECAY_STEPS = ("epoch", "update")  # what "every epoch" of appendix C.1 counts
 VALUE_CLIPS = ("policy", "off")
+TIME_LIMITS = ("terminal", "bootstrap")  # how GAE treats an episode ended by its time limit
 
-# Table 5 columns that differ between tasks: num steps, value coefficient, minibatches.
-PAPER_PPO = {
-    "blockfit": dict(num_steps=500, vf_coef=0.5, num_minibatches=50),
-    "blockpush": dict(num_steps=240, vf_coef=0.1, num_minibatches=30),
-    "reach1d": dict(num_steps=32, vf_coef=0.5, num_minibatches=4),  # our test task
-}
-
-# Per-device sizes (our choice: the paper does not give its number of envs). On a GPU,
-# `num_steps` is shortened from the paper's to one episode so that a thousand envs per
-# seed still give many updates. Block Push's are tuned: at the paper's 30 minibatches and
-# per-epoch clip decay its 3-Exp-Multi policy barely left uniform in 1.2M env steps
-# (experiments/results/train/); with minibatches of 384 transitions (8x the gradient steps
-# per sample), PPO2's per-update clip schedule and an unclipped value loss it reached 0.985
-# train success in 4M (experiments/results/blockpush/gpu_8_solver_iterations/exp-multi.json).
+# Per-device sizes (our choice: the paper does not give its number of envs); a task's own
+# GPU preset (tasks.TaskSpec.gpu_preset) refines "gpu".
 PRESETS = {
     "cpu": dict(num_envs=16, num_steps=50, num_minibatches=10, total_env_steps=6_400,
                 eval_episodes=8),
     "gpu": dict(num_envs=1000, eval_episodes=32),
-}
-GPU_TASK_PRESETS = {
-    "blockfit": dict(num_steps=24, total_env_steps=1_000_000),
-    "blockpush": dict(num_envs=512, num_steps=60, num_minibatches=240,
-                      total_env_steps=4_000_000, clip_decay_every="update", value_clip="off"),
-    "reach1d": dict(num_steps=32, total_env_steps=1_000_000),
 }
 
 
@@ -63,13 +46,15 @@ class TrainConfig:
     update) or one rollout-and-train update ("update": stable-baselines' PPO2, the paper's
     implementation, evaluates its clip schedule once per update). `value_clip` "policy"
     clips the value around its rollout estimate with the policy's clip range (PPO2's
-    default), "off" leaves the value loss unclipped. `impl` is the MJX physics
+    default), "off" leaves the value loss unclipped. `time_limit` "terminal" treats an
+    episode ended by its time limit as terminal in GAE (stable-baselines' PPO2, the paper's
+    implementation); "bootstrap" bootstraps through it from the value of its last state. `impl` is the MJX physics
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
     and warp-lang are present.
     """
 
-    task: str = "blockfit"
-    method: str = "exp-single"
+    task: str  # a registered task (tasks.names()) or package.module:factory
+    method: str
     seeds: int = 8
     seed: int = 0  # seed keys are split from PRNGKey(seed)
     num_envs: int = 64  # per seed
@@ -93,16 +78,19 @@ class TrainConfig:
     repeat_penalty: float = 0.1
     eval_episodes: int = 16  # per configuration, deterministic policy
     impl: str = "jax"
+    time_limit: str = "terminal"  # "terminal" (stable-baselines' PPO2, the paper's) or "bootstrap"
     progress_lines: int = 10  # progress printed this many times over the run
 
     def __post_init__(self):
-        if self.task not in TASKS:
-            raise ConfigError(f"unknown task {self.task!r}; expected one of {', '.join(TASKS)}")
+        try:
+            tasks.spec(self.task)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; expected one of "
                               f"{', '.join(METHODS)}")
         for name, allowed in (("repeats", REPEAT_RULES), ("clip_decay_every", CLIP_DECAY_STEPS),
-                              ("value_clip", VALUE_CLIPS)):
+                              ("value_clip", VALUE_CLIPS), ("time_limit", TIME_LIMITS)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         try:
@@ -173,9 +161,11 @@ def make_config(task: str, method: str, preset: str | None = None,
     `overrides` given as text (the CLI's --set key=value)."""
     if preset is not None and preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
-    if task not in PAPER_PPO:
-        raise ConfigError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
-    sizes = {**PRESETS.get(preset, {}), **(GPU_TASK_PRESETS[task] if preset == "gpu" else {})}
-    merged = {**PAPER_PPO[task], **sizes, "impl": physics.default_impl(), **values,
+    try:
+        task_spec = tasks.spec(task)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    sizes = {**PRESETS.get(preset, {}), **(task_spec.gpu_preset if preset == "gpu" else {})}
+    merged = {**task_spec.paper_ppo, **sizes, "impl": physics.default_impl(), **values,
               **typed_overrides(TrainConfig, overrides or {}, fixed=("task", "method"))}
     return TrainConfig(task=task, method=method, **merged)

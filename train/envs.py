@@ -1,35 +1,21 @@
-"""The tasks the learner trains on, by name: the one place `train` meets `tasks`."""
+"""The envs the learner trains on: the one place `train` meets `tasks` (by the registry,
+never by a task's name), and the batched-state helpers PPO's rollout uses."""
 
 from __future__ import annotations
-
-import dataclasses
 
 import jax
 import jax.numpy as jnp
 
-from train.config import TASKS, TrainConfig
+import tasks
+from tasks.base import evaluation_ids
+from train.config import TrainConfig
 
 
 def make_env(task: str, impl: str = "jax", worlds: int = 1):
-    """The environment of `task` (its train split for resets; every split for evaluation),
-    its physics under MJX implementation `impl` for batches of up to `worlds` envs."""
-    if task in ("blockfit", "blockpush"):
-        from tasks import block
-        return block.make(task, impl=impl, worlds=worlds)
-    if task == "reach1d":
-        from train.reach1d import Reach1D
-        return Reach1D()
-    raise ValueError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
-
-
-def task_config(task: str) -> dict:
-    """The settings of `task`'s env (physics, controllers, rewards), as a run record keeps
-    them beside its TrainConfig: a block task's config; none for Reach1D, whose settings
-    are its code."""
-    if task in ("blockfit", "blockpush"):
-        from tasks import block
-        return dataclasses.asdict(block.CONFIGS[task]())
-    return {}
+    """The env of registered task `task` (or import path `package.module:factory`), its
+    train split for resets and every split for evaluation, its physics under MJX
+    implementation `impl` for batches of up to `worlds` envs."""
+    return tasks.make(task, impl=impl, worlds=worlds)
 
 
 def make_train_env(config: TrainConfig):
@@ -39,8 +25,6 @@ def make_train_env(config: TrainConfig):
     env = make_env(config.task)
     if config.impl == "jax":
         return env
-    from train.ppo import evaluation_ids
-
     evaluation = len(evaluation_ids(env)) * config.eval_episodes
     return make_env(config.task, config.impl, config.seeds * max(config.num_envs, evaluation))
 

@@ -12,6 +12,10 @@ Expanded-MDP methods (section 3.3) ask the policy N_c = 3 times per environment 
 sub-steps synchronised across the batch, and step the physics once for every env after the
 third: their rollouts hold 3 transitions per env step, rewarded 0 (or the repeat penalty)
 on the first two, discounted per transition like any other MDP step.
+
+An episode cut off by its time limit is terminal in GAE under `time_limit="terminal"`
+(stable-baselines' PPO2, the paper's implementation); under "bootstrap" its last
+transition's reward gains gamma V(s_T), the value of the state it was cut off in.
 """
 
 from __future__ import annotations
@@ -24,11 +28,11 @@ import numpy as np
 import optax
 
 from objctrl.compose import NUM_SLOTS
+from tasks.base import evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
 from train.envs import first_env, reset_done
 
-SPLITS = ("train", "test-small", "test-large")
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
 
 
@@ -169,11 +173,6 @@ def initial_value(agent: Agent, params, stats: RunningStats, states) -> jax.Arra
     return jax.vmap(agent.distribution, (None, 0, 0))(params, inputs, mask)[1]
 
 
-def evaluation_ids(env) -> np.ndarray:
-    """Configuration ids of every split, in SPLITS order."""
-    return np.concatenate([env.split_ids(split) for split in SPLITS])
-
-
 def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
              deterministic: bool = True) -> tuple[jax.Array, jax.Array]:
     """Success rate per configuration (ids in `evaluation_ids` order) of the policy's mode
@@ -248,6 +247,11 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             key, step_key, reset_key = jax.random.split(key, 3)
             next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
             episode_return = episode_return + transitions.reward.sum(0)
+            if config.time_limit == "bootstrap":  # a time limit truncates: bootstrap through it
+                truncated = next_states.info["truncation"]
+                bootstrap = config.gamma * initial_value(agent, params, stats, next_states)
+                transitions = transitions._replace(
+                    reward=transitions.reward.at[-1].add(truncated * bootstrap))
             done = next_states.done
             metrics = next_states.metrics
             ended = jnp.stack([done.sum(), (done * metrics["success"]).sum(),

@@ -20,10 +20,12 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+import tasks
+from tasks.base import SPLITS, evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import make_env, make_train_env, task_config
-from train.ppo import ENV_AXIS, SPLITS, RunningStats, evaluation_ids, make_train
+from train.envs import make_env, make_train_env
+from train.ppo import ENV_AXIS, RunningStats, make_train
 
 
 class Progress:
@@ -155,7 +157,8 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
     agent = Agent(config, env)
     return {
         "config": dataclasses.asdict(config),
-        "task_config": task_config(config.task),
+        "task_config": tasks.task_config(config.task),
+        "has_success": env.has_success,
         "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
                          "policy_input_size": agent.input_size,
                          "policy_steps_per_env_step": config.policy_steps_per_env_step},
@@ -178,7 +181,7 @@ def success_summary(env, success) -> dict:
     success = np.asarray(success)
     splits = [s for s in SPLITS for _ in env.split_ids(s)]
     per_split = {}
-    for split in SPLITS:
+    for split in (s for s in SPLITS if len(env.split_ids(s))):
         seed_means = success[:, [i for i, s in enumerate(splits) if s == split]].mean(1)
         per_split[split] = {"mean": float(seed_means.mean()), "std": float(seed_means.std()),
                             "per_seed": seed_means.round(4).tolist()}

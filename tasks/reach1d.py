@@ -12,20 +12,21 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 
 from objctrl import controllers as ctrl
 from objctrl.compose import compose, init_carry
+from tasks import TaskSpec
+from tasks.base import SPLITS, Task, check_split
 
-SPLITS = ("train", "test-small", "test-large")
 GOAL_RANGES = np.array([[0.0, 0.5], [0.5, 0.7], [0.7, 0.9]], np.float32)
 STEP_CAP = 0.2  # D_x
 SUCCESS_DISTANCE = 0.1
 EPISODE_LENGTH = 10
 
 
-class Reach1D(Env):
-    """Brax `Env` with `step` (EE-Space, action in [-1, 1]) and `step_selection`."""
+class Reach1D(Task):
+    """The task contract with `step` (EE-Space, action in [-1, 1]) and `step_selection`."""
 
     config_names = ("|g|<0.5", "|g|=0.5-0.7", "|g|=0.7-0.9")
     config_ids = np.array([0])
@@ -44,13 +45,8 @@ class Reach1D(Env):
     def backend(self) -> str:
         return "jax"
 
-    @property
-    def num_controllers(self) -> int:
-        return len(self.controller_names)
-
     def split_ids(self, split: str) -> np.ndarray:
-        if split not in SPLITS:
-            raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+        check_split(split)
         return np.array([SPLITS.index(split)])
 
     def reset(self, rng: jax.Array) -> State:
@@ -113,3 +109,9 @@ class Reach1D(Env):
         return {"goal_distance": distance,
                 "success": (distance < SUCCESS_DISTANCE).astype(jnp.float32),
                 "overflow": jnp.float32(0.0)}  # no physics, so never out of contact room
+
+
+# Our test task's PPO settings (the paper has no such column).
+TASKS = (TaskSpec("reach1d", make=lambda split="train", impl="jax", worlds=1: Reach1D(),
+                  paper_ppo=dict(num_steps=32, vf_coef=0.5, num_minibatches=4),
+                  gpu_preset=dict(num_steps=32, total_env_steps=1_000_000)),)

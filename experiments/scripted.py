@@ -1,0 +1,179 @@
+"""python -m experiments.scripted --task blockfit [--split train] [--starts 64]
+[--impls jax warp] [--native N] [--set K=V] [--out FILE]
+
+Runs a task's hand-written controller-selection policy (`Task.scripted_policy`, the proof
+that a task is solvable with its controllers) and prints its success per configuration:
+under each MJX implementation on the same starts and, with `--native`, under MuJoCo's own
+physics on the first N of them, the reference both MJX implementations approximate;
+`--set` changes a key of the task's config (its solver iterations, say) for all of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+import tasks
+from tasks import physics
+from train.__main__ import parse_overrides
+from train.config import ConfigError, typed_overrides
+from train.run import code_revision
+
+
+def rollout_success(env, policy, keys: jax.Array, config_ids: jax.Array):
+    """(whether each episode, one per key and configuration id, ends in success, whether it
+    ran out of the physics' contact room: `tasks.physics`)."""
+
+    def episode(key, config_id):
+        state = env.reset_to(key, config_id)
+
+        def step(carry, _):
+            state, alive, solved = carry
+            state = env.step_selection(state, policy(state))
+            solved = solved | (alive & (state.metrics["success"] > 0))
+            alive = alive & (state.done == 0)
+            return (state, alive, solved), None
+
+        (state, _, solved), _ = jax.lax.scan(step, (state, jnp.bool_(True), jnp.bool_(False)),
+                                             None, length=env.episode_length)
+        return solved, state.metrics["overflow"]
+
+    return jax.vmap(episode)(keys, config_ids)
+
+
+def start_keys(env, starts: int, seed: int = 0) -> jax.Array:
+    """The reset keys of `starts` starts on each configuration of `env`'s split, one row
+    per configuration: every physics compared draws the same starts from them."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(env.config_ids) * starts)
+    return keys.reshape(len(env.config_ids), starts, *keys.shape[1:])
+
+
+def success_per_config(env, starts: int, seed: int = 0) -> dict[str, float]:
+    """Success rate of the task's scripted policy on each configuration of `env`'s split;
+    an episode that ran out of contact room raises instead of counting. Each configuration
+    is one batch of `starts` episodes through one compiled program: on XLA's CPU backend a
+    single batch of every configuration's episodes (11 x 256 Block Push starts) stalled,
+    every thread idle, where batches of up to 2048 ran."""
+    run = jax.jit(lambda k, c: rollout_success(env, env.scripted_policy, k, c))
+    rates = {}
+    for config_id, keys in zip(env.config_ids, start_keys(env, starts, seed)):
+        solved, overflowed = run(keys, jnp.full(starts, config_id))
+        if jnp.any(overflowed > 0):
+            raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
+                               f"room under impl={env.impl}; raise contacts_per_world")
+        rates[env.config_names[config_id]] = float(solved.mean())
+    return rates
+
+
+def native_success_per_config(env, starts: int, native: int, seed: int = 0
+                               ) -> dict[str, float]:
+    """Success of the task's scripted policy on the first `native` of the `starts` starts
+    per configuration (`start_keys`, as `success_per_config` draws them), with MuJoCo's own
+    (C) physics stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule,
+    controllers and impedance torques run in JAX on every control step's state
+    (`mjx.put_data`), so only the physics differs; a Python loop of a few jitted calls per
+    control step."""
+    reset = jax.jit(env.reset_to)
+    act = jax.jit(lambda state, data: env.scripted_policy(state.replace(pipeline_state=data)))
+    @jax.jit
+    def ended(data, config_id):
+        metrics = env.metrics(data, config_id)
+        return metrics["success"] > 0, metrics.get("fell", jnp.float32(0.0)) > 0
+
+    @jax.jit
+    def applied(data, config_id, order, carry):
+        delta6, carry = env.selection_delta(data, config_id, order, carry)
+        return env.apply_torques(data, env.robot_torques(data, delta6)).qfrc_applied, carry
+
+    def episode(model, key, config_id) -> bool:
+        state = reset(key, config_id)
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:] = state.pipeline_state.qpos, state.pipeline_state.qvel
+        mujoco.mj_forward(model, data)
+        carry = state.info["carry"]
+        for _ in range(env.episode_length):
+            order = act(state, mjx.put_data(model, data))
+            for _ in range(env.config.control_steps):
+                force, carry = applied(mjx.put_data(model, data), config_id, order, carry)
+                data.qfrc_applied[:] = np.asarray(force)
+                mujoco.mj_step(model, data, nstep=env.config.substeps)
+            success, fell = ended(mjx.put_data(model, data), config_id)
+            if success or fell:
+                return bool(success)
+        return False
+
+    rates = {}
+    for config_id, keys in zip(env.config_ids, start_keys(env, starts, seed)):
+        model = env.mj_model_for(int(config_id))
+        solved = [episode(model, key, config_id) for key in keys[:native]]
+        rates[env.config_names[config_id]] = float(np.mean(solved))
+    return rates
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--task", default="blockfit", help=", ".join(tasks.names()))
+    parser.add_argument("--split", default="train")
+    parser.add_argument("--starts", type=int, default=64, help="starts per configuration")
+    parser.add_argument("--impls", nargs="+", default=["jax"], choices=physics.IMPLS,
+                        help="MJX implementations to compare, each on the same starts")
+    parser.add_argument("--native", type=int, default=0, metavar="N",
+                        help="also run the first N starts per configuration with MuJoCo's "
+                             "own physics (slow: a Python loop over control steps)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a key of the task's config (e.g. "
+                        "solver_iterations=8) for every physics compared")
+    parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
+    args = parser.parse_args(argv)
+    try:
+        task = tasks.spec(args.task)
+        if task.config is None:
+            raise ConfigError(f"task {args.task!r} has no config to run a scripted policy of")
+        overrides = typed_overrides(type(task.config()), parse_overrides(args.overrides),
+                                    fixed=("task", "split"))
+    except (ConfigError, ValueError) as error:
+        parser.error(str(error))
+    from train.compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    make = lambda impl="jax", worlds=1: tasks.make(args.task, args.split, impl, worlds,
+                                                   **overrides)
+    rates, jax_env = {}, make()
+    if not hasattr(jax_env, "scripted_policy"):
+        parser.error(f"task {args.task!r} has no scripted policy")
+    runs = [(impl, args.starts, lambda impl=impl: success_per_config(
+        jax_env if impl == "jax" else make(impl, args.starts), args.starts))
+        for impl in args.impls]
+    if args.native:
+        runs.append(("native", args.native, lambda: native_success_per_config(
+            jax_env, args.starts, args.native)))
+    for physics_name, starts, run in runs:
+        rates[physics_name] = run()
+        for name, rate in rates[physics_name].items():
+            print(f"{args.task} {args.split} config {name} {physics_name}: scripted success "
+                  f"{rate:.3f}", flush=True)
+        print(f"{args.task} {args.split} {physics_name}: mean scripted success "
+              f"{np.mean(list(rates[physics_name].values())):.3f} over {starts} starts per "
+              f"configuration", flush=True)
+    if args.out:
+        device = jax.devices()[0]
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"task": args.task, "split": args.split,
+                                        "starts": args.starts, "native_starts": args.native,
+                                        "device": device.device_kind,
+                                        "revision": code_revision(),
+                                        "task_config": dataclasses.asdict(jax_env.config),
+                                        "success": rates},
+                                       indent=1))
+
+
+if __name__ == "__main__":
+    main()

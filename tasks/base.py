@@ -1,0 +1,216 @@
+"""The task contract: what the learner, the bench, the sweeps and the pictures may ask of a
+task (paper section 3 and section 4), and the control loop every robot task shares.
+
+`Task` is Brax's `Env` plus what the paper's experiments need: configurations grouped
+into the train / test-small / test-large splits, resets into a chosen configuration, a
+controller bank and a way to run a controller selection. `ControlledTask` adds the one
+control loop of section 3.1-3.2 (controller bank from the state -> `objctrl.compose` ->
+task-space impedance -> physics substeps, T times per policy step); a robot task supplies
+its scene, bank, end-effector state, torques and its reward, observation and success.
+
+`adapt(env)` lets any Brax `Env` train: the extras it lacks get defaults (train split
+only, one configuration, no controllers, no success metric, a time limit of
+`DEFAULT_EPISODE_LENGTH` steps applied by a wrapper).
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.envs.base import Env, State, Wrapper
+
+from objctrl import controllers as ctrl
+from objctrl.compose import compose
+
+SPLITS = ("train", "test-small", "test-large")
+DEFAULT_EPISODE_LENGTH = 1000  # policy steps, for an env that gives none (Brax's default)
+
+
+def evaluation_ids(env) -> np.ndarray:
+    """Configuration ids of every split, in SPLITS order (a split may have none)."""
+    return np.concatenate([np.asarray(env.split_ids(split), np.int64) for split in SPLITS])
+
+
+def check_split(split: str) -> None:
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+
+
+class Task(Env, abc.ABC):
+    """Brax's `Env` with the paper's configurations and controllers.
+
+    Besides `reset`, `step` (the EE-Space action), `observation_size` and `action_size`,
+    a task gives:
+      - `config_names`: one name per configuration; `split_ids(split)` the ids (indices
+        into `config_names`) of a split of SPLITS; `reset_to(rng, config_id)`;
+      - `episode_length` in policy steps; a state's `done` is 1 at success, failure or
+        the time limit, and `info["truncation"]` is 1 where only the time limit ended it;
+      - `controller_names`, `step_selection(state, order)` running the controllers
+        `order` (N_c bank indices, highest priority first) for one policy step, and
+        `controller_features(state)`, the (N, 13) rows of appendix C.3;
+      - `metrics["success"]` and `metrics["overflow"]` (1.0 where the physics ran out of
+        contact room, `tasks.physics`) in every state.
+    """
+
+    config_names: tuple[str, ...]
+    controller_names: tuple[str, ...]
+    episode_length: int
+    has_success: bool = True  # whether metrics["success"] means anything
+
+    @property
+    def num_controllers(self) -> int:
+        return len(self.controller_names)
+
+    @abc.abstractmethod
+    def split_ids(self, split: str) -> np.ndarray:
+        """Configuration ids of `split`."""
+
+    @abc.abstractmethod
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        """A fresh episode in configuration `config_id`."""
+
+    @abc.abstractmethod
+    def step_selection(self, state: State, order: jax.Array) -> State:
+        """One policy step of the controllers `order`."""
+
+    @abc.abstractmethod
+    def controller_features(self, state: State) -> jax.Array:
+        """Appendix C.3 features of every controller of the bank, (N, 13)."""
+
+
+class ControlledTask(Task):
+    """A task whose robot follows composed controllers through impedance control.
+
+    The task supplies `controller_bank(data, config_id, ee)`, `end_effector(data)`,
+    `robot_torques(data, delta6)`, `apply_torques(data, tau)`, `model_for(config_id)`,
+    `finish(state, data, carry)` (reward, metrics, done, observation after a policy step)
+    and a config with `control_steps` (T), `substeps` and `cap_stage`.
+    """
+
+    @abc.abstractmethod
+    def controller_bank(self, data, config_id, ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
+        """The task's controllers (appendix A.1) in `data`, `controller_names` order."""
+
+    @abc.abstractmethod
+    def end_effector(self, data) -> ctrl.EndEffectorState:
+        """x_c, R_c, f_c (and the axes it can turn about) of the robot in `data`."""
+
+    @abc.abstractmethod
+    def robot_torques(self, data, delta6: jax.Array) -> jax.Array:
+        """Task-space impedance torques toward the 6D delta target (section 3.1)."""
+
+    @abc.abstractmethod
+    def apply_torques(self, data, tau: jax.Array):
+        """`data` with the robot's joint torques set to `tau`."""
+
+    @abc.abstractmethod
+    def model_for(self, config_id: jax.Array):
+        """The MJX model of configuration `config_id`."""
+
+    @abc.abstractmethod
+    def finish(self, state: State, data, carry) -> State:
+        """The state after a policy step that ended in `data`: reward, metrics, done, obs."""
+
+    @property
+    def physics_steps_per_step(self) -> int:
+        """Physics steps per policy step: T control steps of `substeps` each."""
+        return self.config.control_steps * self.config.substeps
+
+    def step_selection(self, state: State, order: jax.Array) -> State:
+        """Run the controller selection `order` (N_c indices, highest priority first)."""
+        config_id = state.info["config"]
+        return self.advance(state, lambda data, carry: self.selection_delta(
+            data, config_id, order, carry))
+
+    def selection_delta(self, data, config_id: jax.Array, order: jax.Array, carry):
+        """(composed delta pose, next carry) of selection `order` in `data` (eqs. 1-7)."""
+        ee = self.end_effector(data)
+        delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry,
+                                   cap_stage=self.config.cap_stage)
+        return delta6, carry
+
+    def advance(self, state: State, delta_fn: Callable) -> State:
+        """T control steps of `delta_fn(data, carry) -> (delta6, carry)`, each holding its
+        impedance torques for `substeps` physics steps, then `finish`."""
+        from mujoco import mjx
+
+        model = self.model_for(state.info["config"])
+
+        def control_step(loop, _):
+            data, carry = loop
+            delta6, carry = delta_fn(data, carry)
+            data = self.apply_torques(data, self.robot_torques(data, delta6))
+            data = jax.lax.fori_loop(0, self.config.substeps, lambda _, d: mjx.step(model, d),
+                                     data)
+            return (data, carry), None
+
+        (data, carry), _ = jax.lax.scan(control_step, (state.pipeline_state, state.info["carry"]),
+                                        None, length=self.config.control_steps)
+        return self.finish(state, data, carry)
+
+
+class Adapted(Wrapper):
+    """A foreign Brax `Env` with the contract's defaults: one configuration in the train
+    split, `reset_to` = `reset`, no controllers, zero success and overflow metrics, and a
+    time limit of `episode_length` steps (truncation)."""
+
+    config_names = ("default",)
+    controller_names = ()
+    has_success = False
+
+    def __init__(self, env: Env, episode_length: int = DEFAULT_EPISODE_LENGTH):
+        super().__init__(env)
+        self.episode_length = int(getattr(env, "episode_length", episode_length))
+
+    @property
+    def num_controllers(self) -> int:
+        return 0
+
+    def split_ids(self, split: str) -> np.ndarray:
+        check_split(split)
+        return np.arange(1 if split == "train" else 0)
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        metrics = {"success": jnp.float32(0.0), "overflow": jnp.float32(0.0), **state.metrics}
+        info = {**state.info, "steps": jnp.int32(0), "truncation": jnp.float32(0.0)}
+        return state.replace(metrics=metrics, info=info)
+
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        return self.reset(rng)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        inner = state.replace(metrics={k: v for k, v in state.metrics.items()
+                                       if k in self._inner_metrics()})
+        next_state = self.env.step(inner, action)
+        steps = state.info["steps"] + 1
+        truncated = (steps >= self.episode_length) & (next_state.done == 0)
+        done = jnp.maximum(next_state.done, truncated.astype(jnp.float32))
+        metrics = {"success": jnp.float32(0.0), "overflow": jnp.float32(0.0),
+                   **next_state.metrics}
+        info = {**next_state.info, "steps": steps, "truncation": truncated.astype(jnp.float32)}
+        return next_state.replace(done=done, metrics=metrics, info=info)
+
+    def _inner_metrics(self) -> set:
+        return set(jax.eval_shape(self.env.reset, jax.random.PRNGKey(0)).metrics)
+
+    def step_selection(self, state: State, order: jax.Array) -> State:
+        raise ValueError("this env has no controllers: train it with method ee-space")
+
+    def controller_features(self, state: State) -> jax.Array:
+        raise ValueError("this env has no controllers: train it with method ee-space")
+
+
+CONTRACT = ("split_ids", "reset_to", "config_names", "episode_length", "step_selection",
+            "controller_features", "controller_names")
+
+
+def adapt(env):
+    """`env` itself if it meets the contract (a `Task`), else `Adapted(env)`."""
+    if isinstance(env, Task) or all(hasattr(env, name) for name in CONTRACT):
+        return env
+    return Adapted(env)

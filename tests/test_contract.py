@@ -1,0 +1,140 @@
+"""A task is one module: a toy task written here on the contract (tasks.base.Task) trains
+with PPO and is benchmarked by the bench's env row, and a plain Brax `Env` trains through
+the CLI by its import path, with no edit outside this file."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax.envs.base import Env, State
+
+import tasks
+from experiments.bench import bench_env
+from objctrl import controllers as ctrl
+from objctrl.compose import compose, init_carry
+from tasks.base import Task, evaluation_ids
+from train import ppo
+from train.__main__ import main as cli
+from train.config import ConfigError, make_config
+
+
+class Slide(Task):
+    """A point on a line reaching x = 0.5: two configurations, null and two position
+    controllers composed by objctrl."""
+
+    config_names = ("near", "far")
+    controller_names = ("null", "to-goal", "to-origin")
+    episode_length = 8
+    observation_size = 1
+    action_size = 1
+    backend = "jax"
+
+    def split_ids(self, split):
+        return np.array({"train": [0], "test-small": [1]}.get(split, []), np.int64)
+
+    def reset(self, rng):
+        return self.reset_to(rng, jnp.int32(0))
+
+    def reset_to(self, rng, config_id):
+        x = jax.random.uniform(rng, minval=-1.0, maxval=0.0) - 0.5 * config_id
+        return self._state(x, jnp.int32(0), jnp.float32(0.0)).replace(
+            info={"steps": jnp.int32(0), "truncation": jnp.float32(0.0), "config": config_id})
+
+    def step(self, state, action):
+        return self._move(state, 0.3 * jnp.clip(action[0], -1.0, 1.0))
+
+    def step_selection(self, state, order):
+        bank, ee = self._bank(), self._ee(state)
+        return self._move(state, compose(bank, order, ee, init_carry())[0][0])
+
+    def controller_features(self, state):
+        return ctrl.features(self._bank(), self._ee(state))
+
+    def _bank(self):
+        x = jnp.array([1.0, 0.0, 0.0])
+        return ctrl.concatenate([ctrl.null(), ctrl.position_along_axis(0.5 * x, x, 1.0, 0.3),
+                                 ctrl.position_along_axis(0 * x, x, 1.0, 0.3)])
+
+    def _ee(self, state):
+        return ctrl.EndEffectorState(position=jnp.array([state.obs[0], 0.0, 0.0]),
+                                     rotation=jnp.eye(3), force=jnp.zeros(3))
+
+    def _state(self, x, steps, reward):
+        success = (jnp.abs(x - 0.5) < 0.05).astype(jnp.float32)
+        return State(pipeline_state=None, obs=x[None], reward=reward,
+                     done=jnp.maximum(success, (steps >= self.episode_length).astype(float)),
+                     metrics={"success": success, "overflow": jnp.float32(0.0)}, info={})
+
+    def _move(self, state, dx):
+        x, steps = state.obs[0] + dx, state.info["steps"] + 1
+        before = jnp.abs(state.obs[0] - 0.5)
+        next_state = self._state(x, steps, 10.0 * (before - jnp.abs(x - 0.5)))
+        truncated = next_state.done * (1 - next_state.metrics["success"])
+        return next_state.replace(info={**state.info, "steps": steps, "truncation": truncated})
+
+
+class Drift(Env):
+    """A plain Brax `Env`: a point pushed by its action toward 0, rewarded -|x|; it never
+    ends its own episodes."""
+
+    observation_size = 1
+    action_size = 1
+    backend = "jax"
+    episode_length = 50  # the time limit the trainer applies (tasks.base.Adapted)
+
+    def reset(self, rng):
+        x = jax.random.uniform(rng, (1,), minval=-1.0, maxval=1.0)
+        return State(pipeline_state=None, obs=x, reward=jnp.float32(0.0),
+                     done=jnp.float32(0.0), metrics={}, info={})
+
+    def step(self, state, action):
+        x = jnp.clip(state.obs + 0.2 * jnp.clip(action, -1.0, 1.0), -2.0, 2.0)
+        return state.replace(obs=x, reward=-jnp.abs(x[0]))
+
+
+def make_slide():
+    return Slide()
+
+
+def make_drift():
+    return Drift()
+
+
+def test_a_task_defined_here_trains_and_is_benchmarked():
+    tasks.register(tasks.TaskSpec("slide", make=lambda split="train", impl="jax", worlds=1:
+                                  Slide(), paper_ppo=dict(num_steps=8, num_minibatches=2)))
+    assert "slide" in tasks.names()
+    config = make_config("slide", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=8,
+                         num_minibatches=2, total_env_steps=8 * 8 * 40, eval_episodes=8)
+    env = tasks.make("slide")
+    out = jax.jit(jax.vmap(ppo.make_train(config, env)))(jax.random.split(jax.random.PRNGKey(0), 2))
+    assert out.eval_success.shape == (2, len(evaluation_ids(env))) == (2, 2)
+    success = np.asarray(out.curves["success"])
+    assert np.all(success[:, -5:].mean(1) > success[:, :5].mean(1)), success
+    assert np.all(np.asarray(out.eval_success)[:, 0] >= 0.9), out.eval_success  # train
+    row = bench_env("slide", batch=16, impl="jax", repeats=2)
+    assert row["env_steps_per_s"] > 0 and "physics_steps_per_s" not in row
+
+
+def test_a_plain_brax_env_trains_through_the_cli_by_its_import_path(tmp_path):
+    name = "tests.test_contract:make_drift"
+    env = tasks.make(name)
+    assert env.episode_length == 50 and env.num_controllers == 0
+    assert list(env.split_ids("train")) == [0] and len(env.split_ids("test-large")) == 0
+    args = ["--task", name, "--method", "ee-space", "--seeds", "2", "--preset", "cpu",
+            "--set", "total_env_steps=32000", "--set", "time_limit=bootstrap",
+            "--set", "num_steps=100", "--out", str(tmp_path)]
+    assert cli(args) == 0
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert record["has_success"] is False and record["config"]["time_limit"] == "bootstrap"
+    assert set(record["final"]["per_split"]) == {"train"}
+    returns = np.array(record["curves"]["return"])  # per episode of 50 steps, the limit
+    assert np.all(returns[:, -1] > returns[:, 0] / 2), returns
+
+
+def test_controller_methods_on_an_env_without_controllers_are_a_config_error():
+    config = make_config("tests.test_contract:make_drift", "exp-single", "cpu")
+    with pytest.raises(ConfigError, match="has no controllers"):
+        ppo.make_train(config, tasks.make(config.task))

@@ -3,7 +3,7 @@ the bench times."""
 
 import numpy as np
 
-from objctrl.compose import CompositionCarry
+from objctrl.compose import SlotIntegrals
 from objctrl.controllers import ControllerBank, EndEffectorState
 
 
@@ -46,7 +46,7 @@ def random_batch(rng, batch, n_controllers, degenerate=False):
     bank = ControllerBank(kind=kind.astype(np.int32), target=f32(target), axis=f32(axis),
                           gain=f32(gain), cap=f32(cap), integral_gain=f32(integral_gain))
     ee = EndEffectorState(position=f32(position), rotation=f32(rotation), force=f32(force))
-    carry = CompositionCarry(force_integral=f32(carry_integral),
+    carry = SlotIntegrals(force_integral=f32(carry_integral),
                              slot_controller=carry_slots.astype(np.int32))
     return bank, order.astype(np.int32), ee, carry
 

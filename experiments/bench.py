@@ -83,7 +83,7 @@ def bench_ceiling(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
     steps/s, the ceiling for `bench_env`."""
     from mujoco import mjx
 
-    env = tasks.make(task, impl=impl, worlds=batch)
+    env = tasks.make(task, impl=impl, max_envs=batch)
     states, _ = reset_batch(env, batch)
     physics_per_step = env.physics_steps_per_step
     torques = jax.eval_shape(lambda d: env.robot_torques(d, jnp.zeros(6)),
@@ -113,7 +113,7 @@ def bench_env(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
     implementation `impl`: policy and physics steps/s."""
     from train.envs import reset_done
 
-    env = tasks.make(task, impl=impl, worlds=batch)
+    env = tasks.make(task, impl=impl, max_envs=batch)
     state, reset_compile_s = reset_batch(env, batch)
 
     def rollout(states, key):

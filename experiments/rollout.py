@@ -23,7 +23,6 @@ import numpy as np
 
 from objctrl.compose import NUM_SLOTS
 import tasks
-from tasks.block import BlockEnv
 
 NO_SELECTION = -1  # EE-Space steps select no controller
 
@@ -56,21 +55,20 @@ def trained_advance(agent, params, stats) -> Callable:
     return advance
 
 
-def record_episode(env: BlockEnv, advance: Callable, key: jax.Array, config_id) -> dict:
+def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
     """One episode of `env.episode_length` policy steps from `env.reset_to(key, config_id)`:
-    robot (and pushed block) poses (T+1, 3), selections (T, N_c), success and done (T,).
-    Steps after the episode ends are recorded as they come (no reset)."""
+    the simulation's qpos (T+1, nq), selections (T, N_c), success and done (T,). Steps
+    after the episode ends are recorded as they come (no reset)."""
     reset_key, key = jax.random.split(key)
     start = env.reset_to(reset_key, config_id)
-    poses = lambda s: s.pipeline_state.qpos.reshape(-1, 3)
 
     def step(state, key):
         state, order = advance(state, key)
-        return state, {"poses": poses(state), "selection": order,
+        return state, {"qpos": state.pipeline_state.qpos, "selection": order,
                        "success": state.metrics["success"], "done": state.done}
 
     _, steps = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
-    steps["poses"] = jnp.concatenate([poses(start)[None], steps["poses"]])
+    steps["qpos"] = jnp.concatenate([start.pipeline_state.qpos[None], steps["qpos"]])
     return steps
 
 
@@ -80,29 +78,24 @@ def episode_end(episode: dict) -> int:
     return int(np.argmax(done)) + 1 if done.any() else len(done)
 
 
-def plot_selections(env: BlockEnv, episode: dict, config_id: int, title: str, path: Path):
-    """Left: walls and the robot's (and pushed block's) path, policy steps numbered. Right:
-    the controller at each priority (1 = highest) at each step."""
+def plot_selections(env, episode: dict, config_id: int, title: str, path: Path):
+    """Left: the task's picture of the episode's path (`plot_path(axes, qpos, config_id)`,
+    where the task draws one). Right: the controller at each priority (1 = highest) at
+    each step."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     end = episode_end(episode)
-    poses = np.asarray(episode["poses"])[:end + 1]
     selection = np.asarray(episode["selection"])[:end]
-    figure, (walls, table) = plt.subplots(1, 2, figsize=(12, 4.5),
-                                          gridspec_kw={"width_ratios": [1, 1.6]})
-    corners = env.layouts.corners[config_id]
-    walls.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")
-    for body, color in enumerate(("green", "red")[:poses.shape[1]]):
-        walls.plot(poses[:, body, 0], poses[:, body, 1], "o-", color=color, ms=3)
-    for t in range(0, end + 1, max(1, end // 12)):
-        walls.annotate(str(t), poses[t, 0, :2], fontsize=7)
-    goal = env.layouts.goal[config_id]
-    walls.plot(goal[0], goal[1], "*", color="orange", ms=14)
-    walls.set_aspect("equal")
-    walls.set_title(title, fontsize=9)
+    if hasattr(env, "plot_path"):
+        figure, (scene, table) = plt.subplots(1, 2, figsize=(12, 4.5),
+                                              gridspec_kw={"width_ratios": [1, 1.6]})
+        env.plot_path(scene, np.asarray(episode["qpos"])[:end + 1], config_id)
+        scene.set_title(title, fontsize=9)
+    else:
+        figure, table = plt.subplots(1, 1, figsize=(8, 4.5))
     solved = bool(np.asarray(episode["success"])[:end].max() > 0)
     table.set(xlim=(-0.5, end - 0.5), ylim=(NUM_SLOTS + 0.5, 0.5), xlabel="policy step",
               ylabel="priority", yticks=range(1, NUM_SLOTS + 1),
@@ -116,21 +109,22 @@ def plot_selections(env: BlockEnv, episode: dict, config_id: int, title: str, pa
     plt.close(figure)
 
 
-def render_frames(env: BlockEnv, episode: dict, config_id: int, path: Path, frames: int = 6):
-    """`frames` top-down images along the episode, rendered by MuJoCo, side by side."""
+def render_frames(env, episode: dict, config_id: int, path: Path, frames: int = 6):
+    """`frames` images along the episode, rendered by MuJoCo from the task's camera
+    (`render_camera(config_id)`: lookat, distance, elevation, azimuth), side by side."""
     import matplotlib.pyplot as plt
     import mujoco
 
     model = env.mj_model_for(config_id)
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
-    camera.lookat[:] = (*env.layouts.corners[config_id].mean(0), 0.0)
-    camera.distance, camera.elevation, camera.azimuth = 3.2, -90.0, 90.0
+    lookat, camera.distance, camera.elevation, camera.azimuth = env.render_camera(config_id)
+    camera.lookat[:] = lookat
     end = episode_end(episode)
     images = []
     with mujoco.Renderer(model, 240, 240) as renderer:
         for t in np.linspace(0, end, frames).round().astype(int):
-            data.qpos[:] = np.asarray(episode["poses"])[t].ravel()
+            data.qpos[:] = np.asarray(episode["qpos"])[t]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera)
             images.append(renderer.render())

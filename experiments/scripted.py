@@ -84,28 +84,28 @@ def native_success_per_config(env, starts: int, native: int, seed: int = 0
     reset = jax.jit(env.reset_to)
     act = jax.jit(lambda state, data: env.scripted_policy(state.replace(pipeline_state=data)))
     @jax.jit
-    def ended(data, config_id):
+    def finished(data, config_id):
         metrics = env.metrics(data, config_id)
         return metrics["success"] > 0, metrics.get("fell", jnp.float32(0.0)) > 0
 
     @jax.jit
-    def applied(data, config_id, order, carry):
-        delta6, carry = env.selection_delta(data, config_id, order, carry)
-        return env.apply_torques(data, env.robot_torques(data, delta6)).qfrc_applied, carry
+    def applied(data, config_id, order, slots):
+        delta6, slots = env.selection_delta(data, config_id, order, slots)
+        return env.apply_torques(data, env.robot_torques(data, delta6)).qfrc_applied, slots
 
     def episode(model, key, config_id) -> bool:
         state = reset(key, config_id)
         data = mujoco.MjData(model)
         data.qpos[:], data.qvel[:] = state.pipeline_state.qpos, state.pipeline_state.qvel
         mujoco.mj_forward(model, data)
-        carry = state.info["carry"]
+        slots = state.info["integrals"]
         for _ in range(env.episode_length):
             order = act(state, mjx.put_data(model, data))
             for _ in range(env.config.control_steps):
-                force, carry = applied(mjx.put_data(model, data), config_id, order, carry)
+                force, slots = applied(mjx.put_data(model, data), config_id, order, slots)
                 data.qfrc_applied[:] = np.asarray(force)
                 mujoco.mj_step(model, data, nstep=env.config.substeps)
-            success, fell = ended(mjx.put_data(model, data), config_id)
+            success, fell = finished(mjx.put_data(model, data), config_id)
             if success or fell:
                 return bool(success)
         return False
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> None:
     from train.compilation_cache import enable_compilation_cache
 
     enable_compilation_cache()
-    make = lambda impl="jax", worlds=1: tasks.make(args.task, args.split, impl, worlds,
+    make = lambda impl="jax", max_envs=1: tasks.make(args.task, args.split, impl, max_envs,
                                                    **overrides)
     rates, jax_env = {}, make()
     if not hasattr(jax_env, "scripted_policy"):

@@ -39,8 +39,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--steps", type=int, default=6)
+    parser.add_argument("--tasks", nargs="+", default=["blockfit", "blockpush"])
     args = parser.parse_args()
-    for task in ("blockfit", "blockpush"):
+    for task in args.tasks:
         r = fresh_against_rolled(task, args.batch, args.steps)
         print(f"{task} x{args.batch} on {jax.devices()[0].device_kind}: one step from fresh "
               f"resets {r['fresh_s'] * 1e3:.0f} ms, after {args.steps} random-selection steps "

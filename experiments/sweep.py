@@ -24,7 +24,7 @@ import threading
 import time
 from pathlib import Path
 
-from train.__main__ import add_run_arguments, parse_overrides, start
+from train.__main__ import add_run_arguments, join_and_pick_preset, parse_overrides
 from train.config import METHODS, ConfigError, TrainConfig, make_config
 from tasks import task_config
 
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     add_run_arguments(parser)  # --seeds, --preset, --set (for every method), --distributed
     args = parser.parse_args(argv)
     try:
-        preset = start(args)
+        preset = join_and_pick_preset(args)
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
                        preset, parse_overrides(args.overrides))
         todo = [c for c in configs if not finished(c, record_path(args.results, c, preset))]

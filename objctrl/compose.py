@@ -1,6 +1,6 @@
 """Priority composition of controllers by nullspace projection (paper section 3.2, A.2-A.3).
 
-`compose(bank, order, ee, carry)` is the one function every task and action space uses:
+`compose(bank, order, ee, slots)` is the one function every task and action space uses:
 it gathers the selected rows in priority order and returns the 6D delta target
 (translation, then axis-angle rotation, world frame) that task-space impedance executes.
 Axes and rotation targets are normalised as they are gathered: the paper's u and r_d are
@@ -43,7 +43,7 @@ CAP_STAGES = ("error", "term")  # where D_x / D_f apply: before or after project
 
 
 @flax.struct.dataclass
-class CompositionCarry:
+class SlotIntegrals:
     """State carried between control steps: the force integral of each priority slot.
 
     A slot's integral belongs to the controller that filled it; it restarts from zero when
@@ -63,10 +63,10 @@ class CompositionInfo:
     repeated_selection: jnp.ndarray  # bool: a non-null controller was selected twice
 
 
-def init_carry(num_slots: int = NUM_SLOTS) -> CompositionCarry:
+def init_integrals(num_slots: int = NUM_SLOTS) -> SlotIntegrals:
     """Zero integrals, no controller in any slot."""
-    return CompositionCarry(force_integral=jnp.zeros((num_slots, 3), jnp.float32),
-                            slot_controller=jnp.full((num_slots,), -1, jnp.int32))
+    return SlotIntegrals(force_integral=jnp.zeros((num_slots, 3), jnp.float32),
+                         slot_controller=jnp.full((num_slots,), -1, jnp.int32))
 
 
 def is_repeated_selection(bank: ControllerBank, order: jnp.ndarray) -> jnp.ndarray:
@@ -86,9 +86,9 @@ def _row(bank: ControllerBank, index: jnp.ndarray) -> ControllerBank:
 
 
 def compose_translation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorState,
-                        carry: CompositionCarry, integral_limit: float = INTEGRAL_LIMIT,
+                        slots: SlotIntegrals, integral_limit: float = INTEGRAL_LIMIT,
                         cap_stage: str = "error"):
-    """Eqs. 1-4 with the integral term and caps; returns (Delta_x, terms, new carry)."""
+    """Eqs. 1-4 with the integral term and caps; returns (Delta_x, terms, new slots)."""
     basis = jnp.zeros((order.shape[0], 3), jnp.float32)  # orthonormal higher-priority axes
     project = lambda v: v - basis.T @ (basis @ v)  # N([u^0..u^{i-1}]) v
     terms, integrals = [], []
@@ -96,8 +96,8 @@ def compose_translation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffecto
         row = _row(bank, order[slot])
         is_force = row.kind == FORCE
         error = translation_error(row, ee)
-        kept = carry.slot_controller[slot] == order[slot]
-        integral = jnp.where(is_force & kept, carry.force_integral[slot], 0.0)
+        kept = slots.slot_controller[slot] == order[slot]
+        integral = jnp.where(is_force & kept, slots.force_integral[slot], 0.0)
         integral = jnp.where(is_force, jnp.clip(integral + error, -integral_limit,
                                                 integral_limit), 0.0)
         if cap_stage == "error":
@@ -111,9 +111,9 @@ def compose_translation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffecto
         basis = basis.at[slot].set(geometry.next_basis_vector(basis, row.axis, is_translation))
         integrals.append(integral)
     terms = jnp.stack(terms)
-    new_carry = CompositionCarry(force_integral=jnp.stack(integrals),
+    new_slots = SlotIntegrals(force_integral=jnp.stack(integrals),
                                  slot_controller=order.astype(jnp.int32))
-    return terms.sum(0), terms, new_carry
+    return terms.sum(0), terms, new_slots
 
 
 def compose_rotation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorState):
@@ -146,20 +146,20 @@ def compose_rotation(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorSt
 
 
 def compose(bank: ControllerBank, order: jnp.ndarray, ee: EndEffectorState,
-            carry: CompositionCarry, integral_limit: float = INTEGRAL_LIMIT,
+            slots: SlotIntegrals, integral_limit: float = INTEGRAL_LIMIT,
             cap_stage: str = "error"):
     """The composed 6D delta target (Delta_x, Delta_R) of the controllers `order`.
 
     `order` holds N_c bank indices, highest priority first; null controllers may repeat.
     `cap_stage` ("error" or "term", see the module docstring) is where D_x and D_f apply.
-    Returns (delta (6,), new carry, CompositionInfo).
+    Returns (delta (6,), new slots, CompositionInfo).
     """
     if cap_stage not in CAP_STAGES:
         raise ValueError(f"cap_stage must be one of {CAP_STAGES}, not {cap_stage!r}")
     order = jnp.asarray(order, jnp.int32)
-    delta_x, translation_terms, carry = compose_translation(bank, order, ee, carry,
+    delta_x, translation_terms, slots = compose_translation(bank, order, ee, slots,
                                                             integral_limit, cap_stage)
     delta_r, rotation_terms = compose_rotation(bank, order, ee)
     info = CompositionInfo(translation_terms=translation_terms, rotation_terms=rotation_terms,
                            repeated_selection=is_repeated_selection(bank, order))
-    return jnp.concatenate([delta_x, delta_r]), carry, info
+    return jnp.concatenate([delta_x, delta_r]), slots, info

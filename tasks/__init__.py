@@ -2,7 +2,7 @@
 
 A task is one module of this package that defines `TASKS`, a tuple of `TaskSpec`s: how
 to make its env (a `tasks.base.Task`), its config dataclass, its column of the paper's
-PPO table and its GPU preset. `make(name, split=..., impl=..., worlds=...)` builds one,
+PPO table and its GPU preset. `make(name, split=..., impl=..., max_envs=...)` builds one,
 `names()` lists them, and `spec(name)` gives the rest. A name may also be an import path
 `package.module:factory` of any Brax `Env` factory (called with no arguments): such an env
 trains on its train split alone, with the defaults of `tasks.base.adapt` for the extras
@@ -30,7 +30,7 @@ with (contextlib.nullcontext() if importlib.util.find_spec("warp")
 class TaskSpec:
     """What the registry knows of a task.
 
-    `make(split, impl, worlds, **overrides)` returns its env; `config(**overrides)` its
+    `make(split, impl, max_envs, **overrides)` returns its env; `config(**overrides)` its
     config dataclass (a run record keeps it); `paper_ppo` the task's column of the paper's
     PPO table (appendix C.1, Table 5) and `gpu_preset` the sizes of a GPU run, both as
     `train.config.TrainConfig` keys.
@@ -81,19 +81,19 @@ def spec(name: str) -> TaskSpec:
             factory = getattr(importlib.import_module(module_name), attribute)
         except (ImportError, AttributeError) as error:
             raise ValueError(f"cannot load task factory {name!r}: {error}") from None
-        return register(TaskSpec(name, make=lambda split="train", impl="jax", worlds=1,
+        return register(TaskSpec(name, make=lambda split="train", impl="jax", max_envs=1,
                                  **overrides: factory(**overrides)))
     raise ValueError(f"unknown task {name!r}; registered: {', '.join(names())}, or an import "
                      f"path package.module:factory")
 
 
-def make(name: str, split: str = "train", impl: str = "jax", worlds: int = 1, **overrides):
+def make(name: str, split: str = "train", impl: str = "jax", max_envs: int = 1, **overrides):
     """The env of task `name` on `split`, its physics under MJX implementation `impl` for
-    batches of up to `worlds` envs, with config `overrides`; the contract's defaults
+    batches of up to `max_envs` envs, with config `overrides`; the contract's defaults
     (`tasks.base.adapt`) filled in where a foreign env lacks them."""
     from tasks.base import adapt
 
-    return adapt(spec(name).make(split=split, impl=impl, worlds=worlds, **overrides))
+    return adapt(spec(name).make(split=split, impl=impl, max_envs=max_envs, **overrides))
 
 
 def task_config(name: str) -> dict:

@@ -87,7 +87,7 @@ class ControlledTask(Task):
 
     The task supplies `controller_bank(data, config_id, ee)`, `end_effector(data)`,
     `robot_torques(data, delta6)`, `apply_torques(data, tau)`, `model_for(config_id)`,
-    `finish(state, data, carry)` (reward, metrics, done, observation after a policy step)
+    `finish(state, data, slots)` (reward, metrics, done, observation after a policy step)
     and a config with `control_steps` (T), `substeps` and `cap_stage`.
     """
 
@@ -112,7 +112,7 @@ class ControlledTask(Task):
         """The MJX model of configuration `config_id`."""
 
     @abc.abstractmethod
-    def finish(self, state: State, data, carry) -> State:
+    def finish(self, state: State, data, slots) -> State:
         """The state after a policy step that ended in `data`: reward, metrics, done, obs."""
 
     @property
@@ -123,34 +123,35 @@ class ControlledTask(Task):
     def step_selection(self, state: State, order: jax.Array) -> State:
         """Run the controller selection `order` (N_c indices, highest priority first)."""
         config_id = state.info["config"]
-        return self.advance(state, lambda data, carry: self.selection_delta(
-            data, config_id, order, carry))
+        return self.advance(state, lambda data, slots: self.selection_delta(
+            data, config_id, order, slots))
 
-    def selection_delta(self, data, config_id: jax.Array, order: jax.Array, carry):
-        """(composed delta pose, next carry) of selection `order` in `data` (eqs. 1-7)."""
+    def selection_delta(self, data, config_id: jax.Array, order: jax.Array, slots):
+        """(composed delta pose, next slots) of selection `order` in `data` (eqs. 1-7)."""
         ee = self.end_effector(data)
-        delta6, carry, _ = compose(self.controller_bank(data, config_id, ee), order, ee, carry,
-                                   cap_stage=self.config.cap_stage)
-        return delta6, carry
+        bank = self.controller_bank(data, config_id, ee)
+        delta6, slots, _ = compose(bank, order, ee, slots, cap_stage=self.config.cap_stage)
+        return delta6, slots
 
     def advance(self, state: State, delta_fn: Callable) -> State:
-        """T control steps of `delta_fn(data, carry) -> (delta6, carry)`, each holding its
+        """T control steps of `delta_fn(data, slots) -> (delta6, slots)`, each holding its
         impedance torques for `substeps` physics steps, then `finish`."""
         from mujoco import mjx
 
         model = self.model_for(state.info["config"])
 
         def control_step(loop, _):
-            data, carry = loop
-            delta6, carry = delta_fn(data, carry)
+            data, slots = loop
+            delta6, slots = delta_fn(data, slots)
             data = self.apply_torques(data, self.robot_torques(data, delta6))
             data = jax.lax.fori_loop(0, self.config.substeps, lambda _, d: mjx.step(model, d),
                                      data)
-            return (data, carry), None
+            return (data, slots), None
 
-        (data, carry), _ = jax.lax.scan(control_step, (state.pipeline_state, state.info["carry"]),
-                                        None, length=self.config.control_steps)
-        return self.finish(state, data, carry)
+        start = (state.pipeline_state, state.info["integrals"])
+        (data, slots), _ = jax.lax.scan(control_step, start, None,
+                                        length=self.config.control_steps)
+        return self.finish(state, data, slots)
 
 
 class Adapted(Wrapper):

@@ -21,6 +21,8 @@ step), and holds the resulting torques for `substeps` physics steps.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
+from string import Template
 from typing import Callable
 import jax
 import jax.numpy as jnp
@@ -31,7 +33,7 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
-from objctrl.compose import CAP_STAGES, init_carry
+from objctrl.compose import CAP_STAGES, init_integrals
 from tasks import TaskSpec, block_layouts, physics
 from tasks.base import ControlledTask, check_split
 from tasks.block_layouts import (PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS,
@@ -40,6 +42,8 @@ from tasks.block_policies import POLICIES
 
 FIT_CONTROLLERS = ("pos-normal", "pos-error", "force-normal", "rot-x-normal", "rot-y-normal")
 PUSH_CONTROLLERS = FIT_CONTROLLERS + ("pos-side", "curl-corner")
+SCENE = Template((Path(__file__).parent / "layouts" / "block_scene.xml").read_text())
+PUSHED = Template((Path(__file__).parent / "layouts" / "block_pushed.xml").read_text())
 # Model fields of a configuration's walls (geoms 0..W-1) and their `_wall_geometry` keys.
 WALL_GEOM_FIELDS = {"geom_pos": "mid", "geom_quat": "quat", "geom_size": "size",
                     "geom_rbound": "rbound"}
@@ -122,10 +126,12 @@ def blockpush_config(**overrides) -> BlockConfig:
     return BlockConfig(**{**defaults, **overrides})
 
 
-def scene_xml(config: BlockConfig, walls: int, boxes: tuple | None = None) -> str:
-    """MJCF of the robot block, `walls` wall boxes and the pushed block. The walls are
-    placed per env in the MJX model (`BlockEnv.model_for`); `boxes`, one configuration's
-    (centres, quaternions, half sizes), builds them in place for MuJoCo's own model."""
+def scene_xml(config: BlockConfig, walls: int, boxes: tuple | None = None,
+              bodies: str = "") -> str:
+    """MJCF of the robot block, `walls` wall boxes and further `bodies` (MJCF text) from
+    tasks/layouts/block_scene.xml. The walls are placed per env in the MJX model
+    (`BlockEnv.model_for`); `boxes`, one configuration's (centres, quaternions, half
+    sizes), builds them in place for MuJoCo's own model."""
     template = ([(0, 0, 0)] * walls, [(1, 0, 0, 0)] * walls,
                 [(1, WALL_HALF_THICKNESS, 0.1)] * walls)
     text = lambda v: " ".join(f"{float(x):.9g}" for x in v)
@@ -133,63 +139,39 @@ def scene_xml(config: BlockConfig, walls: int, boxes: tuple | None = None) -> st
         f'<geom name="wall{i}" type="box" size="{text(size)}" pos="{text(mid)}" '
         f'quat="{text(quat)}" rgba="0.5 0.5 0.5 1"/>'
         for i, (mid, quat, size) in enumerate(zip(*(boxes or template))))
-    h = ROBOT_HALF_SIZE
-    pushed = ""
-    if config.task == "blockpush":
-        f, s = config.pushed_friction, PUSHED_HALF_SIZE
-        pushed = f"""
-    <body name="pushed" pos="0 0 0">
-      <joint name="px" type="slide" axis="1 0 0" frictionloss="{f}" damping="2"/>
-      <joint name="py" type="slide" axis="0 1 0" frictionloss="{f}" damping="2"/>
-      <joint name="pyaw" type="hinge" axis="0 0 1" frictionloss="{f * s}" damping="0.02"/>
-      <geom name="pushed" type="box" size="{s} {s} 0.08" mass="{config.pushed_mass}"
-            rgba="0.8 0.2 0.2 1"/>
-    </body>"""
-    return f"""
-<mujoco model="{config.task}">
-  <option timestep="{config.timestep}" gravity="0 0 0" iterations="{config.solver_iterations}"
-          ls_iterations="{config.solver_ls_iterations}"/>
-  <default><geom friction="{config.friction} 0.005 0.0001"/></default>
-  <worldbody>
-    {wall_geoms}
-    <body name="robot" pos="0 0 0">
-      <joint name="x" type="slide" axis="1 0 0"/>
-      <joint name="y" type="slide" axis="0 1 0"/>
-      <joint name="yaw" type="hinge" axis="0 0 1"/>
-      <geom name="robot" type="box" size="{h} {h} 0.1" mass="{config.robot_mass}"
-            rgba="0.2 0.7 0.2 1"/>
-    </body>{pushed}
-  </worldbody>
-</mujoco>"""
+    return SCENE.substitute(
+        model=config.task, timestep=config.timestep, iterations=config.solver_iterations,
+        ls_iterations=config.solver_ls_iterations, friction=config.friction, walls=wall_geoms,
+        half=ROBOT_HALF_SIZE, mass=config.robot_mass, bodies=bodies)
 
 
 class BlockEnv(ControlledTask):
-    """Block Fit / Block Push with Brax's `Env` interface.
+    """What Block Fit and Block Push share: the task contract over a block among walls;
+    `BlockFit` and `BlockPush` supply their goal, reward and extra bodies and controllers.
 
     `step(state, action)` is EE-Space: action in [-1, 1]^3 is a delta pose (x, y, yaw)
     scaled by D_x and D_R. `step_selection(state, order)` runs the controllers `order`
     (3 bank indices, highest priority first). The bank's index layout is
     `controller_names`: index 0 is the null controller, then one block of W per kind.
 
-    `impl` picks MJX's physics implementation (`tasks.physics`); under "warp", `worlds` is
+    `impl` picks MJX's physics implementation (`tasks.physics`); under "warp", `max_envs` is
     the most envs any one program steps together, which sizes Warp's contact room.
     """
 
-    def __init__(self, config: BlockConfig, impl: str = "jax", worlds: int = 1):
+    def __init__(self, config: BlockConfig, impl: str = "jax", max_envs: int = 1):
         self.config = config
         self.impl = impl
         self.layouts = block_layouts.load(config.task)  # every split: one program serves all
         self.config_ids = self.split_ids(config.split)
         self.num_walls = self.layouts.walls
-        self._mj_model = mujoco.MjModel.from_xml_string(scene_xml(config, self.num_walls))
-        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, worlds,
+        self._mj_model = mujoco.MjModel.from_xml_string(
+            scene_xml(config, self.num_walls, bodies=self.extra_bodies()))
+        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
                                                           config.contacts_per_world)
         self._robot_dofs = slice(0, 3)
-        self._pushed = config.task == "blockpush"
-        kinds = PUSH_CONTROLLERS if self._pushed else FIT_CONTROLLERS
         self.controller_names = ("null",) + tuple(
-            f"{k}[{w}]" for k in kinds for w in range(self.num_walls)) + (
-            ("pos-toward-pushed",) if self._pushed else ())
+            f"{k}[{w}]" for k in self.WALL_CONTROLLERS for w in range(self.num_walls)
+        ) + self.OTHER_CONTROLLERS
         inertia = self._mj_model.body_inertia[self._mj_model.body("robot").id, 2]
         self._gains = impedance.critically_damped_gains(
             config.stiffness, config.rotation_stiffness, config.robot_mass, inertia)
@@ -232,17 +214,14 @@ class BlockEnv(ControlledTask):
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
         """Reset into configuration `config_id` (an index into `layouts`, any split)."""
-        robot_key, pushed_key = jax.random.split(rng)
+        robot_key, other_key = jax.random.split(rng)
         angle = jnp.asarray(self.layouts.rotation)[config_id]
         robot = self._sample_pose(robot_key, self.layouts.robot_start, config_id, angle)
-        qpos = robot
-        if self._pushed:
-            qpos = jnp.concatenate([robot, self._sample_pose(
-                pushed_key, self.layouts.pushed_start, config_id, angle)])
+        qpos = jnp.concatenate([robot, self.other_start(other_key, config_id, angle)])
         data = mjx.forward(self.model_for(config_id), self._place_walls(
             self._initial_data.replace(qpos=qpos), config_id))
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
-                "carry": init_carry(), "truncation": jnp.float32(0.0)}
+                "integrals": init_integrals(), "truncation": jnp.float32(0.0)}
         state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
                       done=jnp.float32(0.0), metrics=self.metrics(data, config_id),
                       info=info)
@@ -254,9 +233,9 @@ class BlockEnv(ControlledTask):
         scale = jnp.array([self.config.position_cap] * 2 + [np.radians(self.config.rotation_cap_deg)])
         target = state.pipeline_state.qpos[self._robot_dofs] + action * scale
 
-        def delta(data, carry):
+        def delta(data, slots):
             error = target - data.qpos[self._robot_dofs]
-            return jnp.array([error[0], error[1], 0.0, 0.0, 0.0, error[2]]), carry
+            return jnp.array([error[0], error[1], 0.0, 0.0, 0.0, error[2]]), slots
 
         return self.advance(state, delta)
 
@@ -280,11 +259,10 @@ class BlockEnv(ControlledTask):
 
     def controller_bank(self, data: mjx.Data, config_id: jax.Array,
                         ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
-        """The appendix A.1 controllers of every wall, in `controller_names` order."""
+        """The appendix A.1 controllers of every wall, then the task's others, in
+        `controller_names` order."""
         c = self.config
-        mids, directions, normals, corners = (w[config_id] for w in (
-            self._walls["mid"], self._walls["direction"], self._walls["normal"],
-            self._walls["corner"]))
+        mids, normals = self._walls["mid"][config_id], self._walls["normal"][config_id]
         x_c = ee.position
         e_x, e_y = jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])
         d_r = np.radians(c.rotation_cap_deg)
@@ -297,16 +275,7 @@ class BlockEnv(ControlledTask):
             ctrl.rotation_align(normals, e_x, 1.0, d_r),
             ctrl.rotation_align(normals, e_y, 1.0, d_r),
         ]
-        if self._pushed:
-            side = -directions  # along the wall toward its first corner (appendix A.1)
-            banks += [
-                ctrl.position_along_axis(corners, side, c.position_gain, c.position_cap),
-                ctrl.curl(corners, jnp.array([0.0, 0.0, 1.0]), side, x_c, c.position_gain,
-                          c.position_cap),
-                ctrl.position_along_error(self.pushed_pose(data)[None, :3].at[:, 2].set(0.0),
-                                          x_c, c.position_gain, c.position_cap),
-            ]
-        return ctrl.concatenate(banks)
+        return ctrl.concatenate(banks + self.other_controllers(data, config_id, ee))
 
     def controller_features(self, state: State) -> jax.Array:
         """Appendix C.3 features of every controller of the bank, (N, 13)."""
@@ -314,13 +283,48 @@ class BlockEnv(ControlledTask):
         return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
                              ee)
 
+    def plot_path(self, axes, qpos: np.ndarray, config_id: int) -> None:
+        """The walls, the goal and the path of each body of an episode's qpos (T+1, nq) on
+        matplotlib `axes`, every few policy steps numbered (experiments.rollout)."""
+        corners, end = self.layouts.corners[config_id], len(qpos) - 1
+        axes.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")
+        poses = qpos.reshape(len(qpos), -1, 3)  # the robot, then the pushed block
+        for body, color in enumerate(("green", "red")[:poses.shape[1]]):
+            axes.plot(poses[:, body, 0], poses[:, body, 1], "o-", color=color, ms=3)
+        for t in range(0, end + 1, max(1, end // 12)):
+            axes.annotate(str(t), poses[t, 0, :2], fontsize=7)
+        goal = self.layouts.goal[config_id]
+        axes.plot(goal[0], goal[1], "*", color="orange", ms=14)
+        axes.set_aspect("equal")
+
+    def plot_configuration(self, axes, config_id: int) -> None:
+        """Configuration `config_id` on matplotlib `axes`: the wall chain (grey), the robot's
+        start region (green, and `other_start_region`'s), the goal (experiments.figures)."""
+        layouts = self.layouts
+        corners, angle = layouts.corners[config_id], layouts.rotation[config_id]
+        axes.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")
+        regions = [(layouts.robot_start[config_id], "green", "robot start")]
+        for box, color, label in regions + self.other_start_regions(config_id):
+            (x0, y0, _), (x1, y1, _) = box
+            region = block_layouts.rotate(
+                np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]), angle)
+            axes.fill(region[:, 0], region[:, 1], color=color, alpha=0.25, label=label)
+        goal = layouts.goal[config_id]
+        axes.plot(goal[0], goal[1], "*", color="orange", ms=14, label="goal")
+
+    def other_start_regions(self, config_id: int) -> list:
+        """(layout-frame box, colour, label) of the other bodies' start regions."""
+        return []
+
+    def render_camera(self, config_id: int) -> tuple:
+        """(lookat, distance, elevation, azimuth) of a top-down view of configuration
+        `config_id`, for MuJoCo's renderer."""
+        return (*self.layouts.corners[config_id].mean(0), 0.0), 3.2, -90.0, 90.0
+
     def scripted_policy(self, state: State) -> jax.Array:
         """The hand-written selection of `state` (tasks.block_policies): proof that the task
         is solvable with its controllers."""
         return POLICIES[self.config.task](self, state)
-
-    def pushed_pose(self, data: mjx.Data) -> jax.Array:
-        return data.qpos[3:6]
 
     def controller_index(self, kind: str, wall: int | None = None) -> int:
         """Bank index of controller `kind` (a name of `controller_names`) of `wall`."""
@@ -348,7 +352,8 @@ class BlockEnv(ControlledTask):
         """MuJoCo's own model with configuration `config_id`'s walls built in (MuJoCo fixes
         the world body's geom poses when it compiles), for rendering and native physics."""
         boxes = tuple(np.asarray(self._walls[key][config_id]) for key in ("mid", "quat", "size"))
-        return mujoco.MjModel.from_xml_string(scene_xml(self.config, self.num_walls, boxes))
+        return mujoco.MjModel.from_xml_string(scene_xml(self.config, self.num_walls, boxes,
+                                                        self.extra_bodies()))
 
     # ---- internals ------------------------------------------------------------------------
     def _wall_geometry(self) -> dict:
@@ -372,70 +377,145 @@ class BlockEnv(ControlledTask):
         local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
         return jnp.append(block_layouts.rotate(local[:2], angle), local[2] + angle)
 
-    def finish(self, state: State, data: mjx.Data, carry) -> State:
+    def finish(self, state: State, data: mjx.Data, slots) -> State:
         """Appendix B.1-B.2 reward (progress, alive penalty, success bonus), success, falling
         and the time limit after a policy step that ended in `data`."""
         config_id = state.info["config"]
         previous, metrics = state.metrics, self.metrics(data, config_id)
         c = self.config
-        if self._pushed:
-            reward = (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
-                      + 10.0 * (previous["robot_to_pushed"] - metrics["robot_to_pushed"]))
-        else:
-            reward = (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
-                      + 5.0 * (previous["goal_angle"] - metrics["goal_angle"]))
-        reward = reward - c.alive_penalty + c.success_bonus * metrics["success"]
+        reward = self.progress(previous, metrics) - c.alive_penalty + c.success_bonus * metrics["success"]
         steps = state.info["steps"] + 1
         truncated = (steps >= c.episode_length).astype(jnp.float32)
         done = jnp.maximum(jnp.maximum(metrics["success"], metrics["fell"]), truncated)
-        info = {**state.info, "steps": steps, "carry": carry,
+        info = {**state.info, "steps": steps, "integrals": slots,
                 "truncation": truncated * (1.0 - jnp.maximum(metrics["success"], metrics["fell"]))}
         state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
                               info=info)
         return state.replace(obs=self._observe(state))
 
     def metrics(self, data: mjx.Data, config_id) -> dict:
-        """Progress terms of appendix B (phi), success and falling."""
-        goal = jnp.asarray(self.layouts.goal)[config_id]
-        robot = data.qpos[:3]
-        c = self.config
-        if self._pushed:
-            pushed = self.pushed_pose(data)
-            distance = jnp.linalg.norm(pushed[:2] - goal[:2])
-            angle = jnp.float32(0.0)
-            success = distance < c.success_distance
-            ledge = jnp.asarray(self.layouts.ledge)[config_id]
-            fell = ((self.to_layout_frame(pushed, config_id)[0] > ledge)
-                    | (self.to_layout_frame(robot, config_id)[0] > ledge))
-            extra = {"robot_to_pushed": jnp.linalg.norm(robot[:2] - pushed[:2])}
-        else:
-            distance = jnp.linalg.norm(robot[:2] - goal[:2])
-            angle = square_angle_error(robot[2], goal[2])
-            success = (distance < c.success_distance) & (angle < np.radians(c.success_angle_deg))
-            fell = jnp.bool_(False)
-            extra = {}
-        return {"goal_distance": distance, "goal_angle": angle,
-                "success": success.astype(jnp.float32), "fell": fell.astype(jnp.float32),
-                "overflow": physics.overflowed(data, self.impl), **extra}
+        """Progress terms of appendix B (phi), success, falling and contact overflow."""
+        return {**self.goal_metrics(data, config_id),
+                "overflow": physics.overflowed(data, self.impl)}
 
     def _observe(self, state: State) -> jax.Array:
-        """Appendix B: robot pose, contact force on it, wall corners and centres (and the
-        pushed block's pose for Push)."""
+        """Appendix B: robot pose, contact force on it, wall corners and centres, then the
+        task's own terms (`other_observations`)."""
         data, config_id = state.pipeline_state, state.info["config"]
         robot = data.qpos[:3].at[2].set(wrap_angle(data.qpos[2]))
         force = data.qfrc_constraint[:2] / self.config.force_target
         parts = [robot, force, jnp.asarray(self.layouts.corners)[config_id].ravel(),
                  self._walls["mid"][config_id][:, :2].ravel()]
-        if self._pushed:
-            pushed = self.pushed_pose(data)
-            parts.append(pushed.at[2].set(wrap_angle(pushed[2])))
-        return jnp.concatenate(parts)
+        return jnp.concatenate(parts + self.other_observations(data))
+
+    # ---- what Block Fit and Block Push each supply ---------------------------------------
+    WALL_CONTROLLERS: tuple[str, ...] = FIT_CONTROLLERS  # one of each per wall
+    OTHER_CONTROLLERS: tuple[str, ...] = ()  # after the walls' blocks
+
+    def extra_bodies(self) -> str:
+        """MJCF of the scene's bodies besides the robot and the walls."""
+        return ""
+
+    def other_start(self, rng, config_id, angle) -> jax.Array:
+        """qpos of those bodies at a reset."""
+        return jnp.zeros(0)
+
+    def other_controllers(self, data, config_id, ee) -> list:
+        """Banks of the controllers after the walls' (`OTHER_CONTROLLERS`)."""
+        return []
+
+    def other_observations(self, data) -> list:
+        return []
+
+    def goal_metrics(self, data, config_id) -> dict:
+        """goal_distance, goal_angle, success and fell (appendix B)."""
+        raise NotImplementedError
+
+    def progress(self, previous: dict, metrics: dict) -> jax.Array:
+        """The reward's progress terms between two steps' metrics (appendix B)."""
+        raise NotImplementedError
 
 
-def _maker(config: Callable[..., BlockConfig]) -> Callable[..., BlockEnv]:
-    """make(split, impl, worlds, **overrides) of the block task whose config is `config`."""
-    return lambda split="train", impl="jax", worlds=1, **overrides: BlockEnv(
-        config(split=split, **overrides), impl, worlds)
+class BlockFit(BlockEnv):
+    """Block Fit (appendix B.1): fit the robot block into the slot at the goal angle."""
+
+    def plot_configuration(self, axes, config_id: int) -> None:
+        super().plot_configuration(axes, config_id)
+        goal_wall = self.layouts.corners[config_id][2:4]  # the slot's floor (orange)
+        axes.plot(goal_wall[:, 0], goal_wall[:, 1], color="orange", lw=4)
+
+    def goal_metrics(self, data, config_id) -> dict:
+        goal, robot, c = jnp.asarray(self.layouts.goal)[config_id], data.qpos[:3], self.config
+        distance = jnp.linalg.norm(robot[:2] - goal[:2])
+        angle = square_angle_error(robot[2], goal[2])
+        success = (distance < c.success_distance) & (angle < np.radians(c.success_angle_deg))
+        return {"goal_distance": distance, "goal_angle": angle,
+                "success": success.astype(jnp.float32), "fell": jnp.float32(0.0)}
+
+    def progress(self, previous: dict, metrics: dict) -> jax.Array:
+        return (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
+                + 5.0 * (previous["goal_angle"] - metrics["goal_angle"]))
+
+
+class BlockPush(BlockEnv):
+    """Block Push (appendix B.2): push the smaller block into the stop-wall corner without
+    either block passing the ledge."""
+
+    WALL_CONTROLLERS = PUSH_CONTROLLERS
+    OTHER_CONTROLLERS = ("pos-toward-pushed",)
+
+    def extra_bodies(self) -> str:
+        c = self.config
+        return "\n" + PUSHED.substitute(friction=c.pushed_friction,
+                                        yaw_friction=c.pushed_friction * PUSHED_HALF_SIZE,
+                                        half=PUSHED_HALF_SIZE, mass=c.pushed_mass).rstrip()
+
+    def other_start(self, rng, config_id, angle) -> jax.Array:
+        return self._sample_pose(rng, self.layouts.pushed_start, config_id, angle)
+
+    def other_start_regions(self, config_id: int) -> list:
+        return [(self.layouts.pushed_start[config_id], "red", "pushed start")]
+
+    def other_controllers(self, data, config_id, ee) -> list:
+        c = self.config
+        corners, directions = self._walls["corner"][config_id], self._walls["direction"][config_id]
+        side = -directions  # along the wall toward its first corner (appendix A.1)
+        return [
+            ctrl.position_along_axis(corners, side, c.position_gain, c.position_cap),
+            ctrl.curl(corners, jnp.array([0.0, 0.0, 1.0]), side, ee.position, c.position_gain,
+                      c.position_cap),
+            ctrl.position_along_error(self.pushed_pose(data)[None, :3].at[:, 2].set(0.0),
+                                      ee.position, c.position_gain, c.position_cap),
+        ]
+
+    def other_observations(self, data) -> list:
+        pushed = self.pushed_pose(data)
+        return [pushed.at[2].set(wrap_angle(pushed[2]))]
+
+    def pushed_pose(self, data: mjx.Data) -> jax.Array:
+        return data.qpos[3:6]
+
+    def goal_metrics(self, data, config_id) -> dict:
+        goal, robot, c = jnp.asarray(self.layouts.goal)[config_id], data.qpos[:3], self.config
+        pushed = self.pushed_pose(data)
+        distance = jnp.linalg.norm(pushed[:2] - goal[:2])
+        ledge = jnp.asarray(self.layouts.ledge)[config_id]
+        fell = ((self.to_layout_frame(pushed, config_id)[0] > ledge)
+                | (self.to_layout_frame(robot, config_id)[0] > ledge))
+        return {"goal_distance": distance, "goal_angle": jnp.float32(0.0),
+                "success": (distance < c.success_distance).astype(jnp.float32),
+                "fell": fell.astype(jnp.float32),
+                "robot_to_pushed": jnp.linalg.norm(robot[:2] - pushed[:2])}
+
+    def progress(self, previous: dict, metrics: dict) -> jax.Array:
+        return (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
+                + 10.0 * (previous["robot_to_pushed"] - metrics["robot_to_pushed"]))
+
+
+def _maker(task: type, config: Callable[..., BlockConfig]) -> Callable[..., BlockEnv]:
+    """make(split, impl, max_envs, **overrides) of block task class `task` with `config`."""
+    return lambda split="train", impl="jax", max_envs=1, **overrides: task(
+        config(split=split, **overrides), impl, max_envs)
 
 
 # Table 5's columns, and our GPU presets: the paper gives no number of envs. On a GPU
@@ -447,10 +527,10 @@ def _maker(config: Callable[..., BlockConfig]) -> Callable[..., BlockEnv]:
 # unclipped value loss reached 0.985 train success in 4M
 # (experiments/results/blockpush/gpu_8_solver_iterations/exp-multi.json).
 TASKS = (
-    TaskSpec("blockfit", make=_maker(blockfit_config), config=blockfit_config,
+    TaskSpec("blockfit", make=_maker(BlockFit, blockfit_config), config=blockfit_config,
              paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50),
              gpu_preset=dict(num_steps=24, total_env_steps=1_000_000)),
-    TaskSpec("blockpush", make=_maker(blockpush_config), config=blockpush_config,
+    TaskSpec("blockpush", make=_maker(BlockPush, blockpush_config), config=blockpush_config,
              paper_ppo=dict(num_steps=240, vf_coef=0.1, num_minibatches=30),
              gpu_preset=dict(num_envs=512, num_steps=60, num_minibatches=240,
                              total_env_steps=4_000_000, clip_decay_every="update",

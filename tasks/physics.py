@@ -46,10 +46,10 @@ def check_impl(impl: str) -> None:
         raise ValueError("impl=warp needs warp-lang: pip install '.[warp]'")
 
 
-def put(mj_model: mujoco.MjModel, impl: str, worlds: int, contacts_per_world: int
+def put(mj_model: mujoco.MjModel, impl: str, max_envs: int, contacts_per_world: int
         ) -> tuple[mjx.Model, mjx.Data]:
     """The device model and an initial data of `mj_model` under `impl`; for Warp, room for
-    `contacts_per_world` contacts in each of `worlds` worlds (envs stepped together) and
+    `contacts_per_world` contacts in each of `max_envs` worlds (envs stepped together) and
     their pyramidal friction rows (4 per contact of condim 3) plus one row per dof."""
     check_impl(impl)
     model = mjx.put_model(mj_model, impl=impl)
@@ -59,7 +59,7 @@ def put(mj_model: mujoco.MjModel, impl: str, worlds: int, contacts_per_world: in
     # ones (a bug to fix), not the solver's iteration limits (expected at fixed counts).
     model = model.replace(opt=model.opt.replace(
         _impl=model.opt._impl.replace(warn_overflow=CAPACITY_OVERFLOW_BITS)))
-    data = mjx.make_data(mj_model, impl="warp", naconmax=worlds * contacts_per_world,
+    data = mjx.make_data(mj_model, impl="warp", naconmax=max_envs * contacts_per_world,
                          njmax=4 * contacts_per_world + mj_model.nv)
     return model, data
 

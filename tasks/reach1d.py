@@ -15,7 +15,7 @@ import numpy as np
 from brax.envs.base import State
 
 from objctrl import controllers as ctrl
-from objctrl.compose import compose, init_carry
+from objctrl.compose import compose, init_integrals
 from tasks import TaskSpec
 from tasks.base import SPLITS, Task, check_split
 
@@ -70,7 +70,7 @@ class Reach1D(Task):
 
     def step_selection(self, state: State, order: jax.Array) -> State:
         bank, ee = self._bank(state), self._end_effector(state)
-        delta, _, _ = compose(bank, order, ee, init_carry())
+        delta, _, _ = compose(bank, order, ee, init_integrals())
         return self._move(state, delta[0])
 
     def controller_features(self, state: State) -> jax.Array:
@@ -112,6 +112,6 @@ class Reach1D(Task):
 
 
 # Our test task's PPO settings (the paper has no such column).
-TASKS = (TaskSpec("reach1d", make=lambda split="train", impl="jax", worlds=1: Reach1D(),
+TASKS = (TaskSpec("reach1d", make=lambda split="train", impl="jax", max_envs=1: Reach1D(),
                   paper_ppo=dict(num_steps=32, vf_coef=0.5, num_minibatches=4),
                   gpu_preset=dict(num_steps=32, total_env_steps=1_000_000)),)

@@ -256,7 +256,7 @@ def test_warp_steps_the_same_walls_as_jax_and_reports_overflow(fit):
     cramped = tasks.make("blockfit", impl="warp", contacts_per_world=1)
     assert float(jax.jit(lambda: into_goal_wall(cramped))().metrics["overflow"]) == 1.0
     # Warp's contact buffer has no batch axis: restarting some envs keeps its shape.
-    batch = tasks.make("blockfit", impl="warp", worlds=2)
+    batch = tasks.make("blockfit", impl="warp", max_envs=2)
     reset = jax.jit(jax.vmap(batch.reset))
     old, fresh = reset(jax.random.split(key)), reset(jax.random.split(jax.random.PRNGKey(4)))
     mixed = where_done(batch, jnp.array([True, False]), fresh, old)

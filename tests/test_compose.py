@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from objctrl import geometry
-from objctrl.compose import compose, init_carry
+from objctrl.compose import compose, init_integrals
 from objctrl.controllers import FORCE, NULL, POSITION, ROTATION
 from tests import reference_compose
 from experiments.banks import random_batch
@@ -144,7 +144,7 @@ def test_exactly_degenerate_single_cases_are_finite_with_finite_gradients():
 
     def total(position, force):
         state = ee.replace(position=position, force=force)
-        deltas = jax.vmap(lambda o: compose(bank, o, state, init_carry())[0])(orders)
+        deltas = jax.vmap(lambda o: compose(bank, o, state, init_integrals())[0])(orders)
         return jnp.sum(deltas), deltas
 
     (_, deltas), grads = jax.value_and_grad(total, argnums=(0, 1), has_aux=True)(
@@ -169,7 +169,7 @@ def test_force_integral_accumulates_per_slot_and_resets_on_change():
     z = jnp.array([0.0, 0.0, 1.0])
     bank = C.concatenate([C.null(), C.force_along_axis(20.0, -z, 1.0, 1e-4, 1e-4)])
     ee = C.EndEffectorState(position=jnp.zeros(3), rotation=jnp.eye(3), force=jnp.zeros(3))
-    carry = init_carry()
+    carry = init_integrals()
     for _ in range(3):
         _, carry, _ = compose(bank, jnp.array([1, 0, 0]), ee, carry)
     np.testing.assert_allclose(carry.force_integral[0], [0, 0, -60.0], rtol=1e-6)

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from objctrl import controllers as C
 from objctrl import geometry
-from objctrl.compose import compose, init_carry
+from objctrl.compose import compose, init_integrals
 from tests import reference_compose
 from experiments.banks import random_batch
 from tests.banks import row
@@ -25,7 +25,7 @@ PLANAR = np.diag([0.0, 0.0, 1.0]).astype(np.float32)  # the block turns about z 
 ALL_AXES = np.eye(3, dtype=np.float32)  # a 6-DoF arm (the same as turnable=None)
 
 # One compiled program per form, shared by every test here: batched banks, orders, states.
-COMPOSE = jax.jit(jax.vmap(lambda bank, order, ee: compose(bank, order, ee, init_carry())))
+COMPOSE = jax.jit(jax.vmap(lambda bank, order, ee: compose(bank, order, ee, init_integrals())))
 COMPOSE_TERM = jax.jit(jax.vmap(compose, in_axes=(0, 0, 0, 0, None, None)), static_argnums=5)
 
 
@@ -179,10 +179,10 @@ def test_cap_stages_differ_where_a_lower_error_lies_along_a_higher_axis():
     ee, order = state(), jnp.array([1, 2, 0])
     expected = {"error": 0.5 * 0.148, "term": min(2.027 * 0.148, 0.5)}
     for cap_stage, value in expected.items():
-        _, _, info = compose(bank, order, ee, init_carry(), cap_stage=cap_stage)
+        _, _, info = compose(bank, order, ee, init_integrals(), cap_stage=cap_stage)
         np.testing.assert_allclose(np.linalg.norm(info.translation_terms[1]), value, rtol=1e-5)
     with pytest.raises(ValueError, match="cap_stage"):
-        compose(bank, order, ee, init_carry(), cap_stage="after")
+        compose(bank, order, ee, init_integrals(), cap_stage="after")
 
 
 # ---- finite gradients ---------------------------------------------------------------------
@@ -212,7 +212,7 @@ def test_gradients_are_finite_for_every_selection(turnable):
 
     def loss(floats, rotation, position, force, integral, order):
         ee = state(rotation, position, force, turnable)
-        carry = init_carry().replace(force_integral=integral,
+        carry = init_integrals().replace(force_integral=integral,
                                      slot_controller=jnp.asarray(order, jnp.int32))
         delta, new_carry, info = compose(bank.replace(**floats), order, ee, carry)
         return (jnp.sum(delta ** 2) + jnp.sum(new_carry.force_integral)
@@ -232,7 +232,7 @@ def test_repro_1_antiparallel_projection_turns_about_the_first_axis():
     """ROT(u = e_x, r_d = e_x), ROT(u = e_z, r_d = -e_z): a half-turn about a0 = e_x, which
     stays at e_x (it was turned to -e_x)."""
     bank = two_rotations(E_X, E_X, -E_Z, E_Z)
-    delta, _, _ = compose(bank, jnp.array([0, 1, 2]), state(), init_carry())
+    delta, _, _ = compose(bank, jnp.array([0, 1, 2]), state(), init_integrals())
     np.testing.assert_allclose(np.abs(delta[3:]), [np.pi, 0.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(axis_end(delta[3:], E_X), E_X, atol=1e-6)
 
@@ -248,7 +248,7 @@ def test_repro_2_block_second_rotation_keeps_the_first_ones_yaw(yaw, cap_deg):
     bank = two_rotations([np.cos(0.8), np.sin(0.8), 0.0], E_X,
                          [np.cos(phi), np.sin(phi), 0.0], E_Y, cap)
     ee = state(geometry.planar_rotation(jnp.float32(yaw)), turnable=PLANAR)
-    delta, _, _ = compose(bank, jnp.array([0, 1, 2]), ee, init_carry())
+    delta, _, _ = compose(bank, jnp.array([0, 1, 2]), ee, init_integrals())
     np.testing.assert_allclose(delta[5], min(0.8 - yaw, cap), atol=1e-6)
     np.testing.assert_allclose(delta[3:5], 0.0, atol=1e-7)
 
@@ -262,7 +262,7 @@ def test_repro_3_gradients_finite(bank, order):
     def loss(rotation, target, axis):
         ee = state(rotation, position=[0.5, 0.0, 0.0], turnable=ALL_AXES)
         delta, _, _ = compose(bank.replace(target=target, axis=axis), jnp.array(order), ee,
-                              init_carry())
+                              init_integrals())
         return jnp.sum(delta ** 2)
 
     grads = jax.grad(loss, argnums=(0, 1, 2))(jnp.eye(3), bank.target, bank.axis)
@@ -275,7 +275,7 @@ def test_repro_4_non_unit_axes_are_normalised():
     bank = C.ControllerBank(kind=jnp.array([C.POSITION]), target=jnp.array([E_X]),
                             axis=jnp.array([2 * E_X]), gain=jnp.ones(1),
                             cap=jnp.full(1, INF), integral_gain=jnp.zeros(1))
-    delta, _, _ = compose(bank, jnp.array([0, 0, 0]), state(), init_carry())
+    delta, _, _ = compose(bank, jnp.array([0, 0, 0]), state(), init_integrals())
     np.testing.assert_allclose(delta, [1, 0, 0, 0, 0, 0], atol=1e-7)
     rotations = two_rotations(E_Y, E_X, E_Z, E_Y)
     rotations = rotations.replace(axis=rotations.axis.at[0].multiply(3.0))

@@ -13,7 +13,7 @@ from brax.envs.base import Env, State
 import tasks
 from experiments.bench import bench_env
 from objctrl import controllers as ctrl
-from objctrl.compose import compose, init_carry
+from objctrl.compose import compose, init_integrals
 from tasks.base import Task, evaluation_ids
 from train import ppo
 from train.__main__ import main as cli
@@ -47,7 +47,7 @@ class Slide(Task):
 
     def step_selection(self, state, order):
         bank, ee = self._bank(), self._ee(state)
-        return self._move(state, compose(bank, order, ee, init_carry())[0][0])
+        return self._move(state, compose(bank, order, ee, init_integrals())[0][0])
 
     def controller_features(self, state):
         return ctrl.features(self._bank(), self._ee(state))
@@ -103,7 +103,7 @@ def make_drift():
 
 
 def test_a_task_defined_here_trains_and_is_benchmarked():
-    tasks.register(tasks.TaskSpec("slide", make=lambda split="train", impl="jax", worlds=1:
+    tasks.register(tasks.TaskSpec("slide", make=lambda split="train", impl="jax", max_envs=1:
                                   Slide(), paper_ppo=dict(num_steps=8, num_minibatches=2)))
     assert "slide" in tasks.names()
     config = make_config("slide", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=8,

@@ -26,7 +26,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         help="one host of a multi-host run (jax.distributed.initialize)")
 
 
-def start(args: argparse.Namespace) -> str:
+def join_and_pick_preset(args: argparse.Namespace) -> str:
     """Join the multi-host run if `--distributed` (before JAX computes anything); the
     preset: the one asked for, else gpu when JAX sees a GPU, else cpu."""
     if args.distributed:
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     add_run_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        preset = start(args)
+        preset = join_and_pick_preset(args)
         config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),
                              seeds=args.seeds)
     except ConfigError as error:

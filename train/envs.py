@@ -11,11 +11,11 @@ from tasks.base import evaluation_ids
 from train.config import TrainConfig
 
 
-def make_env(task: str, impl: str = "jax", worlds: int = 1):
+def make_env(task: str, impl: str = "jax", max_envs: int = 1):
     """The env of registered task `task` (or import path `package.module:factory`), its
     train split for resets and every split for evaluation, its physics under MJX
-    implementation `impl` for batches of up to `worlds` envs."""
-    return tasks.make(task, impl=impl, worlds=worlds)
+    implementation `impl` for batches of up to `max_envs` envs."""
+    return tasks.make(task, impl=impl, max_envs=max_envs)
 
 
 def make_train_env(config: TrainConfig):

@@ -95,7 +95,7 @@ def init_distributed() -> None:
                                process_id=None if index is None else int(index))
 
 
-def fetch(output):
+def gather_to_host(output):
     """The whole output on this host: gathered from every host in a multi-host run."""
     if jax.process_count() == 1:
         return jax.device_get(output)
@@ -117,7 +117,7 @@ def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
     start = time.perf_counter()
     output = jax.block_until_ready(compiled(keys))
     train_s = time.perf_counter() - start
-    output = fetch(output)
+    output = gather_to_host(output)
     check_finite(output)
     check_capacity(output, config)
     results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)

@@ -385,7 +385,8 @@ def main() -> None:
     parser.add_argument("--train", action=argparse.BooleanOptionalAction, default=True,
                         help="end-to-end PPO at the second batch size")
     parser.add_argument("--peer", action=argparse.BooleanOptionalAction, default=None,
-                        help="train Brax's PPO beside ours on Block Fit (default: on a GPU)")
+                        help="train Brax's PPO beside ours on --peer-task (default: on a GPU)")
+    parser.add_argument("--peer-task", default="blockfit", help="the peer's task (EE-Space)")
     parser.add_argument("--impls", nargs="*", choices=physics.IMPLS,
                         help="MJX implementations, side by side (default: jax, and warp "
                              "where it is the default: an NVIDIA GPU with warp-lang)")
@@ -449,15 +450,16 @@ def main() -> None:
                   f"{acting['env_steps_per_s']:.3g}, so acting takes {t['acting_share']:.0%} of "
                   f"PPO's time (compile {t['compile_s']} s)", flush=True)
     if args.peer if args.peer is not None else device.platform == "gpu":
-        peer = bench_peer("blockfit", preset, 1_000_000 if preset == "gpu" else 20_000)
+        peer = bench_peer(args.peer_task, preset, 1_000_000 if preset == "gpu" else 20_000)
         results.append(peer)
         for who in ("ours", "brax"):
             r = peer[who]
-            print(f"blockfit EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
+            print(f"{args.peer_task} EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
                   f"{peer['threshold']} train success at (env steps, s) {r['to_threshold']}, "
                   f"final success {r['final_success']:.3f}", flush=True)
-        print("blockfit EE-Space, ours once more on the same new starts: mode {mode:.3f}, "
-              "samples {samples:.3f}".format(**peer["ours"]["same_starts"]), flush=True)
+        print(f"{args.peer_task} EE-Space, ours once more on the same new starts: mode "
+              "{mode:.3f}, samples {samples:.3f}".format(**peer["ours"]["same_starts"]),
+              flush=True)
         if peer["brax"]["device_put_replicated_shim"]:
             print("brax ran with the jax.device_put_replicated shim (experiments/brax_peer.py)")
     save(results)

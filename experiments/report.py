@@ -124,15 +124,19 @@ def plot_curves(task: str, methods: dict, path: Path) -> None:
 
 
 def runs_table(records: dict) -> list[str]:
-    """Where each record came from: device, seeds, budget, speed, code revision."""
+    """Where each record came from: device, seeds, budget, speed, code revision, and the
+    settings a reader asks first: where the caps applied (objctrl.compose's cap_stage)
+    and how GAE treated time limits."""
     lines = ["| Task | Method | Device | Seeds x envs | Env steps per seed | Train s | "
-             "Env steps/s | Revision |", "|" + " --- |" * 8]
+             "Env steps/s | Revision | Cap stage | Time limit |", "|" + " --- |" * 10]
     for task, methods in records.items():
         for method in (m for m in METHODS if m in methods):
             r, c = methods[method], methods[method]["config"]
             lines.append(f"| {task} | {method} | {r['device']} | {c['seeds']} x "
                          f"{c['num_envs']} | {r['env_steps_per_seed']:,} | {r['train_s']:.0f} | "
-                         f"{r['env_steps_per_s']:,.0f} | {r.get('revision', 'not recorded')[:12]} |")
+                         f"{r['env_steps_per_s']:,.0f} | {r.get('revision', 'not recorded')[:12]} | "
+                         f"{r.get('task_config', {}).get('cap_stage', 'error (before the setting)')} | "
+                         f"{c.get('time_limit', 'terminal')} |")
     return lines
 
 

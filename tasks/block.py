@@ -528,10 +528,12 @@ def _maker(task: type, config: Callable[..., BlockConfig]) -> Callable[..., Bloc
 # (experiments/results/blockpush/gpu_8_solver_iterations/exp-multi.json).
 TASKS = (
     TaskSpec("blockfit", make=_maker(BlockFit, blockfit_config), config=blockfit_config,
-             paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50),
+             paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50,
+                            time_limit="terminal"),
              gpu_preset=dict(num_steps=24, total_env_steps=1_000_000)),
     TaskSpec("blockpush", make=_maker(BlockPush, blockpush_config), config=blockpush_config,
-             paper_ppo=dict(num_steps=240, vf_coef=0.1, num_minibatches=30),
+             paper_ppo=dict(num_steps=240, vf_coef=0.1, num_minibatches=30,
+                            time_limit="terminal"),
              gpu_preset=dict(num_envs=512, num_steps=60, num_minibatches=240,
                              total_env_steps=4_000_000, clip_decay_every="update",
                              value_clip="off")),

@@ -113,5 +113,6 @@ class Reach1D(Task):
 
 # Our test task's PPO settings (the paper has no such column).
 TASKS = (TaskSpec("reach1d", make=lambda split="train", impl="jax", max_envs=1: Reach1D(),
-                  paper_ppo=dict(num_steps=32, vf_coef=0.5, num_minibatches=4),
+                  paper_ppo=dict(num_steps=32, vf_coef=0.5, num_minibatches=4,
+                                 time_limit="terminal"),
                   gpu_preset=dict(num_steps=32, total_env_steps=1_000_000)),)

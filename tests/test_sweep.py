@@ -78,7 +78,7 @@ def test_a_record_without_revision_runs_again_and_an_unreadable_one_is_an_error(
     assert not finished(config, record)  # no revision: cannot be told from other code
     record.write_text(json.dumps({**whole, "revision": "abc"}))
     assert finished(config, record)
-    older = {k: v for k, v in whole["config"].items() if k != "time_limit"}
+    older = {k: v for k, v in whole["config"].items() if k != "repeat_penalty"}
     record.write_text(json.dumps({**whole, "config": older, "revision": "abc"}))
     assert finished(config, record)  # a setting newer than the record, at its default
     record.write_text(json.dumps({**whole, "revision": "abc"})[:60])

@@ -46,9 +46,10 @@ class TrainConfig:
     update) or one rollout-and-train update ("update": stable-baselines' PPO2, the paper's
     implementation, evaluates its clip schedule once per update). `value_clip` "policy"
     clips the value around its rollout estimate with the policy's clip range (PPO2's
-    default), "off" leaves the value loss unclipped. `time_limit` "terminal" treats an
-    episode ended by its time limit as terminal in GAE (stable-baselines' PPO2, the paper's
-    implementation); "bootstrap" bootstraps through it from the value of its last state. `impl` is the MJX physics
+    default), "off" leaves the value loss unclipped. `time_limit` "bootstrap" treats a time
+    limit as truncation (GAE bootstraps through it from the value of the state it cut off);
+    "terminal" as the end of the episode, as stable-baselines' PPO2 (the paper's
+    implementation) did, which the paper's tasks keep as their setting. `impl` is the MJX physics
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
     and warp-lang are present.
     """
@@ -78,7 +79,7 @@ class TrainConfig:
     repeat_penalty: float = 0.1
     eval_episodes: int = 16  # per configuration, deterministic policy
     impl: str = "jax"
-    time_limit: str = "terminal"  # "terminal" (stable-baselines' PPO2, the paper's) or "bootstrap"
+    time_limit: str = "bootstrap"  # or "terminal": the paper tasks' setting (their paper_ppo)
     progress_lines: int = 10  # progress printed this many times over the run
 
     def __post_init__(self):

@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="also render the MuJoCo frame strip (needs an OpenGL context)")
     args = parser.parse_args(argv)
     env = tasks.make(args.task)
-    name = args.config or env.config_names[env.config_ids[0]]
+    name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:
         print(f"error: unknown configuration {name!r}; expected one of "
               f"{', '.join(env.config_names)}", file=sys.stderr)

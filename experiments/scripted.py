@@ -49,22 +49,24 @@ def rollout_success(env, policy, keys: jax.Array, config_ids: jax.Array):
     return jax.vmap(episode)(keys, config_ids)
 
 
-def start_keys(env, starts: int, seed: int = 0) -> jax.Array:
-    """The reset keys of `starts` starts on each configuration of `env`'s split, one row
+def start_keys(config_ids, starts: int, seed: int = 0) -> jax.Array:
+    """The reset keys of `starts` starts on each configuration of `config_ids`, one row
     per configuration: every physics compared draws the same starts from them."""
-    keys = jax.random.split(jax.random.PRNGKey(seed), len(env.config_ids) * starts)
-    return keys.reshape(len(env.config_ids), starts, *keys.shape[1:])
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(config_ids) * starts)
+    return keys.reshape(len(config_ids), starts, *keys.shape[1:])
 
 
-def success_per_config(env, starts: int, seed: int = 0) -> dict[str, float]:
-    """Success rate of the task's scripted policy on each configuration of `env`'s split;
+def success_per_config(env, starts: int, seed: int = 0, split: str = "train"
+                       ) -> dict[str, float]:
+    """Success rate of the task's scripted policy on each configuration of `split`;
     an episode that ran out of contact room raises instead of counting. Each configuration
     is one batch of `starts` episodes through one compiled program: on XLA's CPU backend a
     single batch of every configuration's episodes (11 x 256 Block Push starts) stalled,
     every thread idle, where batches of up to 2048 ran."""
     run = jax.jit(lambda k, c: rollout_success(env, env.scripted_policy, k, c))
     rates = {}
-    for config_id, keys in zip(env.config_ids, start_keys(env, starts, seed)):
+    config_ids = env.split_ids(split)
+    for config_id, keys in zip(config_ids, start_keys(config_ids, starts, seed)):
         solved, overflowed = run(keys, jnp.full(starts, config_id))
         if jnp.any(overflowed > 0):
             raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
@@ -73,10 +75,10 @@ def success_per_config(env, starts: int, seed: int = 0) -> dict[str, float]:
     return rates
 
 
-def native_success_per_config(env, starts: int, native: int, seed: int = 0
-                               ) -> dict[str, float]:
+def native_success_per_config(env, starts: int, native: int, seed: int = 0,
+                              split: str = "train") -> dict[str, float]:
     """Success of the task's scripted policy on the first `native` of the `starts` starts
-    per configuration (`start_keys`, as `success_per_config` draws them), with MuJoCo's own
+    per configuration of `split` (`start_keys`, as `success_per_config` draws them), with MuJoCo's own
     (C) physics stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule,
     controllers and impedance torques run in JAX on every control step's state
     (`mjx.put_data`), so only the physics differs; a Python loop of a few jitted calls per
@@ -111,7 +113,8 @@ def native_success_per_config(env, starts: int, native: int, seed: int = 0
         return False
 
     rates = {}
-    for config_id, keys in zip(env.config_ids, start_keys(env, starts, seed)):
+    config_ids = env.split_ids(split)
+    for config_id, keys in zip(config_ids, start_keys(config_ids, starts, seed)):
         model = env.mj_model_for(int(config_id))
         solved = [episode(model, key, config_id) for key in keys[:native]]
         rates[env.config_names[config_id]] = float(np.mean(solved))
@@ -150,11 +153,11 @@ def main(argv: list[str] | None = None) -> None:
     if not hasattr(jax_env, "scripted_policy"):
         parser.error(f"task {args.task!r} has no scripted policy")
     runs = [(impl, args.starts, lambda impl=impl: success_per_config(
-        jax_env if impl == "jax" else make(impl, args.starts), args.starts))
+        jax_env if impl == "jax" else make(impl, args.starts), args.starts, split=args.split))
         for impl in args.impls]
     if args.native:
         runs.append(("native", args.native, lambda: native_success_per_config(
-            jax_env, args.starts, args.native)))
+            jax_env, args.starts, args.native, split=args.split)))
     for physics_name, starts, run in runs:
         rates[physics_name] = run()
         for name, rate in rates[physics_name].items():

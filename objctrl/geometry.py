@@ -103,10 +103,10 @@ def rotation_between(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
     a = safe_normalize(a)
     b = safe_normalize(b)
     cross = jnp.cross(a, b)
-    sin = safe_norm(cross)
-    angle = safe_atan2(sin, jnp.dot(a, b), valid)
+    sin, cos = safe_norm(cross), jnp.dot(a, b)
+    angle = safe_atan2(sin, cos, valid)
     axis = jnp.where(sin > RANK_TOL, safe_normalize(cross),
-                     jnp.where(jnp.dot(a, b) < 0.0, any_perpendicular(a), 0.0))
+                     jnp.where(cos < 0.0, any_perpendicular(a), 0.0))
     return jnp.where(valid, angle * axis, 0.0)
 
 

@@ -16,6 +16,7 @@ only, one configuration, no controllers, no success metric, a time limit of
 from __future__ import annotations
 
 import abc
+import functools
 from typing import Callable
 
 import jax
@@ -186,7 +187,7 @@ class Adapted(Wrapper):
 
     def step(self, state: State, action: jax.Array) -> State:
         inner = state.replace(metrics={k: v for k, v in state.metrics.items()
-                                       if k in self._inner_metrics()})
+                                       if k in self._inner_metrics})
         next_state = self.env.step(inner, action)
         steps = state.info["steps"] + 1
         truncated = (steps >= self.episode_length) & (next_state.done == 0)
@@ -196,8 +197,10 @@ class Adapted(Wrapper):
         info = {**next_state.info, "steps": steps, "truncation": truncated.astype(jnp.float32)}
         return next_state.replace(done=done, metrics=metrics, info=info)
 
-    def _inner_metrics(self) -> set:
-        return set(jax.eval_shape(self.env.reset, jax.random.PRNGKey(0)).metrics)
+    @functools.cached_property
+    def _inner_metrics(self) -> frozenset:
+        """The metrics the wrapped env's own states carry (traced once)."""
+        return frozenset(jax.eval_shape(self.env.reset, jax.random.PRNGKey(0)).metrics)
 
     def step_selection(self, state: State, order: jax.Array) -> State:
         raise ValueError("this env has no controllers: train it with method ee-space")

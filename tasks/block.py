@@ -20,6 +20,7 @@ step), and holds the resulting torques for `substeps` physics steps.
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 from pathlib import Path
 from string import Template
@@ -427,13 +428,13 @@ class BlockEnv(ControlledTask):
     def other_observations(self, data) -> list:
         return []
 
+    @abc.abstractmethod
     def goal_metrics(self, data, config_id) -> dict:
         """goal_distance, goal_angle, success and fell (appendix B)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def progress(self, previous: dict, metrics: dict) -> jax.Array:
         """The reward's progress terms between two steps' metrics (appendix B)."""
-        raise NotImplementedError
 
 
 class BlockFit(BlockEnv):

@@ -34,6 +34,14 @@ class ConfigError(ValueError):
     """A bad training configuration, reported before anything compiles."""
 
 
+def task_spec(task: str) -> tasks.TaskSpec:
+    """The registry's entry for `task`; a ConfigError naming the registered tasks if none."""
+    try:
+        return tasks.spec(task)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """One (task, method) training run over `seeds` seeds.
@@ -83,10 +91,7 @@ class TrainConfig:
     progress_lines: int = 10  # progress printed this many times over the run
 
     def __post_init__(self):
-        try:
-            tasks.spec(self.task)
-        except ValueError as error:
-            raise ConfigError(str(error)) from None
+        task_spec(self.task)
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; expected one of "
                               f"{', '.join(METHODS)}")
@@ -162,11 +167,8 @@ def make_config(task: str, method: str, preset: str | None = None,
     `overrides` given as text (the CLI's --set key=value)."""
     if preset is not None and preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
-    try:
-        task_spec = tasks.spec(task)
-    except ValueError as error:
-        raise ConfigError(str(error)) from None
-    sizes = {**PRESETS.get(preset, {}), **(task_spec.gpu_preset if preset == "gpu" else {})}
-    merged = {**task_spec.paper_ppo, **sizes, "impl": physics.default_impl(), **values,
+    spec = task_spec(task)
+    sizes = {**PRESETS.get(preset, {}), **(spec.gpu_preset if preset == "gpu" else {})}
+    merged = {**spec.paper_ppo, **sizes, "impl": physics.default_impl(), **values,
               **typed_overrides(TrainConfig, overrides or {}, fixed=("task", "method"))}
     return TrainConfig(task=task, method=method, **merged)

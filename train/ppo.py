@@ -255,14 +255,15 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
             done = next_states.done
             metrics = next_states.metrics
             episode_ends = jnp.stack([done.sum(), (done * metrics["success"]).sum(),
-                               (done * episode_return).sum(), (done * metrics["overflow"]).sum()])
+                                      (done * episode_return).sum(),
+                                      (done * metrics["overflow"]).sum()])
             carry = (params, opt_state, stats, reset_done(env, next_states, reset_key),
                      episode_return * (1 - done), key)
             return carry, (transitions, states.obs, episode_ends)
 
         def update(runner, update_index):
             runner, (transitions, raw_obs, episode_ends) = jax.lax.scan(env_step, runner, None,
-                                                                 num_steps)
+                                                                        num_steps)
             params, opt_state, stats, states, episode_return, key = runner
             transitions = jax.tree.map(lambda x: x.reshape((policy_steps,) + x.shape[2:]),
                                        transitions)
@@ -294,8 +295,8 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 
             (params, opt_state, key), metrics = jax.lax.scan(
                 epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
-            episodes, successes, return_sum, overflows = across_envs(jax.lax.psum, episode_ends.sum(0),
-                                                                     env_axis)
+            episodes, successes, return_sum, overflows = across_envs(
+                jax.lax.psum, episode_ends.sum(0), env_axis)
             curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
                      "success": successes / jnp.maximum(episodes, 1.0),
                      "return": return_sum / jnp.maximum(episodes, 1.0),

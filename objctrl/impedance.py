@@ -66,3 +66,13 @@ def planar_jacobian() -> jnp.ndarray:
     """The 6 x 3 Jacobian of a planar body on joints (slide x, slide y, hinge z) at its
     origin: the block tasks' robot, whose generalised forces are the planar wrench."""
     return jnp.zeros((6, 3), jnp.float32).at[0, 0].set(1.0).at[1, 1].set(1.0).at[5, 2].set(1.0)
+
+
+def nullspace_projector(jacobian: jnp.ndarray, regularisation: float = 1e-6) -> jnp.ndarray:
+    """I - J^T (J J^T)^-1 J (n x n): it removes from joint torques every part of the form
+    J^T w, so a redundant arm's posture torques through it ask for no end-effector wrench
+    and act only on the motion the end-effector does not see."""
+    rows = jacobian.shape[0]
+    normal = jacobian @ jacobian.T + regularisation * jnp.eye(rows, dtype=jacobian.dtype)
+    return jnp.eye(jacobian.shape[1], dtype=jacobian.dtype) - jacobian.T @ jnp.linalg.solve(
+        normal, jacobian)

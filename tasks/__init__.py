@@ -16,8 +16,29 @@ import dataclasses
 import importlib
 import importlib.util
 import io
+import os
+import pathlib
 import pkgutil
 from typing import Any, Callable, Mapping
+
+# XLA's CPU fusion emitters recompute every level of a kinematic tree in each level below
+# it: MJX's kinematics of a 7-link chain cost 6.6 ms a step with them and 0.08 ms without
+# (experiments/results/NOTES.md). Turn them off where this jaxlib has the switch (an
+# unknown XLA flag is fatal), before JAX starts its backends; GPU programs are unaffected.
+CPU_FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
+
+
+def _turn_off_cpu_fusion_emitters() -> None:
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags:
+        return
+    jaxlib_spec = importlib.util.find_spec("jaxlib")
+    libraries = pathlib.Path(jaxlib_spec.origin).parent.glob("*.so") if jaxlib_spec else ()
+    if any(b"xla_cpu_use_fusion_emitters" in library.read_bytes() for library in libraries):
+        os.environ["XLA_FLAGS"] = f"{flags} {CPU_FUSION_FLAG}".strip()
+
+
+_turn_off_cpu_fusion_emitters()
 
 # MJX prints "Failed to import warp" on import where warp-lang is absent (the CPU default):
 # import it once here, quietly unless warp-lang is installed.
@@ -32,7 +53,8 @@ class TaskSpec:
 
     `make(split, impl, max_envs, **overrides)` returns its env; `config(**overrides)` its
     config dataclass (a run record keeps it); `paper_ppo` the task's column of the paper's
-    PPO table (appendix C.1, Table 5) and `gpu_preset` the sizes of a GPU run, both as
+    PPO table (appendix C.1, Table 5), `gpu_preset` and `cpu_preset` the task's sizes of a
+    GPU and a CPU run where the generic presets do not suit it, all as
     `train.config.TrainConfig` keys.
     """
 
@@ -41,6 +63,7 @@ class TaskSpec:
     config: Callable[..., Any] | None = None
     paper_ppo: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     gpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    cpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
 _REGISTRY: dict[str, TaskSpec] = {}

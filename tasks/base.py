@@ -134,19 +134,27 @@ class ControlledTask(Task):
         delta6, slots, _ = compose(bank, order, ee, slots, cap_stage=self.config.cap_stage)
         return delta6, slots
 
+    def control_model(self, model, data, config_id: jax.Array):
+        """The model of the next control step from `data`: `model` itself, unless a task's
+        mechanics switch with its state (the Hex-Screw lock)."""
+        return model
+
     def advance(self, state: State, delta_fn: Callable) -> State:
         """T control steps of `delta_fn(data, slots) -> (delta6, slots)`, each holding its
-        impedance torques for `substeps` physics steps, then `finish`."""
+        impedance torques for `substeps` physics steps of that step's `control_model`,
+        then `finish`."""
         from mujoco import mjx
 
-        model = self.model_for(state.info["config"])
+        config_id = state.info["config"]
+        model = self.model_for(config_id)
 
         def control_step(loop, _):
             data, slots = loop
             delta6, slots = delta_fn(data, slots)
             data = self.apply_torques(data, self.robot_torques(data, delta6))
-            data = jax.lax.fori_loop(0, self.config.substeps, lambda _, d: mjx.step(model, d),
-                                     data)
+            step_model = self.control_model(model, data, config_id)
+            data = jax.lax.fori_loop(0, self.config.substeps,
+                                     lambda _, d: mjx.step(step_model, d), data)
             return (data, slots), None
 
         start = (state.pipeline_state, state.info["integrals"])

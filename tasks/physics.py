@@ -18,6 +18,7 @@ import importlib.util
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from mujoco import mjx
 
 IMPLS = ("jax", "warp")
@@ -71,3 +72,23 @@ def overflowed(data: mjx.Data, impl: str) -> jax.Array:
     if impl == "jax":
         return jnp.float32(0.0)
     return ((data._impl.overflow & CAPACITY_OVERFLOW_BITS) != 0).astype(jnp.float32)
+
+
+def config_fields(mj_models, model: mjx.Model) -> dict[str, jax.Array]:
+    """The arrays of MJX `model` that differ between MuJoCo models of one scene's
+    configurations (a key's size, say, and the bounding volumes that follow from it),
+    stacked with the configuration as their first axis: `model.replace(**{k: v[config_id]})`
+    gives each configuration's MJX model in one program. Arrays MJX does not hold (MuJoCo's
+    own bounding-volume hierarchy, say) are left out."""
+    first = mj_models[0]
+    fields = {}
+    for name in dir(first):
+        value = getattr(first, name)
+        if name.startswith("_") or not isinstance(value, np.ndarray) or not hasattr(model, name):
+            continue
+        values = [np.asarray(getattr(m, name)) for m in mj_models]
+        if any(v.shape != value.shape for v in values):
+            raise ValueError(f"model field {name} changes shape between configurations")
+        if any(not np.array_equal(v, value) for v in values[1:]):
+            fields[name] = jnp.asarray(np.stack(values), getattr(model, name).dtype)
+    return fields

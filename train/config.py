@@ -22,7 +22,7 @@ VALUE_CLIPS = ("policy", "off")
 TIME_LIMITS = ("terminal", "bootstrap")  # how GAE treats an episode ended by its time limit
 
 # Per-device sizes (our choice: the paper does not give its number of envs); a task's own
-# GPU preset (tasks.TaskSpec.gpu_preset) refines "gpu".
+# presets (tasks.TaskSpec.gpu_preset, cpu_preset) refine them.
 PRESETS = {
     "cpu": dict(num_envs=16, num_steps=50, num_minibatches=10, total_env_steps=6_400,
                 eval_episodes=8),
@@ -168,7 +168,8 @@ def make_config(task: str, method: str, preset: str | None = None,
     if preset is not None and preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
     spec = task_spec(task)
-    sizes = {**PRESETS.get(preset, {}), **(spec.gpu_preset if preset == "gpu" else {})}
+    own = {"gpu": spec.gpu_preset, "cpu": spec.cpu_preset}.get(preset, {})
+    sizes = {**PRESETS.get(preset, {}), **own}
     merged = {**spec.paper_ppo, **sizes, "impl": physics.default_impl(), **values,
               **typed_overrides(TrainConfig, overrides or {}, fixed=("task", "method"))}
     return TrainConfig(task=task, method=method, **merged)

@@ -1,0 +1,446 @@
+"""Franka Hex-Screw in MJX (paper section 4, appendices A.1 and B.3).
+
+The Panda holds a hex key (three boxes, a regular hexagon in section) pointing down; a
+screw whose head is a hex socket (six wall boxes round a floor box) sits on a hinge in a
+base on a pedestal. The key must go into the socket and turn the screw 70 deg clockwise
+seen from above (`screw_target_deg`) while pressing down and staying vertical.
+
+The screw is held (its hinge's dry friction is `locked_friction`, four times what the wrist
+can twist) unless all of the original experiments' conditions hold
+(shared/reference/original_setup.md): the key pushes on the screw along its axis harder
+than `lock_force`, its tip is within `lock_depth` of the socket floor and within
+`lock_offset` of the screw's axis sideways. Then the friction drops to `free_friction` and
+the key's contact with the socket walls turns the screw against the hinge's damping. MuJoCo's
+dry friction is a soft constraint whose give scales with the dof's inverse inertia, so the
+screw's hinge carries a rotor inertia (armature) of 1 kg m^2: with 0.001 the held screw
+crept 15 deg in a second under the wrist's torque. A switched damping instead (1e5 N m s)
+enters the constraint solve as an explicit force and blew the arm apart at the key's
+impact. The lock is decided at every
+control step from that step's state (`control_model`).
+
+Configurations are the size multiplier of key and socket (their section and the socket's
+depth; the key's length is fixed): train 0.9, 1.0, 1.3; test-small 0.8, 1.1, 1.2, 1.4 and
+test-large 0.7, 1.5, grouped by the distance to the nearest train size (0.1 against 0.2).
+Each size is one MuJoCo model compiled from the same scene; the model arrays that differ
+between them are per-env data of one MJX program (`tasks.physics.config_fields`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from string import Template
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import State
+from mujoco import mjx
+
+from objctrl import controllers as ctrl
+from objctrl import geometry
+from objctrl.compose import CAP_STAGES, init_integrals
+from tasks import TaskSpec, panda, physics
+from tasks.base import check_split
+
+SCENE = Template((Path(__file__).parent / "assets" / "hexscrew.xml").read_text())
+SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2, 1.4),
+                "test-large": (0.7, 1.5)}
+CONTROLLERS = ("null", "pos-vertical", "pos-error", "no-vertical-move", "force-down",
+               "keep-vertical", "rotate-ccw", "rotate-cw")
+SCREW_XY = (0.55, 0.0)  # the screw's axis in the world (the arm's base is the origin)
+BASE_TOP = 0.34  # height of the base's top face (m)
+FLOOR = 0.003  # thickness of the socket's floor (m)
+KEY_TOP = 0.09  # where the key leaves the hand, along the hand's z (m)
+
+
+@dataclasses.dataclass(frozen=True)
+class HexScrewConfig:
+    """Hex-Screw's physics, controllers and rewards.
+
+    Controller gains and caps are the paper's Table 3 (D_x 0.03 m, D_f 1e-4 m, D_R 10 deg,
+    K_x = K_f = 1, K_I = 1e-4), K_S and T its Table 4; the translational damping, the
+    control timestep (0.01 s in 2 physics steps), the lock's conditions and the 250-step
+    episode are the original experiments' (shared/reference/original_setup.md). The
+    original's interpolation of the delta over the control steps is left out: the delta
+    here is composed afresh at every control step, and a ramp on it only scaled the push
+    down (experiments/results/NOTES.md). Rotational stiffness is ours: at D_R = 10 deg it
+    asks 8.7 N m, within the wrist's 12 N m.
+    """
+
+    split: str = "train"
+    timestep: float = 0.005
+    substeps: int = 2
+    control_steps: int = 10  # T (Table 4)
+    episode_length: int = 250
+    solver_iterations: int = 4
+    solver_ls_iterations: int = 8
+    stiffness: float = 1000.0  # K_S, N/m
+    damping: float = 250.0  # N s/m
+    rotation_stiffness: float = 50.0  # N m/rad
+    rotation_damping: float = 5.0  # N m s/rad
+    posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
+    posture_damping: float = 2.0
+    position_cap: float = 0.03  # D_x (m)
+    force_cap: float = 1e-4  # D_f (m)
+    rotation_cap_deg: float = 10.0  # D_R
+    position_gain: float = 1.0  # K_x
+    force_gain: float = 1.0  # K_f
+    force_integral_gain: float = 1e-4  # K_I
+    force_target: float = 20.0  # f_d (appendix A.1), N
+    approach_height: float = 0.02  # x_g above the screw (appendix A.1), m
+    turn_deg: float = 100.0  # the turning controllers' targets, R_z(+-turn) e_x
+    cap_stage: str = "error"
+    key_width: float = 0.01  # across flats at size 1 (m)
+    key_length: float = 0.08  # m
+    socket_clearance: float = 0.1  # socket across flats = key's x (1 + this)
+    socket_depth: float = 0.012  # at size 1 (m)
+    wall_thickness: float = 0.004  # at size 1 (m)
+    screw_target_deg: float = -70.0  # from the start angle, about +z
+    success_angle_deg: float = 5.0
+    lock_force: float = 16.0  # N along the axis
+    lock_depth: float = 0.002  # m from the socket floor
+    lock_offset: float = 0.0012  # m from the axis
+    locked_friction: float = 50.0  # N m
+    free_friction: float = 0.01  # N m
+    start_joint_noise: float = 0.1  # rad, joints 1-6 about panda.HOME
+    start_yaw_noise_deg: float = 3.0  # the key's turn off the socket's at a reset
+    approach_weight: float = 400.0
+    angle_weight: float = 10.0
+    alive_penalty: float = 1.0
+    success_bonus: float = 1000.0
+    contacts_per_world: int = 96
+
+    def __post_init__(self):
+        check_split(self.split)
+        if self.cap_stage not in CAP_STAGES:
+            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
+        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
+                     "rotation_cap_deg", "key_width", "key_length", "socket_depth",
+                     "wall_thickness", "socket_clearance"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("substeps", "control_steps", "episode_length",
+                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if self.socket_clearance >= 2 / np.sqrt(3) - 1:
+            raise ValueError("socket_clearance must stay below 0.155: a wider socket lets "
+                             "the key's corners turn freely inside it")
+
+
+def hexagon_boxes(across_flats: float, half_height: float, z: float, radius_out: float = 0.0,
+                  yaw0: float = 0.0) -> list[tuple]:
+    """(half sizes, centre, yaw) of boxes building a regular hexagonal prism of the given
+    size, its flats' normals at 30 + 60 k deg: the union of the three rectangles joining
+    opposite sides. With `radius_out` > 0, instead the six walls of that thickness round a
+    hexagonal hole of that size."""
+    apothem, side = across_flats / 2, across_flats / np.sqrt(3)
+    if radius_out == 0.0:
+        return [((side / 2, apothem, half_height), (0.0, 0.0, z), yaw0 + np.radians(60 * k))
+                for k in range(3)]
+    boxes = []
+    for k in range(6):
+        yaw = yaw0 + np.radians(30 + 60 * k)
+        r = apothem + radius_out / 2
+        boxes.append(((radius_out / 2, side / 2 + radius_out / np.sqrt(3), half_height),
+                      (r * np.cos(yaw), r * np.sin(yaw), z), yaw))
+    return boxes
+
+
+def _geoms(name: str, boxes: list[tuple], attributes: str) -> str:
+    text = lambda v: " ".join(f"{float(x):.9g}" for x in v)
+    return "\n".join(
+        f'<geom name="{name}{i}" type="box" size="{text(size)}" pos="{text(pos)}" '
+        f'euler="0 0 {yaw:.9g}" {attributes}/>' for i, (size, pos, yaw) in enumerate(boxes))
+
+
+def scene_xml(config: HexScrewConfig, scale: float) -> tuple[str, dict[str, bytes]]:
+    """The MJCF of the scene at size multiplier `scale` and the files it includes (the arm
+    with its key)."""
+    c = config
+    key_half = c.key_length / 2
+    key = _geoms("key", hexagon_boxes(c.key_width * scale, key_half, KEY_TOP + key_half),
+                 'contype="2" conaffinity="0" rgba="0.2 0.2 0.25 1"')
+    tool = f'{key}\n<site name="tip" pos="0 0 {KEY_TOP + c.key_length:.9g}" size="0.002"/>'
+    depth = c.socket_depth * scale
+    socket_width = c.key_width * scale * (1 + c.socket_clearance)
+    walls = _geoms("wall", hexagon_boxes(socket_width, depth / 2, FLOOR + depth / 2,
+                                         radius_out=c.wall_thickness * scale),
+                   'contype="0" conaffinity="2" rgba="0.7 0.6 0.2 1"')
+    floor_half = socket_width / 2 + c.wall_thickness * scale
+    return SCENE.substitute(
+        timestep=c.timestep, iterations=c.solver_iterations,
+        ls_iterations=c.solver_ls_iterations, x=SCREW_XY[0], y=SCREW_XY[1],
+        base_z=BASE_TOP - 0.01, base_top=BASE_TOP, pedestal_half=(BASE_TOP - 0.01) / 2,
+        floor_half=f"{floor_half:.9g} {floor_half:.9g} {FLOOR / 2:.9g}",
+        floor_z=FLOOR / 2, walls=walls, locked_friction=c.locked_friction), {
+        "panda.xml": panda.robot_xml(tool).encode()}
+
+
+def mj_model(config: HexScrewConfig, scale: float) -> mujoco.MjModel:
+    """MuJoCo's model of the scene at size `scale` (for MJX, pictures and native physics)."""
+    return mujoco.MjModel.from_xml_string(*scene_xml(config, scale))
+
+
+class HexScrew(panda.PandaTask):
+    """Franka Hex-Screw on the task contract.
+
+    `step(state, action)` is EE-Space: action in [-1, 1]^6 is a delta pose (translation
+    scaled by D_x, axis-angle rotation by D_R). `step_selection(state, order)` runs the
+    controllers `order` of `CONTROLLERS` (appendix A.1), 3 indices, highest priority first.
+    The tip frame's z axis points along the key; at a reset its x axis points along the
+    world's x within `start_yaw_noise_deg`, matching the socket's flats.
+    """
+
+    controller_names = CONTROLLERS
+
+    def __init__(self, config: HexScrewConfig, impl: str = "jax", max_envs: int = 1):
+        self.config = config
+        self.impl = impl
+        self.scales = tuple(s for split in ("train", "test-small", "test-large")
+                            for s in SPLIT_SCALES[split])
+        self.splits = tuple(split for split in ("train", "test-small", "test-large")
+                            for _ in SPLIT_SCALES[split])
+        models = [mj_model(config, s) for s in self.scales]
+        self._mj_model = models[self.scales.index(1.0)]
+        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
+                                                          config.contacts_per_world)
+        self._config_fields = physics.config_fields(models, self._mjx_model)
+        self._init_robot()
+        m = self._mj_model
+        screw_joint = m.joint("screw").id
+        self._screw_dof = int(m.jnt_dofadr[screw_joint])
+        self._screw_qpos = int(m.jnt_qposadr[screw_joint])
+        self._hand = m.body("hand").id
+        depth = config.socket_depth * np.asarray(self.scales)
+        bottom = BASE_TOP + FLOOR
+        self._socket_floor = jnp.asarray(
+            [[SCREW_XY[0], SCREW_XY[1], bottom]] * len(self.scales), jnp.float32)
+        self._socket_top = self._socket_floor.at[:, 2].add(jnp.asarray(depth, jnp.float32))
+        self.config_ids = self.split_ids(config.split)
+        self._obs_size = int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+
+    # ---- Brax Env interface -------------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return self._obs_size
+
+    @property
+    def action_size(self) -> int:
+        return 6
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def config_names(self) -> tuple[str, ...]:
+        return tuple(f"x{s:g}" for s in self.scales)
+
+    @property
+    def episode_length(self) -> int:
+        return self.config.episode_length
+
+    def split_ids(self, split: str) -> np.ndarray:
+        check_split(split)
+        return np.array([i for i, s in enumerate(self.splits) if s == split])
+
+    def reset(self, rng: jax.Array) -> State:
+        """A random size of the config's split and a random start above the screw."""
+        config_key, rng = jax.random.split(rng)
+        ids = jnp.asarray(self.config_ids)
+        return self.reset_to(rng, ids[jax.random.randint(config_key, (), 0, len(ids))])
+
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        """The arm at panda.HOME with joints 1-6 moved by up to `start_joint_noise` and
+        joint 7 turning the key to within `start_yaw_noise_deg` of the socket's flats."""
+        c = self.config
+        joint_key, yaw_key = jax.random.split(rng)
+        noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
+        arm = jnp.asarray(panda.HOME, jnp.float32) + c.start_joint_noise * noise.at[6].set(0.0)
+        model = self.model_for(config_id)
+        data = self._initial_data.replace(
+            qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm))
+        data = mjx.kinematics(model, data)
+        yaw = self.key_yaw(data)
+        wanted = np.radians(c.start_yaw_noise_deg) * jax.random.uniform(
+            yaw_key, (), minval=-1.0, maxval=1.0)
+        joint7_up = data.xaxis[self._joint_ids[6], 2]  # near -1: the key points down
+        arm = arm.at[6].add((wanted - yaw) / joint7_up)
+        data = mjx.forward(model, data.replace(qpos=data.qpos.at[self._arm_qpos].set(arm)))
+        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
+                "integrals": init_integrals(), "truncation": jnp.float32(0.0)}
+        state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
+                      done=jnp.float32(0.0), metrics=self.metrics(data, config_id), info=info)
+        return state.replace(obs=self._observe(state))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """EE-Space step: aim at the tip's pose + action * (D_x, D_R) for T control steps."""
+        action = jnp.clip(action, -1.0, 1.0)
+        data = state.pipeline_state
+        target_position = data.site_xpos[self._tip_site] + self.config.position_cap * action[:3]
+        turn = np.radians(self.config.rotation_cap_deg) * action[3:]
+        target_quat = geometry.quat_mul(geometry.axis_angle_to_quat(turn),
+                                        data.xquat[self._hand])  # the tip's frame is the hand's
+
+        def delta(data, slots):
+            inverse = data.xquat[self._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
+            return jnp.concatenate([target_position - data.site_xpos[self._tip_site],
+                                    geometry.quat_to_axis_angle(
+                                        geometry.quat_mul(target_quat, inverse))]), slots
+
+        return self.advance(state, delta)
+
+    # ---- controllers ---------------------------------------------------------------------
+    def controller_bank(self, data: mjx.Data, config_id: jax.Array,
+                        ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
+        """The appendix A.1 controllers in `CONTROLLERS` order (z up: the paper's y)."""
+        c = self.config
+        up = jnp.array([0.0, 0.0, 1.0])
+        e_x, e_z = jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 0.0, 1.0])
+        x_g = self._socket_top[config_id] + c.approach_height * up
+        d_r, turn = np.radians(c.rotation_cap_deg), np.radians(c.turn_deg)
+        return ctrl.concatenate([
+            ctrl.null(),
+            ctrl.position_along_axis(x_g, up, c.position_gain, c.position_cap),
+            ctrl.position_along_error(x_g, ee.position, c.position_gain, c.position_cap),
+            ctrl.no_movement_along_axis(up, ee.position, c.position_gain, c.position_cap),
+            ctrl.force_along_axis(c.force_target, -up, c.force_gain, c.force_cap,
+                                  c.force_integral_gain),
+            ctrl.rotation_align(-up, e_z, 1.0, d_r),  # the key (tip z) points down
+            ctrl.rotation_align(jnp.array([np.cos(turn), np.sin(turn), 0.0]), e_x, 1.0, d_r),
+            ctrl.rotation_align(jnp.array([np.cos(turn), -np.sin(turn), 0.0]), e_x, 1.0, d_r),
+        ])
+
+    def controller_features(self, state: State) -> jax.Array:
+        ee = self.end_effector(state.pipeline_state)
+        return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
+                             ee)
+
+    def controller_index(self, name: str) -> int:
+        return CONTROLLERS.index(name)
+
+    def scripted_policy(self, state: State) -> jax.Array:
+        """A hand-written selection: above the screw, vertical (pos-error, keep-vertical);
+        centred within 0.3 mm, press the key in (force-down, pos-error, keep-vertical), or
+        back to the approach where the key sits on the socket's rim; once the screw is
+        free, turn it clockwise while pressing (force-down, keep-vertical, rotate-cw), and
+        press without turning within a degree of its target."""
+        data, config_id = state.pipeline_state, state.info["config"]
+        ee = self.end_effector(data)
+        i = self.controller_index
+        top = self._socket_top[config_id]
+        offset = geometry.safe_norm(ee.position[:2] - top[:2])
+        tilt = jnp.arccos(jnp.clip(-ee.rotation[2, 2], -1.0, 1.0))
+        approach = jnp.array([i("pos-error"), i("keep-vertical"), i("null")])
+        insert = jnp.array([i("force-down"), i("pos-error"), i("keep-vertical")])
+        turn = jnp.array([i("force-down"), i("keep-vertical"), i("rotate-cw")])
+        hold = jnp.array([i("force-down"), i("keep-vertical"), i("null")])
+        inserted = self.lock_conditions(data, config_id, ee).all()
+        on_rim = (-ee.force[2] > 5.0) & (ee.position[2] > top[2] - 0.002)
+        ready = (offset < 3e-4) & (tilt < np.radians(2.0)) & ~on_rim
+        descending = (ee.position[2] < top[2] + 0.01) & (offset < 0.0015) & ~on_rim
+        near = self.screw_angle_error(data) < np.radians(1.0)
+        return jnp.where(inserted, jnp.where(near, hold, turn),
+                         jnp.where(ready | descending, insert, approach))
+
+    # ---- physics: the lock -------------------------------------------------------------
+    def model_for(self, config_id: jax.Array) -> mjx.Model:
+        """The MJX model of size configuration `config_id`."""
+        return self._mjx_model.replace(**{k: v[config_id]
+                                          for k, v in self._config_fields.items()})
+
+    def lock_conditions(self, data: mjx.Data, config_id: jax.Array,
+                        ee: ctrl.EndEffectorState | None = None) -> jax.Array:
+        """(axial push > lock_force, tip within lock_depth of the floor, tip within
+        lock_offset of the axis): all three free the screw."""
+        c = self.config
+        ee = self.end_effector(data) if ee is None else ee
+        floor = self._socket_floor[config_id]
+        tip = ee.position
+        return jnp.stack([-ee.force[2] > c.lock_force,
+                          tip[2] - floor[2] < c.lock_depth,
+                          geometry.safe_norm(tip[:2] - floor[:2]) < c.lock_offset])
+
+    def control_model(self, model: mjx.Model, data: mjx.Data, config_id: jax.Array
+                      ) -> mjx.Model:
+        """`model` with the screw held or free, as the lock's conditions in `data` say."""
+        c = self.config
+        free = self.lock_conditions(data, config_id).all()
+        friction = jnp.where(free, c.free_friction, c.locked_friction)
+        return model.replace(dof_frictionloss=model.dof_frictionloss.at[self._screw_dof].set(
+            friction))
+
+    # ---- rewards and observations ------------------------------------------------------
+    def screw_angle(self, data: mjx.Data) -> jax.Array:
+        return data.qpos[self._screw_qpos]
+
+    def screw_angle_error(self, data: mjx.Data) -> jax.Array:
+        return jnp.abs(self.screw_angle(data) - np.radians(self.config.screw_target_deg))
+
+    def key_yaw(self, data: mjx.Data) -> jax.Array:
+        """The angle about +z of the tip frame's x axis."""
+        x_axis = data.site_xmat[self._tip_site].reshape(3, 3)[:, 0]
+        return geometry.safe_atan2(x_axis[1], x_axis[0], geometry.safe_norm(x_axis[:2]) > 0)
+
+    def metrics(self, data: mjx.Data, config_id) -> dict:
+        """Appendix B.3's progress terms (phi_d: tip to socket floor; phi_theta), the key's
+        tilt rho, success, the lock's state and contact overflow."""
+        c = self.config
+        tip = data.site_xpos[self._tip_site]
+        tilt = jnp.arccos(jnp.clip(-data.site_xmat[self._tip_site].reshape(3, 3)[2, 2], -1.0, 1.0))
+        angle_error = self.screw_angle_error(data)
+        return {"approach_distance": jnp.linalg.norm(tip - self._socket_floor[config_id]),
+                "screw_angle_error": angle_error, "tilt": tilt,
+                "screw_angle": self.screw_angle(data),
+                "success": (angle_error < np.radians(c.success_angle_deg)).astype(jnp.float32),
+                "overflow": physics.overflowed(data, self.impl)}
+
+    def finish(self, state: State, data: mjx.Data, slots) -> State:
+        """Appendix B.3's reward, success and the time limit after a policy step."""
+        c, previous = self.config, state.metrics
+        metrics = self.metrics(data, state.info["config"])
+        reward = (c.approach_weight * (previous["approach_distance"] - metrics["approach_distance"])
+                  + c.angle_weight * (previous["screw_angle_error"] - metrics["screw_angle_error"])
+                  - metrics["tilt"] - c.alive_penalty + c.success_bonus * metrics["success"])
+        steps = state.info["steps"] + 1
+        truncated = (steps >= c.episode_length).astype(jnp.float32)
+        done = jnp.maximum(metrics["success"], truncated)
+        info = {**state.info, "steps": steps, "integrals": slots,
+                "truncation": truncated * (1.0 - metrics["success"])}
+        state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
+                              info=info)
+        return state.replace(obs=self._observe(state))
+
+    def _observe(self, state: State) -> jax.Array:
+        """Appendix B.3: joint angles, the tip's position and quaternion, the contact force
+        on the tool (in units of f_d) and the screw's position, all in the base's frame (the
+        world's). The Hex-Screw robot holds its key fixed, so no gripper width."""
+        data, config_id = state.pipeline_state, state.info["config"]
+        ee = self.end_effector(data)
+        return jnp.concatenate([self.arm_qpos(data), ee.position, data.xquat[self._hand],
+                                ee.force / self.config.force_target,
+                                self._socket_top[config_id]])
+
+
+def hexscrew_config(**overrides) -> HexScrewConfig:
+    return HexScrewConfig(**overrides)
+
+
+def _make(split="train", impl="jax", max_envs=1, **overrides) -> HexScrew:
+    return HexScrew(hexscrew_config(split=split, **overrides), impl, max_envs)
+
+
+# Table 5's Hex-Screw column; the original's repeat rule (a -0.1 penalty). The presets'
+# sizes are ours: on a CPU an env step costs 20 physics steps of a 7-link arm, so the CPU
+# preset is a smoke run (400 env steps a seed, one evaluation episode per size).
+TASKS = (
+    TaskSpec("hexscrew", make=_make, config=hexscrew_config,
+             paper_ppo=dict(num_steps=450, vf_coef=0.5, num_minibatches=30,
+                            time_limit="terminal", repeats="penalty", repeat_penalty=0.1),
+             gpu_preset=dict(num_envs=1024, num_steps=50, total_env_steps=20_000_000),
+             cpu_preset=dict(num_envs=8, num_steps=25, num_minibatches=5,
+                             total_env_steps=400, eval_episodes=1)),
+)

@@ -1,0 +1,192 @@
+"""The Franka Panda and the Hex-Screw task (paper section 4, appendices A.1, A.3, B.3).
+
+One env and a few jitted programs shared by every test (module scope): on CPU an env step
+is 20 physics steps of a 7-link arm and MJX compile time dominates.
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import tasks
+from experiments import scripted
+from objctrl import geometry
+from tasks import hexscrew, panda
+
+# Modified DH (Craig) of the Panda from shared/reference/panda_facts.md: a, d, alpha.
+DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
+      (0.0825, 0.0, np.pi / 2), (-0.0825, 0.384, -np.pi / 2), (0.0, 0.0, np.pi / 2),
+      (0.088, 0.0, np.pi / 2), (0.0, 0.107, 0.0))
+LIMITS = np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
+                   [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]])
+SCRIPTED_STEPS = 80  # of the task's 250: the scripted policy needs about 40
+BATCH = 8  # envs of every batched program here (one compiled reset)
+
+
+def dh_frames(q):
+    """World frames (4 x 4) of links 1-7 and the flange by the DH table, in numpy."""
+    frames, pose = [], np.eye(4)
+    for (a, d, alpha), theta in zip(DH, list(q) + [0.0]):
+        ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+        pose = pose @ np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d],
+                                [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
+        frames.append(pose)
+    return frames
+
+
+@pytest.fixture(scope="module")
+def env():
+    return tasks.make("hexscrew", episode_length=SCRIPTED_STEPS)
+
+
+@pytest.fixture(scope="module")
+def reset(env):
+    return jax.jit(jax.vmap(env.reset_to))
+
+
+def test_forward_kinematics_match_the_dh_table():
+    model = hexscrew.mj_model(hexscrew.HexScrewConfig(), 1.0)
+    data = mujoco.MjData(model)
+    bodies = [model.body(f"link{i}").id for i in range(1, 8)] + [model.body("flange").id]
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        q = rng.uniform(LIMITS[:, 0], LIMITS[:, 1])
+        data.qpos[:7] = q
+        mujoco.mj_kinematics(model, data)
+        for body, frame in zip(bodies, dh_frames(q)):
+            np.testing.assert_allclose(data.xpos[body], frame[:3, 3], atol=1e-6)
+            np.testing.assert_allclose(data.xmat[body].reshape(3, 3), frame[:3, :3], atol=1e-6)
+
+
+def test_tool_wrench_recovers_a_wrench_on_the_tip(env, reset):
+    """J^T w mapped back through `tool_wrench` is w (the arm's Jacobian has full rank)."""
+    state = reset(jax.random.split(jax.random.PRNGKey(0), BATCH), jnp.arange(BATCH) % 9)
+    jacobian = jax.vmap(env.tip_jacobian)(state.pipeline_state)
+    wrench = jax.random.normal(jax.random.PRNGKey(1), (BATCH, 6)) * jnp.array([20.0] * 3 + [1.0] * 3)
+    torques = jnp.einsum("bij,bi->bj", jacobian, wrench)
+    np.testing.assert_allclose(jax.vmap(panda.tool_wrench)(jacobian, torques), wrench,
+                               atol=1e-3)
+
+
+def _vertical_quat(yaw):
+    """The tip frame pointing down (x along the world's x turned by yaw about z)."""
+    return geometry.quat_mul(jnp.array([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]),
+                             jnp.array([0.0, 1.0, 0.0, 0.0]))
+
+
+def _pose_error(env, data, position, quat):
+    inverse = data.xquat[env._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
+    return jnp.concatenate([position - data.site_xpos[env._tip_site],
+                            geometry.quat_to_axis_angle(geometry.quat_mul(quat, inverse))])
+
+
+REACH_POLICY_STEPS = 20  # 200 control steps, 2 s
+
+
+def test_impedance_brings_the_tip_to_target_poses(env, reset):
+    """From random starts, with no contact, the tip reaches random poses (within 4 cm
+    sideways, 3-9 cm above the socket, tilted up to 10 deg and turned up to 20 deg) to
+    5 mm and 3 deg within REACH_POLICY_STEPS policy steps."""
+    n = BATCH
+    keys = jax.random.split(jax.random.PRNGKey(1), 4)
+    state = reset(jax.random.split(keys[0], n), jnp.arange(n) % 3)
+    top = env._socket_top[1]
+    position = top + jax.random.uniform(keys[1], (n, 3), minval=jnp.array([-0.04, -0.04, 0.03]),
+                                        maxval=jnp.array([0.04, 0.04, 0.09]))
+    tilt = jax.random.uniform(keys[2], (n, 3), minval=-1.0, maxval=1.0) * np.radians(10) / np.sqrt(2)
+    yaw = jax.random.uniform(keys[3], (n,), minval=-1.0, maxval=1.0) * np.radians(20)
+    quat = jax.vmap(lambda t, y: geometry.quat_mul(
+        geometry.axis_angle_to_quat(t.at[2].set(0.0)), _vertical_quat(y)))(tilt, yaw)
+
+    @jax.jit
+    @jax.vmap
+    def reach(state, position, quat):
+        def policy_step(state, _):
+            state = env.advance(state, lambda data, slots: (
+                _pose_error(env, data, position, quat), slots))
+            return state, None
+        return jax.lax.scan(policy_step, state, None, length=REACH_POLICY_STEPS)[0]
+
+    final = reach(state, position, quat)
+    error = jax.vmap(lambda d, p, q: _pose_error(env, d, p, q))(final.pipeline_state, position, quat)
+    assert float(jnp.max(jnp.linalg.norm(error[:, :3], axis=1))) < 0.005
+    assert float(jnp.max(np.degrees(jnp.linalg.norm(error[:, 3:], axis=1)))) < 3.0
+    assert float(final.metrics["overflow"].sum()) == 0.0
+
+
+def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
+    """A hand-written tip target per env (size 1, two starts each): centred and pressing
+    30 N, the key turns the screw; pressing 8 N (below lock_force), 3 mm off the axis (on
+    the socket's rim), or held 4 mm above the floor (too shallow), the same turn leaves it
+    held."""
+    config = 1
+    offsets = jnp.tile(jnp.array([0.0, 0.0, 0.003, 0.0]), 2)  # m along x from the axis
+    press = jnp.tile(jnp.array([30.0, 8.0, 30.0, -4.0]), 2)  # N into the floor; < 0: mm above
+    floor, top = env._socket_floor[config], env._socket_top[config]
+    k = env.config.stiffness
+
+    def delta(data, offset, press):
+        tip = data.site_xpos[env._tip_site]
+        goal = floor[:2] + jnp.array([offset, 0.0])
+        sideways = goal - tip[:2]
+        high = tip[2] > top[2] + 0.002
+        in_line = geometry.safe_norm(sideways) < 3e-4
+        depth = jnp.where(press > 0, -press / k, -press * 1e-3)
+        z = jnp.where(high & ~in_line, top[2] + 0.01, floor[2] + depth)
+        on_rim = -env.end_effector(data).force[2] > 5.0
+        turning = jnp.where(offset > 0, on_rim, tip[2] < floor[2] + jnp.maximum(depth, 0.0) + 0.0015)
+        quat = _vertical_quat(jnp.where(turning, np.radians(-30.0), 0.0))
+        return _pose_error(env, data, jnp.concatenate([goal, z[None]]), quat)
+
+    @jax.jit
+    @jax.vmap
+    def run(state, offset, press):
+        def policy_step(state, _):
+            state = env.advance(state, lambda data, slots: (delta(data, offset, press), slots))
+            return state, env.lock_conditions(state.pipeline_state, config)
+        return jax.lax.scan(policy_step, state, None, length=40)
+
+    start = reset(jax.random.split(jax.random.PRNGKey(2), BATCH), jnp.full(BATCH, config))
+    final, conditions = run(start, offsets, press)
+    turned = np.degrees(np.asarray(final.metrics["screw_angle"])).reshape(2, 4)
+    assert (turned[:, 0] < -20.0).all(), turned
+    np.testing.assert_array_less(np.abs(turned[:, 1:]), 0.5)
+    late = np.asarray(conditions[:, -10:]).reshape(2, 4, 10, 3)  # the last 10 steps
+    assert late[:, 0].all()
+    assert not late[:, 1, :, 0].any() and late[:, 1, :, 1:].all()  # too light, centred, deep
+    assert not late[:, 2, :, 2].any()  # off the axis
+    assert not late[:, 3, :, 1].any()  # too shallow
+
+
+def test_scripted_policy_solves_every_size(env):
+    """The hand-written selection (tasks.hexscrew.HexScrew.scripted_policy) solves at
+    least 90% of 8 random starts of every size, train and test, within SCRIPTED_STEPS."""
+    for split in ("train", "test-small", "test-large"):
+        rates = scripted.success_per_config(env, starts=8, split=split)
+        assert min(rates.values()) >= 0.9, (split, rates)
+
+
+def test_random_selections_stay_finite(env, reset):
+    """Uniformly random controller selections for a whole 250-step episode: no NaN, no
+    contact overflow, the screw's angle and the tip's pose bounded."""
+    n = BATCH
+    long_env = tasks.make("hexscrew")
+    state = jax.jit(jax.vmap(long_env.reset_to))(jax.random.split(jax.random.PRNGKey(3), n),
+                                                 jnp.arange(n) % 9)
+    orders = jax.random.randint(jax.random.PRNGKey(4), (long_env.episode_length, n, 3), 0,
+                                long_env.num_controllers)
+
+    @jax.jit
+    def rollout(state, orders):
+        step = jax.vmap(long_env.step_selection)
+        return jax.lax.scan(lambda s, o: (step(s, o), None), state, orders)[0]
+
+    final = rollout(state, orders)
+    for leaf in jax.tree.leaves(final):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            assert bool(jnp.all(jnp.isfinite(leaf)))
+    assert float(final.metrics["overflow"].sum()) == 0.0
+    tip = final.pipeline_state.site_xpos[:, long_env._tip_site]
+    assert float(jnp.max(jnp.abs(tip - long_env._socket_top[1]))) < 0.5

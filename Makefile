@@ -26,7 +26,7 @@ sweep: install
 	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS))
 
 report: install
-	$(PY) -m experiments.report $(if $(PRESET),--preset $(PRESET))
+	$(PY) -m experiments.report --readme README.md $(if $(PRESET),--preset $(PRESET))
 
 rollout: install
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m experiments.rollout --task $(TASK) $(if $(RUN),--run $(RUN))

@@ -1,4 +1,4 @@
-"""python -m experiments.report [--preset gpu|cpu] [--results DIR] [--out DIR]
+"""python -m experiments.report [--preset gpu|cpu] [--results DIR] [--out DIR] [--readme FILE]
 
 Renders, from whatever sweep records exist (`experiments/sweep.py`), the paper's Table 1
 (block tasks) and Table 2 (Franka tasks) with the paper's numbers and ours side by side,
@@ -6,7 +6,9 @@ our per-configuration success beside the paper's appendix tables, and training c
 like the paper's Figure 4 (train success vs env steps, mean and range over seeds, one line
 per method). Writes DIR/report.md and DIR/<task>_curves.png (default experiments/report).
 A cell without a record says so; a cell where ours and the paper's differ by more than two
-standard deviations of the difference is flagged.
+standard deviations of the difference is flagged. With `--readme`, the section of FILE
+between README_BEGIN and README_END becomes one table of every recorded method, ours beside
+the paper's (`make report` passes the project's README).
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ REPORT_DIR = Path(__file__).resolve().parent / "report"
 TABLES = {"Table 1 (block tasks)": ("blockfit", "blockpush"),
           "Table 2 (Franka tasks, simulation)": ("hexscrew", "door")}
 NO_RESULT = "no result"
+README_BEGIN = "<!-- results: written by make report -->"
+README_END = "<!-- end of results -->"
 SD_FLOOR = 0.01  # below this, a difference is not called significant (both sds near 0)
 
 
@@ -181,16 +185,49 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     return "\n".join(lines)
 
 
+def readme_table(records: dict, preset: str) -> list[str]:
+    """One Markdown table of every recorded (task, method): success per split, ours (sd)
+    / the paper's, with each record's device, seeds and env steps per seed."""
+    lines = [f"| Task | Method | {' | '.join(SPLITS)} | device, seeds x env steps |",
+             "| --- | --- |" + " --- |" * (len(SPLITS) + 1)]
+    for task, methods in records.items():
+        for method in (m for m in METHODS if m in methods):
+            record = methods[method]
+            cells = [cell(split_result(record, split),
+                          paper.PER_SPLIT.get(task, {}).get(split, {}).get(method))
+                     for split in SPLITS]
+            run = (f"{record.get('device', '?')}, {record['config'].get('seeds', '?')} x "
+                   f"{record.get('env_steps_per_seed', 0):,}")
+            lines.append(f"| {paper.TASK_NAMES.get(task, task)} | "
+                         f"{paper.METHOD_NAMES[method]} | {' | '.join(cells)} | {run} |")
+    if len(lines) == 2:
+        lines.append(f"| no record of preset {preset} yet |" + " |" * (len(SPLITS) + 2))
+    return lines
+
+
+def update_readme(path: Path, table: list[str]) -> None:
+    """Replace what lies between README_BEGIN and README_END in `path` with `table`."""
+    text = path.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        raise SystemExit(f"{path} has no {README_BEGIN} ... {README_END} section")
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    path.write_text(head + README_BEGIN + "\n" + "\n".join(table) + "\n" + README_END + tail)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.report",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--preset", default="gpu")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR)
     parser.add_argument("--out", type=Path, default=REPORT_DIR)
+    parser.add_argument("--readme", type=Path, help="a file whose results section to rewrite")
     args = parser.parse_args(argv)
     records = load_records(args.results, args.preset)
     text = render(records, args.preset, args.out, args.results)
     (args.out / "report.md").write_text(text)
+    if args.readme:
+        update_readme(args.readme, readme_table(records, args.preset))
     count = sum(len(m) for m in records.values())
     print(f"{args.out / 'report.md'}: {count} records of preset {args.preset} "
           f"({', '.join(sorted(records)) or 'none'})")

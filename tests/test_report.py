@@ -4,6 +4,7 @@ named, large differences flagged, curves drawn."""
 import json
 
 import numpy as np
+import pytest
 
 from experiments import paper, report
 
@@ -56,3 +57,23 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     assert "| train/A | 0.500 (0.408) | 0.500 (0.408) |" in text
     assert (tmp_path / "out" / "blockfit_curves.png").stat().st_size > 1000
     assert paper.PER_SPLIT["blockpush"]["test-large"]["exp-multi"] == (0.788, 0.132)
+
+
+def test_report_rewrites_only_the_readme_results_section(tmp_path):
+    results = tmp_path / "results" / "blockfit" / "gpu"
+    results.mkdir(parents=True)
+    (results / "ee-space.json").write_text(json.dumps(record("blockfit", "ee-space", {
+        "train": (0.88, 0.10), "test-small": (0.94, 0.07), "test-large": (0.913, 0.06)})))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\n{report.README_BEGIN}\nold table\n{report.README_END}\n\nrest\n")
+    args = ["--results", str(tmp_path / "results"), "--out", str(tmp_path / "out")]
+    assert report.main(args + ["--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert text.startswith("# title\n\n") and text.endswith(f"{report.README_END}\n\nrest\n")
+    assert "old table" not in text
+    assert ("| Block Fit | EE-Space | 0.880 (0.100) / 0.870 (0.213) | 0.940 (0.070) / "
+            in text), text
+    assert "0.913 (0.060) / 0.371 (0.246) **!** | cpu, 3 x 300 |" in text
+    readme.write_text("# no section\n")
+    with pytest.raises(SystemExit, match="no <!-- results"):
+        report.main(args + ["--readme", str(readme)])

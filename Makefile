@@ -35,7 +35,7 @@ bench: install
 	$(PY) -m experiments.bench
 
 scripted: install
-	$(PY) -m experiments.scripted --task $(TASK) --starts 64
+	$(PY) -m experiments.scripted --task $(TASK) --starts $(or $(STARTS),64) $(if $(SPLIT),--split $(SPLIT))
 
 figures: install
 	$(PY) -m experiments.figures

@@ -10,13 +10,11 @@ can twist) unless all of the original experiments' conditions hold
 (shared/reference/original_setup.md): the key pushes on the screw along its axis harder
 than `lock_force`, its tip is within `lock_depth` of the socket floor and within
 `lock_offset` of the screw's axis sideways. Then the friction drops to `free_friction` and
-the key's contact with the socket walls turns the screw against the hinge's damping. MuJoCo's
-dry friction is a soft constraint whose give scales with the dof's inverse inertia, so the
-screw's hinge carries a rotor inertia (armature) of 1 kg m^2: with 0.001 the held screw
-crept 15 deg in a second under the wrist's torque. A switched damping instead (1e5 N m s)
-enters the constraint solve as an explicit force and blew the arm apart at the key's
-impact. The lock is decided at every
-control step from that step's state (`control_model`).
+the key's contact with the socket walls turns the screw against the hinge's damping. The
+lock is decided at every control step from that step's state (`control_model`). MuJoCo's
+dry friction is a soft constraint whose give grows with the dof's inverse inertia, so the
+hinge carries a rotor inertia (armature) of 1 kg m^2, which holds the screw
+(experiments/results/NOTES.md has the alternatives measured).
 
 Configurations are the size multiplier of key and socket (their section and the socket's
 depth; the key's length is fixed): train 0.9, 1.0, 1.3; test-small 0.8, 1.1, 1.2, 1.4 and

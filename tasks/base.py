@@ -86,10 +86,11 @@ class Task(Env, abc.ABC):
 class ControlledTask(Task):
     """A task whose robot follows composed controllers through impedance control.
 
-    The task supplies `controller_bank(data, config_id, ee)`, `end_effector(data)`,
+    The task supplies `config_ids` (its split's configurations, which `reset` draws
+    from), `controller_bank(data, config_id, ee)`, `end_effector(data)`,
     `robot_torques(data, delta6)`, `apply_torques(data, tau)`, `model_for(config_id)`,
     `finish(state, data, slots)` (reward, metrics, done, observation after a policy step)
-    and a config with `control_steps` (T), `substeps` and `cap_stage`.
+    and a config with `control_steps` (T), `substeps`, `cap_stage` and `episode_length`.
     """
 
     @abc.abstractmethod
@@ -115,6 +116,25 @@ class ControlledTask(Task):
     @abc.abstractmethod
     def finish(self, state: State, data, slots) -> State:
         """The state after a policy step that ended in `data`: reward, metrics, done, obs."""
+
+    @functools.cached_property
+    def observation_size(self) -> int:
+        return int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def episode_length(self) -> int:
+        return self.config.episode_length
+
+    def reset(self, rng: jax.Array) -> State:
+        """A random configuration of the config's split (`config_ids`) and a random start
+        in it (`reset_to`)."""
+        config_key, rng = jax.random.split(rng)
+        ids = jnp.asarray(self.config_ids)
+        return self.reset_to(rng, ids[jax.random.randint(config_key, (), 0, len(ids))])
 
     @property
     def physics_steps_per_step(self) -> int:

@@ -178,40 +178,20 @@ class BlockEnv(ControlledTask):
             config.stiffness, config.rotation_stiffness, config.robot_mass, inertia)
         self._walls = self._wall_geometry()
         self._jacobian = impedance.planar_jacobian()
-        self._obs_size = int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
 
     # ---- Brax Env interface -------------------------------------------------------------
-    @property
-    def observation_size(self) -> int:
-        return self._obs_size
-
     @property
     def action_size(self) -> int:
         return 3
 
     @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
     def config_names(self) -> tuple[str, ...]:
         return self.layouts.names
-
-    @property
-    def episode_length(self) -> int:
-        return self.config.episode_length
 
     def split_ids(self, split: str) -> np.ndarray:
         """Configuration ids (indices into `layouts`) of "train", "test-small" or "test-large"."""
         check_split(split)
         return np.array([i for i, s in enumerate(self.layouts.splits) if s == split])
-
-
-    def reset(self, rng: jax.Array) -> State:
-        """A random configuration of the config's split and a random start in its region."""
-        config_key, rng = jax.random.split(rng)
-        ids = jnp.asarray(self.config_ids)
-        return self.reset_to(rng, ids[jax.random.randint(config_key, (), 0, len(ids))])
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
         """Reset into configuration `config_id` (an index into `layouts`, any split)."""

@@ -218,38 +218,19 @@ class HexScrew(panda.PandaTask):
             [[SCREW_XY[0], SCREW_XY[1], bottom]] * len(self.scales), jnp.float32)
         self._socket_top = self._socket_floor.at[:, 2].add(jnp.asarray(depth, jnp.float32))
         self.config_ids = self.split_ids(config.split)
-        self._obs_size = int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[-1])
 
     # ---- Brax Env interface -------------------------------------------------------------
-    @property
-    def observation_size(self) -> int:
-        return self._obs_size
-
     @property
     def action_size(self) -> int:
         return 6
 
     @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
     def config_names(self) -> tuple[str, ...]:
         return tuple(f"x{s:g}" for s in self.scales)
-
-    @property
-    def episode_length(self) -> int:
-        return self.config.episode_length
 
     def split_ids(self, split: str) -> np.ndarray:
         check_split(split)
         return np.array([i for i, s in enumerate(self.splits) if s == split])
-
-    def reset(self, rng: jax.Array) -> State:
-        """A random size of the config's split and a random start above the screw."""
-        config_key, rng = jax.random.split(rng)
-        ids = jnp.asarray(self.config_ids)
-        return self.reset_to(rng, ids[jax.random.randint(config_key, (), 0, len(ids))])
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
         """The arm at panda.HOME with joints 1-6 moved by up to `start_joint_noise` and

@@ -40,7 +40,7 @@ from objctrl import controllers as ctrl
 from objctrl import geometry
 from objctrl.compose import CAP_STAGES, init_integrals
 from tasks import TaskSpec, panda, physics
-from tasks.base import check_split
+from tasks.base import SPLITS, check_split
 
 SCENE = Template((Path(__file__).parent / "assets" / "hexscrew.xml").read_text())
 SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2, 1.4),
@@ -128,19 +128,19 @@ class HexScrewConfig:
                              "the key's corners turn freely inside it")
 
 
-def hexagon_boxes(across_flats: float, half_height: float, z: float, radius_out: float = 0.0,
-                  yaw0: float = 0.0) -> list[tuple]:
+def hexagon_boxes(across_flats: float, half_height: float, z: float,
+                  radius_out: float = 0.0) -> list[tuple]:
     """(half sizes, centre, yaw) of boxes building a regular hexagonal prism of the given
     size, its flats' normals at 30 + 60 k deg: the union of the three rectangles joining
     opposite sides. With `radius_out` > 0, instead the six walls of that thickness round a
     hexagonal hole of that size."""
     apothem, side = across_flats / 2, across_flats / np.sqrt(3)
     if radius_out == 0.0:
-        return [((side / 2, apothem, half_height), (0.0, 0.0, z), yaw0 + np.radians(60 * k))
+        return [((side / 2, apothem, half_height), (0.0, 0.0, z), np.radians(60 * k))
                 for k in range(3)]
     boxes = []
     for k in range(6):
-        yaw = yaw0 + np.radians(30 + 60 * k)
+        yaw = np.radians(30 + 60 * k)
         r = apothem + radius_out / 2
         boxes.append(((radius_out / 2, side / 2 + radius_out / np.sqrt(3), half_height),
                       (r * np.cos(yaw), r * np.sin(yaw), z), yaw))
@@ -197,10 +197,8 @@ class HexScrew(panda.PandaTask):
     def __init__(self, config: HexScrewConfig, impl: str = "jax", max_envs: int = 1):
         self.config = config
         self.impl = impl
-        self.scales = tuple(s for split in ("train", "test-small", "test-large")
-                            for s in SPLIT_SCALES[split])
-        self.splits = tuple(split for split in ("train", "test-small", "test-large")
-                            for _ in SPLIT_SCALES[split])
+        self.scales = tuple(s for split in SPLITS for s in SPLIT_SCALES[split])
+        self.splits = tuple(split for split in SPLITS for _ in SPLIT_SCALES[split])
         models = [mj_model(config, s) for s in self.scales]
         self._mj_model = models[self.scales.index(1.0)]
         self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
@@ -212,11 +210,9 @@ class HexScrew(panda.PandaTask):
         self._screw_dof = int(m.jnt_dofadr[screw_joint])
         self._screw_qpos = int(m.jnt_qposadr[screw_joint])
         self._hand = m.body("hand").id
-        depth = config.socket_depth * np.asarray(self.scales)
-        bottom = BASE_TOP + FLOOR
-        self._socket_floor = jnp.asarray(
-            [[SCREW_XY[0], SCREW_XY[1], bottom]] * len(self.scales), jnp.float32)
-        self._socket_top = self._socket_floor.at[:, 2].add(jnp.asarray(depth, jnp.float32))
+        self._socket_floor = jnp.array([*SCREW_XY, BASE_TOP + FLOOR], jnp.float32)  # every size
+        depth = jnp.asarray(config.socket_depth * np.asarray(self.scales), jnp.float32)
+        self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
         self.config_ids = self.split_ids(config.split)
 
     # ---- Brax Env interface -------------------------------------------------------------
@@ -264,21 +260,23 @@ class HexScrew(panda.PandaTask):
         target_quat = geometry.quat_mul(geometry.axis_angle_to_quat(turn),
                                         data.xquat[self._hand])  # the tip's frame is the hand's
 
-        def delta(data, slots):
-            inverse = data.xquat[self._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
-            return jnp.concatenate([target_position - data.site_xpos[self._tip_site],
-                                    geometry.quat_to_axis_angle(
-                                        geometry.quat_mul(target_quat, inverse))]), slots
+        return self.advance(state, lambda data, slots: (
+            self.pose_delta(data, target_position, target_quat), slots))
 
-        return self.advance(state, delta)
+    def pose_delta(self, data: mjx.Data, position: jax.Array, quat: jax.Array) -> jax.Array:
+        """The 6D delta (translation, world axis-angle) from the tip's pose in `data` to the
+        pose (`position`, `quat`), the tip frame's orientation being the hand's."""
+        inverse = data.xquat[self._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
+        return jnp.concatenate([position - data.site_xpos[self._tip_site],
+                                geometry.quat_to_axis_angle(geometry.quat_mul(quat, inverse))])
 
     # ---- controllers ---------------------------------------------------------------------
     def controller_bank(self, data: mjx.Data, config_id: jax.Array,
                         ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
         """The appendix A.1 controllers in `CONTROLLERS` order (z up: the paper's y)."""
         c = self.config
-        up = jnp.array([0.0, 0.0, 1.0])
-        e_x, e_z = jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 0.0, 1.0])
+        up = e_z = jnp.array([0.0, 0.0, 1.0])
+        e_x = jnp.array([1.0, 0.0, 0.0])
         x_g = self._socket_top[config_id] + c.approach_height * up
         d_r, turn = np.radians(c.rotation_cap_deg), np.radians(c.turn_deg)
         return ctrl.concatenate([
@@ -312,16 +310,15 @@ class HexScrew(panda.PandaTask):
         i = self.controller_index
         top = self._socket_top[config_id]
         offset = geometry.safe_norm(ee.position[:2] - top[:2])
-        tilt = jnp.arccos(jnp.clip(-ee.rotation[2, 2], -1.0, 1.0))
         approach = jnp.array([i("pos-error"), i("keep-vertical"), i("null")])
         insert = jnp.array([i("force-down"), i("pos-error"), i("keep-vertical")])
         turn = jnp.array([i("force-down"), i("keep-vertical"), i("rotate-cw")])
         hold = jnp.array([i("force-down"), i("keep-vertical"), i("null")])
-        inserted = self.lock_conditions(data, config_id, ee).all()
+        inserted = self.lock_conditions(data, ee).all()
         on_rim = (-ee.force[2] > 5.0) & (ee.position[2] > top[2] - 0.002)
-        ready = (offset < 3e-4) & (tilt < np.radians(2.0)) & ~on_rim
+        ready = (offset < 3e-4) & (state.metrics["tilt"] < np.radians(2.0)) & ~on_rim
         descending = (ee.position[2] < top[2] + 0.01) & (offset < 0.0015) & ~on_rim
-        near = self.screw_angle_error(data) < np.radians(1.0)
+        near = state.metrics["screw_angle_error"] < np.radians(1.0)
         return jnp.where(inserted, jnp.where(near, hold, turn),
                          jnp.where(ready | descending, insert, approach))
 
@@ -331,13 +328,14 @@ class HexScrew(panda.PandaTask):
         return self._mjx_model.replace(**{k: v[config_id]
                                           for k, v in self._config_fields.items()})
 
-    def lock_conditions(self, data: mjx.Data, config_id: jax.Array,
-                        ee: ctrl.EndEffectorState | None = None) -> jax.Array:
+    def lock_conditions(self, data: mjx.Data, ee: ctrl.EndEffectorState | None = None
+                        ) -> jax.Array:
         """(axial push > lock_force, tip within lock_depth of the floor, tip within
-        lock_offset of the axis): all three free the screw."""
+        lock_offset of the axis): all three free the screw. The floor is at one height for
+        every size (the socket's depth grows upward)."""
         c = self.config
         ee = self.end_effector(data) if ee is None else ee
-        floor = self._socket_floor[config_id]
+        floor = self._socket_floor
         tip = ee.position
         return jnp.stack([-ee.force[2] > c.lock_force,
                           tip[2] - floor[2] < c.lock_depth,
@@ -347,7 +345,7 @@ class HexScrew(panda.PandaTask):
                       ) -> mjx.Model:
         """`model` with the screw held or free, as the lock's conditions in `data` say."""
         c = self.config
-        free = self.lock_conditions(data, config_id).all()
+        free = self.lock_conditions(data).all()
         friction = jnp.where(free, c.free_friction, c.locked_friction)
         return model.replace(dof_frictionloss=model.dof_frictionloss.at[self._screw_dof].set(
             friction))
@@ -371,7 +369,7 @@ class HexScrew(panda.PandaTask):
         tip = data.site_xpos[self._tip_site]
         tilt = jnp.arccos(jnp.clip(-data.site_xmat[self._tip_site].reshape(3, 3)[2, 2], -1.0, 1.0))
         angle_error = self.screw_angle_error(data)
-        return {"approach_distance": jnp.linalg.norm(tip - self._socket_floor[config_id]),
+        return {"approach_distance": jnp.linalg.norm(tip - self._socket_floor),
                 "screw_angle_error": angle_error, "tilt": tilt,
                 "screw_angle": self.screw_angle(data),
                 "success": (angle_error < np.radians(c.success_angle_deg)).astype(jnp.float32),

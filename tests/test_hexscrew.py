@@ -76,12 +76,6 @@ def _vertical_quat(yaw):
                              jnp.array([0.0, 1.0, 0.0, 0.0]))
 
 
-def _pose_error(env, data, position, quat):
-    inverse = data.xquat[env._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
-    return jnp.concatenate([position - data.site_xpos[env._tip_site],
-                            geometry.quat_to_axis_angle(geometry.quat_mul(quat, inverse))])
-
-
 REACH_POLICY_STEPS = 20  # 200 control steps, 2 s
 
 
@@ -105,12 +99,12 @@ def test_impedance_brings_the_tip_to_target_poses(env, reset):
     def reach(state, position, quat):
         def policy_step(state, _):
             state = env.advance(state, lambda data, slots: (
-                _pose_error(env, data, position, quat), slots))
+                env.pose_delta(data, position, quat), slots))
             return state, None
         return jax.lax.scan(policy_step, state, None, length=REACH_POLICY_STEPS)[0]
 
     final = reach(state, position, quat)
-    error = jax.vmap(lambda d, p, q: _pose_error(env, d, p, q))(final.pipeline_state, position, quat)
+    error = jax.vmap(env.pose_delta)(final.pipeline_state, position, quat)
     assert float(jnp.max(jnp.linalg.norm(error[:, :3], axis=1))) < 0.005
     assert float(jnp.max(np.degrees(jnp.linalg.norm(error[:, 3:], axis=1)))) < 3.0
     assert float(final.metrics["overflow"].sum()) == 0.0
@@ -124,7 +118,7 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
     config = 1
     offsets = jnp.tile(jnp.array([0.0, 0.0, 0.003, 0.0]), 2)  # m along x from the axis
     press = jnp.tile(jnp.array([30.0, 8.0, 30.0, -4.0]), 2)  # N into the floor; < 0: mm above
-    floor, top = env._socket_floor[config], env._socket_top[config]
+    floor, top = env._socket_floor, env._socket_top[config]
     k = env.config.stiffness
 
     def delta(data, offset, press):
@@ -138,14 +132,14 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
         on_rim = -env.end_effector(data).force[2] > 5.0
         turning = jnp.where(offset > 0, on_rim, tip[2] < floor[2] + jnp.maximum(depth, 0.0) + 0.0015)
         quat = _vertical_quat(jnp.where(turning, np.radians(-30.0), 0.0))
-        return _pose_error(env, data, jnp.concatenate([goal, z[None]]), quat)
+        return env.pose_delta(data, jnp.concatenate([goal, z[None]]), quat)
 
     @jax.jit
     @jax.vmap
     def run(state, offset, press):
         def policy_step(state, _):
             state = env.advance(state, lambda data, slots: (delta(data, offset, press), slots))
-            return state, env.lock_conditions(state.pipeline_state, config)
+            return state, env.lock_conditions(state.pipeline_state)
         return jax.lax.scan(policy_step, state, None, length=40)
 
     start = reset(jax.random.split(jax.random.PRNGKey(2), BATCH), jnp.full(BATCH, config))

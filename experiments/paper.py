@@ -1,6 +1,6 @@
 """The paper's reported success rates (Sharma, Liang et al., CoRL 2020), transcribed from
 its LaTeX source: Table 1 (block tasks), Table 2 (Franka tasks) and the appendix tables of
-per-configuration test success (Block Fit, Block Push). Values are (mean, sd) over 8 seeds;
+per-configuration test success (Block Fit, Block Push, Door-Opening). Values are (mean, sd) over 8 seeds;
 a method the table leaves out is absent. `make report` sets ours beside these."""
 
 from __future__ import annotations
@@ -80,4 +80,8 @@ PER_TEST_CONFIG = {
         "F": [(0.96, 0.03), (0.73, 0.41), (0.38, 0.42), (0.0, 0.0), (0.88, 0.11), (0.95, 0.06), (0.96, 0.03)],
         "G": [(0.89, 0.10), (0.67, 0.49), (0.35, 0.39), (0.0, 0.0), (0.97, 0.03), (0.92, 0.06), (0.89, 0.07)],
         "H": [(0.61, 0.26), (0.27, 0.41), (0.34, 0.38), (0.0, 0.0), (0.79, 0.11), (0.78, 0.10), (0.88, 0.07)]}),
+    "door": _configs({  # Table 8; A and B make Table 2's test-small, C its test-large
+        "A": [(0.13, 0.13), (0.87, 0.06), (0.93, 0.08), (0.97, 0.01), (0.99, 0.01), (0.99, 0.01), (0.99, 0.01)],
+        "B": [(0.00, 0.00), (0.96, 0.02), (0.99, 0.01), (0.99, 0.01), (0.99, 0.01), (0.99, 0.01), (0.99, 0.02)],
+        "C": [(0.00, 0.00), (0.93, 0.03), (0.99, 0.01), (0.99, 0.01), (1.00, 0.00), (0.99, 0.01), (0.99, 0.01)]}),
 }

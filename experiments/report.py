@@ -173,9 +173,9 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
         lines += [f"## {paper.TASK_NAMES.get(task, task)}: success per configuration (ours)", "",
                   *config_table(task, methods), ""]
         if task in paper.PER_TEST_CONFIG:
-            lines += ["The paper's appendix table of test configurations (its layouts are "
-                      "unpublished; ours follow its description, so letters do not name the "
-                      "same layouts):", "", *paper_config_table(task), ""]
+            lines += ["The paper's appendix table of test configurations (its configurations "
+                      "are unpublished; ours follow its description, so letters do not name "
+                      "the same ones):", "", *paper_config_table(task), ""]
         plot_curves(task, methods, out_dir / f"{task}_curves.png")
         lines += [f"![{task} training curves]({task}_curves.png)", ""]
     lines += ["## Runs", "", *runs_table(records), ""]

@@ -51,6 +51,10 @@ SCREW_XY = (0.55, 0.0)  # the screw's axis in the world (the arm's base is the o
 BASE_TOP = 0.34  # height of the base's top face (m)
 FLOOR = 0.003  # thickness of the socket's floor (m)
 KEY_TOP = 0.09  # where the key leaves the hand, along the hand's z (m)
+# The gripper's fingers closed on the key, for pictures (no contact, no joints); they come
+# first in the hand, as the key's contacts depend on the geoms' numbering.
+HOLDING_FINGERS = ('<geom type="box" size="0.01 0.01 0.025" pos="0 0.02 0.085"/>\n'
+                   '<geom type="box" size="0.01 0.01 0.025" pos="0 -0.02 0.085"/>')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,7 +165,8 @@ def scene_xml(config: HexScrewConfig, scale: float) -> tuple[str, dict[str, byte
     key_half = c.key_length / 2
     key = _geoms("key", hexagon_boxes(c.key_width * scale, key_half, KEY_TOP + key_half),
                  'contype="2" conaffinity="0" rgba="0.2 0.2 0.25 1"')
-    tool = f'{key}\n<site name="tip" pos="0 0 {KEY_TOP + c.key_length:.9g}" size="0.002"/>'
+    tool = (f'{HOLDING_FINGERS}\n{key}\n'
+            f'<site name="tip" pos="0 0 {KEY_TOP + c.key_length:.9g}" size="0.002"/>')
     depth = c.socket_depth * scale
     socket_width = c.key_width * scale * (1 + c.socket_clearance)
     walls = _geoms("wall", hexagon_boxes(socket_width, depth / 2, FLOOR + depth / 2,
@@ -209,7 +214,6 @@ class HexScrew(panda.PandaTask):
         screw_joint = m.joint("screw").id
         self._screw_dof = int(m.jnt_dofadr[screw_joint])
         self._screw_qpos = int(m.jnt_qposadr[screw_joint])
-        self._hand = m.body("hand").id
         self._socket_floor = jnp.array([*SCREW_XY, BASE_TOP + FLOOR], jnp.float32)  # every size
         depth = jnp.asarray(config.socket_depth * np.asarray(self.scales), jnp.float32)
         self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
@@ -253,22 +257,9 @@ class HexScrew(panda.PandaTask):
 
     def step(self, state: State, action: jax.Array) -> State:
         """EE-Space step: aim at the tip's pose + action * (D_x, D_R) for T control steps."""
-        action = jnp.clip(action, -1.0, 1.0)
-        data = state.pipeline_state
-        target_position = data.site_xpos[self._tip_site] + self.config.position_cap * action[:3]
-        turn = np.radians(self.config.rotation_cap_deg) * action[3:]
-        target_quat = geometry.quat_mul(geometry.axis_angle_to_quat(turn),
-                                        data.xquat[self._hand])  # the tip's frame is the hand's
-
+        position, quat = self.ee_space_target(state.pipeline_state, jnp.clip(action, -1.0, 1.0))
         return self.advance(state, lambda data, slots: (
-            self.pose_delta(data, target_position, target_quat), slots))
-
-    def pose_delta(self, data: mjx.Data, position: jax.Array, quat: jax.Array) -> jax.Array:
-        """The 6D delta (translation, world axis-angle) from the tip's pose in `data` to the
-        pose (`position`, `quat`), the tip frame's orientation being the hand's."""
-        inverse = data.xquat[self._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
-        return jnp.concatenate([position - data.site_xpos[self._tip_site],
-                                geometry.quat_to_axis_angle(geometry.quat_mul(quat, inverse))])
+            self.pose_delta(data, position, quat), slots))
 
     # ---- controllers ---------------------------------------------------------------------
     def controller_bank(self, data: mjx.Data, config_id: jax.Array,

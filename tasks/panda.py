@@ -16,11 +16,12 @@ from string import Template
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from mujoco import mjx
 
 from objctrl import controllers as ctrl
-from objctrl import impedance
+from objctrl import geometry, impedance
 from tasks.base import ControlledTask
 
 ROBOT = Template((Path(__file__).parent / "assets" / "panda.xml").read_text())
@@ -28,6 +29,8 @@ NUM_JOINTS = 7
 # The arm's reset posture: the tool points straight down, the flange 0.55 m in front of
 # the base at 0.62 m height.
 HOME = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, np.pi / 2, np.pi / 4])
+# The tool pointing forward (+x), the hand's x axis along +y and its y axis up.
+FORWARD = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, np.pi, -np.pi / 4])
 TORQUE_LIMITS = np.array([87.0] * 4 + [12.0] * 3)
 
 
@@ -35,6 +38,41 @@ def robot_xml(tool: str = "") -> str:
     """The arm's MJCF (an `<include>`-able `<mujoco>`), with `tool` (MJCF geoms and sites)
     fixed in the hand's frame, whose z axis points out of the flange."""
     return ROBOT.substitute(tool=tool)
+
+
+def solve_ik(model: mujoco.MjModel, position: np.ndarray, rotation: np.ndarray,
+             start: np.ndarray = HOME, iterations: int = 300, tolerance: float = 1e-5,
+             max_step: float = 0.1) -> np.ndarray:
+    """Arm joint angles placing the `tip` site at `position` with frame `rotation` (3 x 3),
+    by damped least squares from `start` (steps of at most `max_step` rad a joint) within
+    the joint limits (MuJoCo, on the CPU); a ValueError if the pose is out of reach."""
+    data = mujoco.MjData(model)
+    site = model.site("tip").id
+    joints = [model.joint(f"joint{i + 1}") for i in range(NUM_JOINTS)]
+    qpos = np.array([int(j.qposadr[0]) for j in joints])
+    dofs = np.array([int(j.dofadr[0]) for j in joints])
+    limits = np.array([j.range for j in joints])
+    q = np.array(start, float)
+    jacobian = np.zeros((6, model.nv))
+    target_quat, quat, turn = np.zeros(4), np.zeros(4), np.zeros(3)
+    mujoco.mju_mat2Quat(target_quat, np.asarray(rotation, float).ravel())
+    for _ in range(iterations):
+        data.qpos[qpos] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mju_mat2Quat(quat, data.site_xmat[site])
+        mujoco.mju_subQuat(turn, target_quat, quat)  # in the site's frame
+        error = np.concatenate([position - data.site_xpos[site],
+                                data.site_xmat[site].reshape(3, 3) @ turn])
+        if np.linalg.norm(error) < tolerance:
+            return q
+        mujoco.mj_jacSite(model, data, jacobian[:3], jacobian[3:], site)
+        j = jacobian[:, dofs]
+        step = j.T @ np.linalg.solve(j @ j.T + 1e-4 * np.eye(6), error)
+        step *= min(1.0, max_step / np.abs(step).max())
+        q = np.clip(q + step, limits[:, 0], limits[:, 1])
+    raise ValueError(f"no joint angles reach the tip pose at {position} (error "
+                     f"{np.linalg.norm(error):.2e} after {iterations} steps)")
 
 
 def hinge_jacobian(anchors: jax.Array, axes: jax.Array, point: jax.Array) -> jax.Array:
@@ -62,13 +100,17 @@ class PandaTask(ControlledTask):
     tool), the force f_c it exerts on the world, and impedance torques toward a 6D delta.
 
     The subclass sets `self._mj_model`, `self.config` (with `stiffness`,
-    `rotation_stiffness`, `damping`, `rotation_damping`, `posture_stiffness` and
-    `posture_damping`) and calls `_init_robot()`.
+    `rotation_stiffness`, `damping`, `rotation_damping`, `posture_stiffness`,
+    `posture_damping`, `position_cap` and `rotation_cap_deg`) and calls `_init_robot()`;
+    it may set `home`, the posture the nullspace spring pulls toward.
     """
+
+    home: np.ndarray = HOME
 
     def _init_robot(self) -> None:
         m = self._mj_model
         self._tip_site = m.site("tip").id
+        self._hand = m.body("hand").id
         self._joint_ids = np.array([m.joint(f"joint{i + 1}").id for i in range(NUM_JOINTS)])
         self._arm_dofs = np.asarray(m.jnt_dofadr[self._joint_ids])
         self._arm_qpos = np.asarray(m.jnt_qposadr[self._joint_ids])
@@ -100,7 +142,7 @@ class PandaTask(ControlledTask):
         c = self.config
         jacobian = self.tip_jacobian(data)
         qvel, bias = data.qvel[self._arm_dofs], data.qfrc_bias[self._arm_dofs]
-        posture = (c.posture_stiffness * (jnp.asarray(HOME, jnp.float32) - self.arm_qpos(data))
+        posture = (c.posture_stiffness * (jnp.asarray(self.home, jnp.float32) - self.arm_qpos(data))
                    - c.posture_damping * qvel)
         tau = (impedance.joint_torques(jacobian, qvel, delta6, self._gains, bias)
                + impedance.nullspace_projector(jacobian) @ posture)
@@ -108,3 +150,19 @@ class PandaTask(ControlledTask):
 
     def apply_torques(self, data: mjx.Data, tau: jax.Array) -> mjx.Data:
         return data.replace(ctrl=data.ctrl.at[self._actuators].set(tau))
+
+    def ee_space_target(self, data: mjx.Data, action: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """EE-Space's target pose (position, quaternion) for `action` in [-1, 1]^6: the
+        tip's pose moved by action[:3] D_x and turned by the world axis-angle action[3:] D_R."""
+        c = self.config
+        position = data.site_xpos[self._tip_site] + c.position_cap * action[:3]
+        turn = np.radians(c.rotation_cap_deg) * action[3:]
+        return position, geometry.quat_mul(geometry.axis_angle_to_quat(turn),
+                                           data.xquat[self._hand])
+
+    def pose_delta(self, data: mjx.Data, position: jax.Array, quat: jax.Array) -> jax.Array:
+        """The 6D delta (translation, world axis-angle) from the tip's pose in `data` to the
+        pose (`position`, `quat`); the tip frame's orientation is the hand's."""
+        inverse = data.xquat[self._hand] * jnp.array([1.0, -1.0, -1.0, -1.0])
+        return jnp.concatenate([position - data.site_xpos[self._tip_site],
+                                geometry.quat_to_axis_angle(geometry.quat_mul(quat, inverse))])

@@ -6,7 +6,8 @@
      its principal moments meet the triangle inequality, so none is changed.
      Geoms of the links are capsules for pictures only (contype 0): the tasks need no
      arm-to-world contact, and a contact-free arm keeps MJX fast. Torque actuators clip at
-     the Panda's limits. `$tool` is the task's tool, fixed in the hand's frame. -->
+     the Panda's limits. `$tool` is the task's tool in the hand's frame (a key held by
+     fixed fingers, or the gripper's jointed fingers). -->
 <mujoco>
   <default>
     <default class="panda">
@@ -57,8 +58,6 @@
                       <body name="hand" quat="0.923879533 0 0 -0.382683432">
                         <inertial pos="-0.01 0 0.03" mass="0.73" diaginertia="0.001 0.0025 0.0017"/>
                         <geom type="box" size="0.02 0.1 0.03" pos="0 0 0.03"/>
-                        <geom type="box" size="0.01 0.01 0.025" pos="0 0.02 0.085"/>
-                        <geom type="box" size="0.01 0.01 0.025" pos="0 -0.02 0.085"/>
                         $tool
                       </body>
                     </body>

@@ -1,0 +1,450 @@
+"""Franka Door-Opening in MJX (paper section 4, appendices A.1 and B.4).
+
+The Panda with a two-finger gripper faces a door (tasks/assets/door.xml): a panel on a
+hinge at a pole, opening toward the robot, with a lever handle on an axle near its free
+edge. The robot must grasp the lever, turn it down to its stop (90 deg,
+`handle_target_deg`) and pull the panel open 35 deg (`panel_target_deg`, success within
+`success_angle_deg`). A latch bolt in the panel's free edge, driven by the handle's
+spindle (an equality constraint of bolt travel to handle angle), keeps the panel shut in
+its strike until the handle is turned past `latch_release_deg`; the handle's spring turns
+it back when released. The fingers' tips carry inward lips that close behind the lever,
+so a pull holds the handle by contact, not by friction alone.
+
+The controllers are appendix A.1's (reach the grasp point, curl about the axle in the
+panel's plane, a 50 N pull, three axis alignments with the handle's frame) plus null and
+the gripper's close and open. A gripper row moves nothing: the highest-priority gripper
+row of a selection sets the gripper's command, which holds until another changes it.
+
+Configurations place the handle on the panel (its axle's distance from the free edge and
+its height): 4 train, and the paper's test A, B (test-small, within the train ranges) and
+C (test-large, above them). Each reset starts the arm at joint angles (solved once per
+configuration) that put the tip `start_distance` in front of the grasp point, aligned with
+the handle, then moves every joint by up to `start_joint_noise`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from string import Template
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import State
+from mujoco import mjx
+
+from objctrl import controllers as ctrl
+from objctrl.compose import CAP_STAGES, init_integrals
+from tasks import TaskSpec, panda, physics
+from tasks.base import SPLITS, check_split
+
+SCENE = Template((Path(__file__).parent / "assets" / "door.xml").read_text())
+# (axle's distance from the panel's free edge, axle height), m; test A, B, C as Table 8.
+HANDLE_POSITIONS = {"train": ((0.05, 0.62), (0.09, 0.62), (0.05, 0.74), (0.09, 0.74)),
+                    "test-small": ((0.07, 0.68), (0.05, 0.68)),
+                    "test-large": ((0.07, 0.80),)}
+CONFIG_NAMES = ("train-1", "train-2", "train-3", "train-4", "A", "B", "C")
+CONTROLLERS = ("null", "pos-grasp", "curl", "pull", "align-x", "align-y", "align-z",
+               "close", "open")
+DOOR_X = 0.70  # the closed panel's front face, m in front of the arm's base
+FREE_EDGE_Y = -0.15  # the panel's free edge (its hinge is a panel width toward +y)
+PANEL = (0.035, 0.435, 0.91)  # thickness, width, height (m)
+PANEL_BOTTOM = 0.15
+STRIKE_Z = (0.55, 0.87)  # the strike's extent in height: beside every configuration's bolt
+LEVER = (0.12, 0.02, 0.03)  # along r_x, r_y, r_z (m)
+LEVER_DEPTH = 0.06  # the lever's centre in front of the panel's face
+FINGER_TRAVEL = 0.04  # each finger's opening (m)
+TIP_Z = 0.10  # the tip site (the pads' grasp centre) along the hand's z
+GRIPPER = Template("""
+<body name="finger_left">
+  <inertial pos="0 0.01 0.09" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>
+  <joint name="finger_left" type="slide" axis="0 1 0" range="0 $travel" damping="100" armature="0.5"/>
+  <geom name="pad_left" type="box" size="0.01 0.005 0.03" pos="0 0.005 0.09" contype="2" friction="1 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
+  <geom name="lip_left" type="box" size="0.01 0.009 0.005" pos="0 0.001 0.125" contype="2"/>
+</body>
+<body name="finger_right">
+  <inertial pos="0 -0.01 0.09" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>
+  <joint name="finger_right" type="slide" axis="0 -1 0" range="0 $travel" damping="100" armature="0.5"/>
+  <geom name="pad_right" type="box" size="0.01 0.005 0.03" pos="0 -0.005 0.09" contype="2" friction="1 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
+  <geom name="lip_right" type="box" size="0.01 0.009 0.005" pos="0 -0.001 0.125" contype="2"/>
+</body>
+<site name="tip" pos="0 0 $tip" size="0.004"/>""")
+
+
+@dataclasses.dataclass(frozen=True)
+class DoorConfig:
+    """Door-Opening's physics, controllers and rewards.
+
+    Controller gains and caps are the paper's Table 3 (as Hex-Screw's), K_S and T its
+    Table 4, the pull force appendix A.1's; the 70-step episode, the handle's and panel's
+    targets and the reward weights are the original experiments' and appendix B.4's
+    (shared/reference/original_setup.md). The door's masses, springs and latch are ours.
+    """
+
+    split: str = "train"
+    timestep: float = 0.005
+    substeps: int = 2
+    control_steps: int = 10  # T (Table 4)
+    episode_length: int = 70
+    solver_iterations: int = 4
+    solver_ls_iterations: int = 8
+    stiffness: float = 1000.0  # K_S, N/m
+    damping: float = 250.0  # N s/m
+    rotation_stiffness: float = 50.0  # N m/rad
+    rotation_damping: float = 5.0  # N m s/rad
+    posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
+    posture_damping: float = 2.0
+    position_cap: float = 0.03  # D_x (m)
+    force_cap: float = 1e-4  # D_f (m)
+    rotation_cap_deg: float = 10.0  # D_R
+    position_gain: float = 1.0  # K_x
+    force_gain: float = 1.0  # K_f
+    force_integral_gain: float = 1e-4  # K_I
+    pull_force: float = 50.0  # f_d (appendix A.1), N
+    cap_stage: str = "error"
+    grip_force: float = 30.0  # N per finger
+    grasp_offset: float = 0.08  # the grasp point along the lever from the axle (m)
+    handle_target_deg: float = 90.0
+    panel_target_deg: float = 35.0
+    success_angle_deg: float = 5.0
+    latch_release_deg: float = 85.0  # the handle angle past which the bolt clears
+    bolt_throw: float = 0.02  # how far the bolt stands out of the free edge (m)
+    handle_stiffness: float = 0.3  # N m/rad, the handle's return spring
+    handle_preload_deg: float = 20.0  # the spring's rest angle below the handle's stop
+    panel_mass: float = 3.0  # kg
+    panel_damping: float = 1.0  # N m s/rad
+    panel_friction: float = 0.2  # N m
+    start_distance: float = 0.15  # the tip in front of the grasp point at a reset (m)
+    start_joint_noise: float = 0.08  # rad, every joint
+    approach_weight: float = 10.0
+    handle_weight: float = 10.0
+    panel_weight: float = 100.0
+    alive_penalty: float = 0.01
+    force_penalty: float = 0.001  # per N of contact force on the gripper
+    success_bonus: float = 100.0
+    contacts_per_world: int = 64
+
+    def __post_init__(self):
+        check_split(self.split)
+        if self.cap_stage not in CAP_STAGES:
+            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
+        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
+                     "rotation_cap_deg", "grip_force", "grasp_offset", "bolt_throw",
+                     "panel_mass", "start_distance"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("substeps", "control_steps", "episode_length",
+                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        if not 0 < self.latch_release_deg < 90:
+            raise ValueError("latch_release_deg must lie between 0 and the handle's stop "
+                             f"(90), got {self.latch_release_deg}")
+        if not 0 < self.grasp_offset < LEVER[0]:
+            raise ValueError(f"grasp_offset must lie on the lever (0 to {LEVER[0]} m)")
+
+
+def _vector(*values) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)
+
+
+def scene_xml(config: DoorConfig, position: tuple[float, float]) -> tuple[str, dict[str, bytes]]:
+    """The MJCF of the door with the handle's axle `position` (distance from the free edge,
+    height) and the files it includes (the arm with its gripper)."""
+    c = config
+    thickness, width, height = PANEL
+    edge_distance, axle_z = position
+    strike_gap = 0.002  # between the free edge and the strike, and the bolt and the strike
+    bolt_half = (0.006, 0.015, 0.008)
+    strike_back = DOOR_X + thickness / 2 - bolt_half[0] - 0.001
+    strike_y = (FREE_EDGE_Y - 0.04, FREE_EDGE_Y - strike_gap)
+    pole_half = (0.0425, 0.0175, 0.46)
+    return SCENE.substitute(
+        timestep=c.timestep, iterations=c.solver_iterations, ls_iterations=c.solver_ls_iterations,
+        pole_size=_vector(*pole_half),
+        pole_pos=_vector(DOOR_X + thickness / 2, FREE_EDGE_Y + width + pole_half[1] + 0.002,
+                         PANEL_BOTTOM + pole_half[2]),
+        strike_size=_vector(0.015, (strike_y[1] - strike_y[0]) / 2, (STRIKE_Z[1] - STRIKE_Z[0]) / 2),
+        strike_pos=_vector(strike_back - 0.015, sum(strike_y) / 2, sum(STRIKE_Z) / 2),
+        hinge_pos=_vector(DOOR_X + thickness / 2, FREE_EDGE_Y + width, 0.0),
+        panel_centre=_vector(0.0, -width / 2, PANEL_BOTTOM + height / 2),
+        panel_size=_vector(thickness / 2, width / 2, height / 2),
+        panel_mass=c.panel_mass,
+        panel_inertia=_vector(*(c.panel_mass / 12 * np.array(
+            [width ** 2 + height ** 2, thickness ** 2 + height ** 2, width ** 2 + thickness ** 2]))),
+        panel_damping=c.panel_damping, panel_friction=c.panel_friction,
+        handle_pos=_vector(-thickness / 2 - LEVER_DEPTH, -width + edge_distance, axle_z),
+        handle_stiffness=c.handle_stiffness,
+        handle_springref=-np.radians(c.handle_preload_deg),
+        axle_half=LEVER_DEPTH / 2,
+        lever_half=_vector(*(np.array(LEVER) / 2)),
+        lever_pos=_vector(LEVER[0] / 2 - 0.01, 0.0, 0.0),
+        grasp_pos=_vector(c.grasp_offset, 0.0, 0.0),
+        bolt_pos=_vector(0.0, -width, axle_z),
+        bolt_half=_vector(*bolt_half),
+        bolt_geom_pos=_vector(0.0, bolt_half[1] - c.bolt_throw, 0.0),
+        bolt_travel=1.5 * c.bolt_throw,
+        bolt_per_rad=(c.bolt_throw - strike_gap) / np.radians(c.latch_release_deg),
+        grip_force=c.grip_force), {
+        "panda.xml": panda.robot_xml(GRIPPER.substitute(travel=FINGER_TRAVEL, tip=TIP_Z)).encode()}
+
+
+def mj_model(config: DoorConfig, position: tuple[float, float]) -> mujoco.MjModel:
+    """MuJoCo's model of the door with the handle at `position` (for MJX and pictures)."""
+    return mujoco.MjModel.from_xml_string(*scene_xml(config, position))
+
+
+def start_posture(model: mujoco.MjModel, config: DoorConfig) -> np.ndarray:
+    """The arm's joint angles at which the tip stands `start_distance` in front of the
+    closed door's grasp point with the handle's frame (section docstring)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    grasp = data.site_xpos[model.site("grasp").id]
+    frame = data.xmat[model.body("handle").id].reshape(3, 3)
+    return panda.solve_ik(model, grasp - config.start_distance * frame[:, 2], frame,
+                          start=panda.FORWARD)
+
+
+class Door(panda.PandaTask):
+    """Franka Door-Opening on the task contract.
+
+    `step(state, action)` is EE-Space: action in [-1, 1]^7, a delta pose (translation
+    scaled by D_x, axis-angle rotation by D_R) and the gripper (close where action[6] > 0).
+    `step_selection(state, order)` runs the controllers `order` of `CONTROLLERS`, 3
+    indices, highest priority first. The tip frame's axes match the handle's r_x, r_y,
+    r_z when aligned: its z points along the fingers, its y is the fingers' closing axis.
+    """
+
+    controller_names = CONTROLLERS
+
+    def __init__(self, config: DoorConfig, impl: str = "jax", max_envs: int = 1):
+        self.config = config
+        self.impl = impl
+        self.positions = tuple(p for split in SPLITS for p in HANDLE_POSITIONS[split])
+        self.splits = tuple(split for split in SPLITS for _ in HANDLE_POSITIONS[split])
+        models = [mj_model(config, p) for p in self.positions]
+        self._mj_model = models[0]
+        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
+                                                          config.contacts_per_world)
+        self._config_fields = physics.config_fields(models, self._mjx_model)
+        starts = np.array([start_posture(m, config) for m in models])
+        self._start_postures = jnp.asarray(starts, jnp.float32)
+        self.home = starts[self.split_ids("train")].mean(axis=0)
+        self._init_robot()
+        m = self._mj_model
+        fingers = [m.joint(f"finger_{side}") for side in ("left", "right")]
+        self._finger_qpos = np.array([int(f.qposadr[0]) for f in fingers])
+        self._finger_actuators = np.array([m.actuator(f"finger_{side}").id
+                                           for side in ("left", "right")])
+        self._panel_qpos = int(m.joint("panel").qposadr[0])
+        self._handle_qpos = int(m.joint("handle").qposadr[0])
+        self._handle_body = m.body("handle").id
+        self._grasp_site = m.site("grasp").id
+        self.config_ids = self.split_ids(config.split)
+
+    # ---- Brax Env interface -------------------------------------------------------------
+    @property
+    def action_size(self) -> int:
+        return 7
+
+    @property
+    def config_names(self) -> tuple[str, ...]:
+        return CONFIG_NAMES
+
+    def split_ids(self, split: str) -> np.ndarray:
+        check_split(split)
+        return np.array([i for i, s in enumerate(self.splits) if s == split])
+
+    def model_for(self, config_id: jax.Array) -> mjx.Model:
+        """The MJX model of handle configuration `config_id`."""
+        return self._mjx_model.replace(**{k: v[config_id]
+                                          for k, v in self._config_fields.items()})
+
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        """The door shut, the gripper open, the arm at the configuration's start posture
+        with every joint moved by up to `start_joint_noise`."""
+        noise = jax.random.uniform(rng, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
+        arm = self._start_postures[config_id] + self.config.start_joint_noise * noise
+        qpos = (self._initial_data.qpos.at[self._arm_qpos].set(arm)
+                .at[self._finger_qpos].set(FINGER_TRAVEL))
+        data = mjx.forward(self.model_for(config_id), self._initial_data.replace(qpos=qpos))
+        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
+                "integrals": init_integrals(), "truncation": jnp.float32(0.0),
+                "gripper": jnp.float32(0.0)}
+        state = State(pipeline_state=self.with_gripper(data, jnp.float32(0.0)),
+                      obs=jnp.zeros(1), reward=jnp.float32(0.0), done=jnp.float32(0.0),
+                      metrics=self.metrics(data), info=info)
+        return state.replace(obs=self._observe(state))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """EE-Space step: aim at the tip's pose + action[:6] * (D_x, D_R) for T control
+        steps with the gripper closed where action[6] > 0, else open."""
+        action = jnp.clip(action, -1.0, 1.0)
+        state = self.command_gripper(state, (action[6] > 0).astype(jnp.float32))
+        position, quat = self.ee_space_target(state.pipeline_state, action[:6])
+        return self.advance(state, lambda data, slots: (
+            self.pose_delta(data, position, quat), slots))
+
+    def step_selection(self, state: State, order: jax.Array) -> State:
+        """Set the gripper as the selection's highest-priority gripper row says (or keep
+        its command), then run the controllers `order` for one policy step."""
+        return super().step_selection(
+            self.command_gripper(state, self.gripper_command(order, state.info["gripper"])),
+            order)
+
+    # ---- the gripper ---------------------------------------------------------------------
+    def gripper_command(self, order: jax.Array, current: jax.Array) -> jax.Array:
+        """1.0 (closed) or 0.0 (open): the first close or open row of `order`, else
+        `current`."""
+        close, open_ = order == CONTROLLERS.index("close"), order == CONTROLLERS.index("open")
+        first = jnp.argmax(close | open_)
+        return jnp.where((close | open_).any(), close[first].astype(jnp.float32), current)
+
+    def with_gripper(self, data: mjx.Data, closed: jax.Array) -> mjx.Data:
+        """`data` with the fingers' motors pushing closed (closed = 1) or open."""
+        force = jnp.where(closed > 0, -self.config.grip_force, self.config.grip_force)
+        return data.replace(ctrl=data.ctrl.at[self._finger_actuators].set(force))
+
+    def command_gripper(self, state: State, closed: jax.Array) -> State:
+        return state.replace(pipeline_state=self.with_gripper(state.pipeline_state, closed),
+                             info={**state.info, "gripper": closed})
+
+    def gripper_width(self, data: mjx.Data) -> jax.Array:
+        """The gap between the finger pads (m)."""
+        return data.qpos[self._finger_qpos].sum()
+
+    # ---- controllers ---------------------------------------------------------------------
+    def handle_frame(self, data: mjx.Data) -> jax.Array:
+        """The handle's axes r_x, r_y, r_z as the columns of a 3 x 3 matrix."""
+        return data.xmat[self._handle_body].reshape(3, 3)
+
+    def controller_bank(self, data: mjx.Data, config_id: jax.Array,
+                        ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
+        """The appendix A.1 controllers in `CONTROLLERS` order; the gripper's rows are null
+        rows (their effect is `gripper_command`'s)."""
+        c = self.config
+        r = self.handle_frame(data)
+        r_x, r_y, r_z = r[:, 0], r[:, 1], r[:, 2]
+        x_g, x_h = data.site_xpos[self._grasp_site], data.xpos[self._handle_body]
+        d_r = np.radians(c.rotation_cap_deg)
+        e_x, e_y, e_z = np.eye(3, dtype=np.float32)
+        return ctrl.concatenate([
+            ctrl.null(),
+            ctrl.position_along_error(x_g, ee.position, c.position_gain, c.position_cap),
+            ctrl.curl(x_h, -r_z, -r_y, ee.position, c.position_gain, c.position_cap),
+            ctrl.force_along_axis(c.pull_force, -r_z, c.force_gain, c.force_cap,
+                                  c.force_integral_gain),
+            ctrl.rotation_align(r_x, e_x, 1.0, d_r),
+            ctrl.rotation_align(r_y, e_y, 1.0, d_r),
+            ctrl.rotation_align(r_z, e_z, 1.0, d_r),
+            ctrl.null(2),
+        ])
+
+    def controller_features(self, state: State) -> jax.Array:
+        """Appendix C.3's rows; a gripper row's target and error hold the pads' gap that
+        its command aims at and that gap's error (the rows are otherwise null rows)."""
+        data = state.pipeline_state
+        ee = self.end_effector(data)
+        features = ctrl.features(self.controller_bank(data, state.info["config"], ee), ee)
+        width = self.gripper_width(data)
+        rows = jnp.array([CONTROLLERS.index("close"), CONTROLLERS.index("open")])
+        targets = jnp.array([0.0, 2 * FINGER_TRAVEL])
+        target_column, error_column = 4, 10  # after the 4 kind columns; after target, axis
+        return (features.at[rows, target_column].set(targets)
+                .at[rows, error_column].set(targets - width))
+
+    def controller_index(self, name: str) -> int:
+        return CONTROLLERS.index(name)
+
+    def scripted_policy(self, state: State) -> jax.Array:
+        """A hand-written selection: with the gripper open, reach the grasp point aligned
+        with the handle (pos-grasp, align-z, align-y); there, close on the lever (close,
+        pos-grasp, align-y); holding it, turn it down (curl, align-y, align-z) until the
+        latch is clear, then pull the door open pressing the handle down (pull, curl,
+        align-y). A gripper closed away from the lever opens again."""
+        i = self.controller_index
+        metrics = state.metrics
+        closed = state.info["gripper"] > 0
+        at_grasp = metrics["approach_distance"] < 0.006
+        holding = closed & (metrics["approach_distance"] < 0.03)
+        unlatched = metrics["handle_angle"] > np.radians(self.config.latch_release_deg + 2.0)
+        opening = metrics["panel_angle"] > np.radians(1.0)
+        reach = jnp.array([i("pos-grasp"), i("align-z"), i("align-y")])
+        reopen = jnp.array([i("open"), i("pos-grasp"), i("align-z")])
+        grasp = jnp.array([i("close"), i("pos-grasp"), i("align-y")])
+        turn = jnp.array([i("curl"), i("align-y"), i("align-z")])
+        pull = jnp.array([i("pull"), i("curl"), i("align-y")])
+        return jnp.where(holding, jnp.where(unlatched | opening, pull, turn),
+                         jnp.where(closed, reopen, jnp.where(at_grasp, grasp, reach)))
+
+    # ---- rewards and observations ------------------------------------------------------
+    def metrics(self, data: mjx.Data) -> dict:
+        """Appendix B.4's progress terms (phi_d: tip to grasp point; phi_theta, phi_rho:
+        the handle's and panel's distance to their targets), the contact force on the
+        gripper, success and contact overflow."""
+        c = self.config
+        handle = data.qpos[self._handle_qpos]
+        panel = -data.qpos[self._panel_qpos]  # opening toward the robot is negative
+        panel_error = jnp.abs(panel - np.radians(c.panel_target_deg))
+        force = self.end_effector(data).force
+        return {"approach_distance": jnp.linalg.norm(data.site_xpos[self._tip_site]
+                                                     - data.site_xpos[self._grasp_site]),
+                "handle_angle": handle, "panel_angle": panel,
+                "handle_error": jnp.abs(handle - np.radians(c.handle_target_deg)),
+                "panel_error": panel_error,
+                "contact_force": jnp.linalg.norm(force),
+                "success": (panel_error < np.radians(c.success_angle_deg)).astype(jnp.float32),
+                "overflow": physics.overflowed(data, self.impl)}
+
+    def finish(self, state: State, data: mjx.Data, slots) -> State:
+        """Appendix B.4's reward, success and the time limit after a policy step."""
+        c, previous = self.config, state.metrics
+        metrics = self.metrics(data)
+        progress = lambda name: previous[name] - metrics[name]
+        reward = (c.approach_weight * progress("approach_distance")
+                  + c.handle_weight * progress("handle_error")
+                  + c.panel_weight * progress("panel_error")
+                  - c.alive_penalty - c.force_penalty * metrics["contact_force"]
+                  + c.success_bonus * metrics["success"])
+        steps = state.info["steps"] + 1
+        truncated = (steps >= c.episode_length).astype(jnp.float32)
+        done = jnp.maximum(metrics["success"], truncated)
+        info = {**state.info, "steps": steps, "integrals": slots,
+                "truncation": truncated * (1.0 - metrics["success"])}
+        state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
+                              info=info)
+        return state.replace(obs=self._observe(state))
+
+    def _observe(self, state: State) -> jax.Array:
+        """Appendix B.4: joint angles, the gripper's width, the tip's position and
+        quaternion, the contact force on the gripper (in units of the pull force), the
+        panel's opening and the grasp point's position, in the base's frame (the world's)."""
+        data = state.pipeline_state
+        ee = self.end_effector(data)
+        return jnp.concatenate([self.arm_qpos(data), self.gripper_width(data)[None],
+                                ee.position, data.xquat[self._hand],
+                                ee.force / self.config.pull_force,
+                                state.metrics["panel_angle"][None],
+                                data.site_xpos[self._grasp_site]])
+
+
+def door_config(**overrides) -> DoorConfig:
+    return DoorConfig(**overrides)
+
+
+def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
+    return Door(door_config(split=split, **overrides), impl, max_envs)
+
+
+# Table 5's Door column; the original's repeat rule, whose penalty is 0 on Door. The
+# presets' sizes are ours, the CPU preset a smoke run as Hex-Screw's.
+TASKS = (
+    TaskSpec("door", make=_make, config=door_config,
+             paper_ppo=dict(num_steps=480, vf_coef=0.5, num_minibatches=50,
+                            time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
+             gpu_preset=dict(num_envs=1024, num_steps=70, total_env_steps=20_000_000),
+             cpu_preset=dict(num_envs=8, num_steps=35, num_minibatches=5,
+                             total_env_steps=560, eval_episodes=1)),
+)

@@ -1,0 +1,153 @@
+"""The Door-Opening task (paper section 4, appendices A.1, B.4): the latch, the handle's
+spring, the gripper and the hand-written policy that proves the task solvable.
+
+One env and a few jitted programs shared by every test (module scope), as for Hex-Screw.
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import tasks
+from experiments import scripted
+from tasks import door
+
+BATCH = 8  # envs of every batched program here (one compiled reset)
+SCRIPTED, NEVER_TURN, RELEASED = 0, 1, 2  # the latch test's three cases
+
+
+@pytest.fixture(scope="module")
+def env():
+    return tasks.make("door")
+
+
+@pytest.fixture(scope="module")
+def reset(env):
+    return jax.jit(jax.vmap(env.reset_to))
+
+
+def test_start_postures_put_the_tip_in_front_of_each_handle():
+    """The solved start posture of every configuration places the tip start_distance in
+    front of the grasp point, its frame the handle's (MuJoCo's own kinematics)."""
+    config = door.DoorConfig()
+    for position in (p for split in tasks.base.SPLITS for p in door.HANDLE_POSITIONS[split]):
+        model = door.mj_model(config, position)
+        data = mujoco.MjData(model)
+        data.qpos[:7] = door.start_posture(model, config)
+        mujoco.mj_kinematics(model, data)
+        frame = data.xmat[model.body("handle").id].reshape(3, 3)
+        offset = data.site_xpos[model.site("grasp").id] - data.site_xpos[model.site("tip").id]
+        np.testing.assert_allclose(offset, config.start_distance * frame[:, 2], atol=1e-5)
+        np.testing.assert_allclose(data.site_xmat[model.site("tip").id].reshape(3, 3), frame,
+                                   atol=1e-4)
+
+
+def test_gripper_rows_set_and_hold_the_command(env, reset):
+    """The highest-priority gripper row decides; a selection without one keeps the
+    command; the features of the two rows tell them apart by their target gap."""
+    i = env.controller_index
+    command = lambda order, current: float(env.gripper_command(jnp.array(order), current))
+    assert command([i("close"), i("open"), 0], 0.0) == 1.0
+    assert command([i("pos-grasp"), i("open"), i("close")], 1.0) == 0.0
+    assert command([i("pos-grasp"), i("curl"), 0], 1.0) == 1.0
+    assert command([i("pos-grasp"), 0, 0], 0.0) == 0.0
+    state = reset(jax.random.split(jax.random.PRNGKey(0), BATCH), jnp.arange(BATCH) % 7)
+    features = jax.jit(jax.vmap(env.controller_features))(state)
+    assert features.shape == (BATCH, env.num_controllers, 13)
+    close, open_ = features[:, i("close")], features[:, i("open")]
+    assert float(jnp.min(jnp.abs(close - open_).sum(-1))) > 0.1
+    assert bool(jnp.all(jnp.isfinite(features)))
+
+
+def _test_policy(env, state, mode):
+    """The scripted selection, changed by `mode`: NEVER_TURN pulls as soon as it holds the
+    lever, the handle unturned; RELEASED selects nothing (null controllers only)."""
+    i = env.controller_index
+    order = env.scripted_policy(state)
+    turning = jnp.all(order == jnp.array([i("curl"), i("align-y"), i("align-z")]))
+    order = jnp.where((mode == NEVER_TURN) & turning,
+                      jnp.array([i("pull"), i("align-y"), i("align-z")]), order)
+    return jnp.where(mode == RELEASED, jnp.zeros(3, jnp.int32), order)
+
+
+def test_the_latch_holds_until_the_handle_is_turned(env, reset):
+    """Per start (config train-1 and C): the scripted policy opens the door; pulling with
+    the full force for the whole episode without turning the handle leaves it shut; a
+    handle left at its stop with nothing holding it springs back."""
+    modes = jnp.array([SCRIPTED, NEVER_TURN, RELEASED, NEVER_TURN] * 2)
+    configs = jnp.array([0] * 4 + [6] * 4)
+
+    @jax.jit
+    @jax.vmap
+    def run(state, mode):
+        turned = state.pipeline_state.qpos.at[env._handle_qpos].set(np.pi / 2)
+        state = jax.tree.map(lambda a, b: jnp.where(mode == RELEASED, a, b),
+                             state.replace(pipeline_state=state.pipeline_state.replace(
+                                 qpos=turned)), state)
+
+        def policy_step(state, _):
+            state = env.step_selection(state, _test_policy(env, state, mode))
+            m = state.metrics
+            return state, (m["panel_angle"], m["handle_angle"], m["contact_force"])
+        return jax.lax.scan(policy_step, state, None, length=env.episode_length)[1]
+
+    start = reset(jax.random.split(jax.random.PRNGKey(1), BATCH), configs)
+    panel, handle, force = map(np.asarray, run(start, modes))
+    panel, handle = np.degrees(panel), np.degrees(handle)
+    for k, mode in enumerate(np.asarray(modes)):
+        if mode == SCRIPTED:
+            assert panel[k].max() > 30.0, k
+        elif mode == NEVER_TURN:
+            assert panel[k].max() < 1.0 and handle[k].max() < 10.0, k
+            assert (force[k] > 0.9 * env.config.pull_force).sum() >= 20, k  # pulled, 20 steps
+        else:
+            assert handle[k, 5:].max() < 3.0, k  # within half a second
+            assert panel[k].max() < 1.0, k
+
+
+def test_scripted_policy_opens_every_configuration(env):
+    """The hand-written selection (tasks.door.Door.scripted_policy) opens the door in at
+    least 90% of 8 random starts of every configuration, train and test."""
+    for split in ("train", "test-small", "test-large"):
+        rates = scripted.success_per_config(env, starts=8, split=split)
+        assert min(rates.values()) >= 0.9, (split, rates)
+
+
+def test_ee_space_action_drives_the_gripper(env, reset):
+    """EE-Space's seventh action closes the gripper where positive and opens it where not
+    (the arm still, away from the lever)."""
+    state = reset(jax.random.split(jax.random.PRNGKey(2), BATCH), jnp.arange(BATCH) % 7)
+    step = jax.jit(jax.vmap(env.step))
+    action = jnp.zeros((BATCH, 7))
+    closed = step(step(state, action.at[:, 6].set(1.0)), action.at[:, 6].set(1.0))
+    width = jax.vmap(env.gripper_width)
+    assert float(jnp.max(width(closed.pipeline_state))) < 0.005
+    opened = step(step(closed, action.at[:, 6].set(-1.0)), action.at[:, 6].set(-1.0))
+    assert float(jnp.min(width(opened.pipeline_state))) > 0.07
+
+
+def test_random_selections_stay_finite(env, reset):
+    """Uniformly random controller selections for a whole episode: no NaN, no contact
+    overflow, the tip near the door and every joint of the door within its range."""
+    state = reset(jax.random.split(jax.random.PRNGKey(3), BATCH), jnp.arange(BATCH) % 7)
+    orders = jax.random.randint(jax.random.PRNGKey(4), (env.episode_length, BATCH, 3), 0,
+                                env.num_controllers)
+
+    @jax.jit
+    def rollout(state, orders):
+        step = jax.vmap(env.step_selection)
+        return jax.lax.scan(lambda s, o: (step(s, o), None), state, orders)[0]
+
+    final = rollout(state, orders)
+    for leaf in jax.tree.leaves(final):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            assert bool(jnp.all(jnp.isfinite(leaf)))
+    assert float(final.metrics["overflow"].sum()) == 0.0
+    tip = final.pipeline_state.site_xpos[:, env._tip_site]
+    grasp = final.pipeline_state.site_xpos[:, env._grasp_site]
+    assert float(jnp.max(jnp.linalg.norm(tip - grasp, axis=1))) < 0.6
+    panel, handle = final.metrics["panel_angle"], final.metrics["handle_angle"]
+    assert float(panel.min()) > -0.02 and float(panel.max()) < np.pi / 2 + 0.02
+    assert float(handle.min()) > -0.02 and float(handle.max()) < np.pi / 2 + 0.02

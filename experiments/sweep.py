@@ -6,8 +6,9 @@ Trains every method (default: all seven) on one task, each method's seeds in one
 `DIR/<task>/<preset>/<method>.json` (default DIR: experiments/results). It resumes: a method
 whose record exists with the same config is skipped, so an interrupted sweep (Ctrl-C or a
 killed process) starts again at the first unfinished method and never recomputes or loses
-a finished one; records are written atomically. With `--jobs N`, N methods train at once,
-each in its own process on the same device. Checkpoints and tensorboard scalars go to
+a finished one; records are written atomically. A method whose config checkpoints
+(`checkpoint_every`) resumes inside the run from its last checkpoint. With `--jobs N`, N
+methods train at once, each in its own process on the same device. Checkpoints and tensorboard scalars go to
 `runs/sweep/<task>/<preset>/<method>/`. `make report` reads the records.
 """
 
@@ -172,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{index}/{len(todo)}] {config.task} {config.method}: {config.seeds} seeds x "
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
         began = time.perf_counter()
-        results = run(config, args.runs / config.task / preset / config.method)
+        results = run(config, args.runs / config.task / preset / config.method, resume=True)
         results["concurrent_runs"] = args.concurrent  # runs sharing the device with this one
         if jax.process_index() == 0:
             write_json_atomic(record_path(args.results, config, preset), results)

@@ -444,7 +444,8 @@ TASKS = (
     TaskSpec("door", make=_make, config=door_config,
              paper_ppo=dict(num_steps=480, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
-             gpu_preset=dict(num_envs=1024, num_steps=70, total_env_steps=20_000_000),
+             gpu_preset=dict(num_envs=1024, num_steps=50, total_env_steps=20_000_000,
+                             checkpoint_every=39),
              cpu_preset=dict(num_envs=8, num_steps=35, num_minibatches=5,
                              total_env_steps=560, eval_episodes=1)),
 )

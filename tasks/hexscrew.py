@@ -408,7 +408,8 @@ TASKS = (
     TaskSpec("hexscrew", make=_make, config=hexscrew_config,
              paper_ppo=dict(num_steps=450, vf_coef=0.5, num_minibatches=30,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.1),
-             gpu_preset=dict(num_envs=1024, num_steps=50, total_env_steps=20_000_000),
+             gpu_preset=dict(num_envs=1024, num_steps=60, total_env_steps=20_000_000,
+                             checkpoint_every=25),
              cpu_preset=dict(num_envs=8, num_steps=25, num_minibatches=5,
                              total_env_steps=400, eval_episodes=1)),
 )

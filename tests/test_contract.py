@@ -17,7 +17,7 @@ from objctrl.compose import compose, init_integrals
 from tasks.base import Task, evaluation_ids
 from train import ppo
 from train.__main__ import main as cli
-from train.config import ConfigError, make_config
+from train.config import METHODS, ConfigError, make_config
 
 
 class Slide(Task):
@@ -138,3 +138,13 @@ def test_controller_methods_on_an_env_without_controllers_are_a_config_error():
     config = make_config("tests.test_contract:make_drift", "exp-single", "cpu")
     with pytest.raises(ConfigError, match="has no controllers"):
         ppo.make_train(config, tasks.make(config.task))
+
+
+@pytest.mark.parametrize("preset", ["cpu", "gpu"])
+def test_every_registered_task_and_preset_is_a_valid_config_for_every_method(preset):
+    """The paper's PPO column of every task with each preset (what `make train` and the
+    sweep run) makes a config for all seven methods: minibatches divide the batch,
+    checkpoints divide the updates."""
+    for task in tasks.names():
+        for method in METHODS:
+            make_config(task, method, preset)

@@ -12,6 +12,7 @@ import pytest
 from objctrl import actions
 from tasks.base import evaluation_ids
 from train import ppo
+from train import run as train_run
 from train.__main__ import main as cli
 from train.config import METHODS, ConfigError, make_config
 from train.envs import make_env
@@ -170,3 +171,39 @@ def test_every_method_runs_a_full_update_on_blockfit(fit, method):
     first_seed, second_seed = (jax.tree.map(lambda x: x[i], out.params) for i in (0, 1))
     assert not all(np.array_equal(a, b) for a, b in
                    zip(jax.tree.leaves(first_seed), jax.tree.leaves(second_seed)))
+
+
+def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_path,
+                                                                          monkeypatch, capsys):
+    """A run in segments (checkpoint_every) killed right after its first checkpoint and
+    resumed with `resume=True` trains only the segment left and ends with the
+    uninterrupted run's curves, final success and parameters, bit for bit; the checkpoint
+    is gone once the run is written."""
+    config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
+                         num_minibatches=2, total_env_steps=320, eval_episodes=2,
+                         checkpoint_every=2)
+    whole = train_run.run(config, tmp_path / "whole")
+    save = train_run.save_segment
+
+    def save_then_die(*args, **kwargs):
+        save(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_run, "save_segment", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        train_run.run(config, tmp_path / "resumed")
+    state = json.loads((tmp_path / "resumed" / "resume" / "state.json").read_text())
+    assert state["next_update"] == 2 and config.num_updates == 4
+    saved = []
+    monkeypatch.setattr(train_run, "save_segment", lambda *args: saved.append(args[4]) or save(*args))
+    resumed = train_run.run(config, tmp_path / "resumed", resume=True)
+    assert "at update 2 of 4" in capsys.readouterr().out and saved == [4]
+    assert resumed["curves"] == whole["curves"]
+    assert resumed["final"] == whole["final"] and resumed["final_sampled"] == whole["final_sampled"]
+    for seed in range(2):
+        for a, b in zip(jax.tree.leaves(load_policy(tmp_path / "whole", seed)[1:]),
+                        jax.tree.leaves(load_policy(tmp_path / "resumed", seed)[1:])):
+            np.testing.assert_array_equal(a, b)
+    assert not (tmp_path / "resumed" / "resume").exists()
+    assert cli(["--task", "reach1d", "--method", "exp-single", "--preset", "cpu",
+                "--resume"]) == 2

@@ -1,8 +1,10 @@
 """python -m train --task blockfit --method exp-single --seeds 8 [--preset cpu|gpu]
-[--set key=value ...] [--out DIR]
+[--set key=value ...] [--out DIR] [--resume]
 
 Trains every seed in one program and writes DIR (default runs/<task>/<method>): see
-train/run.py. Bad input gives a one-line error before anything compiles.
+train/run.py. With `--set checkpoint_every=N` the run checkpoints every N updates, and
+`--resume` continues an interrupted one from DIR. Bad input gives a one-line error before
+anything compiles.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"{', '.join(tasks.names())}, or package.module:factory")
     parser.add_argument("--method", required=True, help=", ".join(METHODS))
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from DIR's checkpoint (a run with checkpoint_every > 0)")
     add_run_arguments(parser)
     args = parser.parse_args(argv)
     try:
@@ -69,7 +73,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"training {config.task} {config.method}: {config.seeds} seeds x {config.num_envs} envs, "
           f"{config.num_updates} updates of {config.env_steps_per_update:,} env steps "
           f"(preset {preset}); writing {out}", flush=True)
-    results = run(config, out)
+    if args.resume and not config.checkpoint_every:
+        print("error: --resume needs a run that checkpoints: --set checkpoint_every=N",
+              file=sys.stderr)
+        return 2
+    results = run(config, out, resume=args.resume)
     sampled = results["final_sampled"]["per_split"]
     if not results["has_success"]:
         returns = [curve[-1] for curve in results["curves"]["return"]]

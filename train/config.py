@@ -59,7 +59,9 @@ class TrainConfig:
     "terminal" as the end of the episode, as stable-baselines' PPO2 (the paper's
     implementation) did, which the paper's tasks keep as their setting. `impl` is the MJX physics
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
-    and warp-lang are present.
+    and warp-lang are present. `checkpoint_every` > 0 trains in segments of that many
+    updates, checkpointing the learner after each (`train.run`, `--resume`); each segment
+    starts its envs afresh, so it is part of what a run computes.
     """
 
     task: str  # a registered task (tasks.names()) or package.module:factory
@@ -89,6 +91,7 @@ class TrainConfig:
     impl: str = "jax"
     time_limit: str = "bootstrap"  # or "terminal": the paper tasks' setting (their paper_ppo)
     progress_lines: int = 10  # progress printed this many times over the run
+    checkpoint_every: int = 0  # updates per segment between checkpoints; 0: one program
 
     def __post_init__(self):
         task_spec(self.task)
@@ -120,6 +123,10 @@ class TrainConfig:
         if self.num_updates < 1:
             raise ConfigError(f"total_env_steps={self.total_env_steps} is less than one update "
                               f"({self.num_envs * self.num_steps} env steps)")
+        if self.checkpoint_every < 0 or (self.checkpoint_every
+                                         and self.num_updates % self.checkpoint_every):
+            raise ConfigError(f"checkpoint_every={self.checkpoint_every} must be 0 or divide "
+                              f"the run's {self.num_updates} updates")
 
     @property
     def expanded(self) -> bool:

@@ -3,7 +3,9 @@
 `make_train(config)` returns a pure `train(key)`; `jax.jit(jax.vmap(train))(keys)` trains
 every seed in one XLA program: rollout, GAE, the epochs of minibatch updates and the final
 evaluation on every split all run inside one `lax.scan` over updates, with no host round
-trip except a coarse progress callback. With `env_shards` > 1 one seed's envs are split
+trip except a coarse progress callback. `make_segments` cuts the same run into segments
+of `checkpoint_every` updates, one program call each, so that the host can checkpoint the
+learner between them and a run can resume (`train.run`). With `env_shards` > 1 one seed's envs are split
 over the devices of mesh axis ENV_AXIS (under `shard_map`): each device rolls out its share,
 and gradients, advantage and observation statistics, episode counts and evaluation are
 averaged or summed over the axis, so every device holds the same parameters.
@@ -31,7 +33,7 @@ from objctrl.compose import NUM_SLOTS
 from tasks.base import evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import first_env, reset_done
+from train.envs import reset_done
 
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
 
@@ -197,6 +199,16 @@ def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
 
 
 # ---- training ----------------------------------------------------------------------------
+class Learner(NamedTuple):
+    """What carries from one training segment to the next: the learner's whole state."""
+
+    params: Any
+    opt_state: Any
+    obs_stats: RunningStats
+    key: jax.Array  # the rollouts' and minibatches' key, split at every env step and epoch
+    reset_key: jax.Array  # each segment's envs are reset from it (`Segments.run`)
+
+
 class TrainOutput(NamedTuple):
     params: Any
     obs_stats: RunningStats
@@ -206,14 +218,44 @@ class TrainOutput(NamedTuple):
     eval_overflowed: jax.Array  # evaluation episodes that ran out of contact room
 
 
+class Segments(NamedTuple):
+    """A training run as pure pieces: `start(key) -> Learner`; `run(learner, first_update)
+    -> (learner, curves)`, `segment_updates` updates from update index `first_update` on
+    envs reset afresh; `finish(learner) -> TrainOutput` (without curves), the final
+    evaluation."""
+
+    start: Callable
+    run: Callable
+    finish: Callable
+
+
 def make_train(config: TrainConfig, env, progress: Callable | None = None, env_shards: int = 1):
-    """A pure `train(key) -> TrainOutput` for one seed of `config` on `env`.
+    """A pure `train(key) -> TrainOutput` for one seed of `config` on `env`: all of its
+    updates in one segment.
 
     `progress(update, env_steps, success, episode_return)` is called from inside the
     program about `config.progress_lines` times per seed (by every env shard). With
     `env_shards` > 1, `train` must run under `shard_map` over a mesh axis ENV_AXIS of that
     size: each shard steps `num_envs / env_shards` envs (see the module docstring).
     """
+    segments = make_segments(config, env, progress, env_shards, config.num_updates)
+
+    def train(key):
+        learner, curves = segments.run(segments.start(key), 0)
+        return segments.finish(learner)._replace(curves=curves)
+
+    return train
+
+
+def make_segments(config: TrainConfig, env, progress: Callable | None = None,
+                  env_shards: int = 1, segment_updates: int | None = None) -> Segments:
+    """`make_train`'s run cut into segments of `segment_updates` updates (default
+    `config.checkpoint_every`), between which the host may checkpoint the `Learner`. A
+    segment's envs start from resets drawn from the learner's reset key folded with the
+    segment's first update (the first segment's from the key itself), so a run's result
+    depends on its segments' length, and a run resumed from any segment boundary is the
+    uninterrupted run's, bit for bit."""
+    segment_updates = segment_updates or config.checkpoint_every
     if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
         raise ValueError(f"num_envs={config.num_envs} with {config.num_minibatches} minibatches "
                          f"does not split into {env_shards} equal env shards")
@@ -232,96 +274,106 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
                              batch.value, advantages, returns, clip, config.vf_coef,
                              config.ent_coef, env_axis, config.value_clip == "policy")
 
-    def train(key):
+    def start(key) -> Learner:
         init_key, reset_key, key = jax.random.split(key, 3)
         if env_axis is not None:  # the same parameters everywhere, each shard its own envs
             shard = jax.lax.axis_index(env_axis)
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
+        params = agent.init(init_key, env.reset(jax.random.split(reset_key, num_envs)[0]))
+        return Learner(params, optimizer.init(params), init_stats(env.observation_size), key,
+                       reset_key)
+
+    def env_step(carry, _):
+        params, opt_state, stats, states, episode_return, key = carry
+        key, step_key, reset_key = jax.random.split(key, 3)
+        next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
+        episode_return = episode_return + transitions.reward.sum(0)
+        if config.time_limit == "bootstrap":  # a time limit truncates: bootstrap through it
+            truncated = next_states.info["truncation"]
+            bootstrap = config.gamma * initial_value(agent, params, stats, next_states)
+            transitions = transitions._replace(
+                reward=transitions.reward.at[-1].add(truncated * bootstrap))
+        done = next_states.done
+        metrics = next_states.metrics
+        episode_ends = jnp.stack([done.sum(), (done * metrics["success"]).sum(),
+                                  (done * episode_return).sum(),
+                                  (done * metrics["overflow"]).sum()])
+        carry = (params, opt_state, stats, reset_done(env, next_states, reset_key),
+                 episode_return * (1 - done), key)
+        return carry, (transitions, states.obs, episode_ends)
+
+    def update(runner, update_index):
+        runner, (transitions, raw_obs, episode_ends) = jax.lax.scan(env_step, runner, None,
+                                                                    num_steps)
+        params, opt_state, stats, states, episode_return, key = runner
+        transitions = jax.tree.map(lambda x: x.reshape((policy_steps,) + x.shape[2:]),
+                                   transitions)
+        last_value = initial_value(agent, params, stats, states)
+        advantages, returns = generalized_advantages(
+            transitions.reward, transitions.value, transitions.done, last_value,
+            config.gamma, config.gae_lambda)
+        stats = update_stats(stats, raw_obs.reshape(-1, raw_obs.shape[-1]), env_axis)
+
+        def epoch(carry, epoch_index):
+            params, opt_state, key = carry
+            key, permute_key = jax.random.split(key)
+            order = jax.random.permutation(permute_key, batch_size)
+            shuffle = lambda x: x.reshape((batch_size,) + x.shape[2:])[order].reshape(
+                (config.num_minibatches, -1) + x.shape[2:])
+            minibatches = jax.tree.map(shuffle, (transitions, advantages, returns))
+            clip = clip_range(config, update_index, epoch_index)
+
+            def minibatch(carry, batch):
+                params, opt_state = carry
+                grads, metrics = jax.grad(loss_fn, has_aux=True)(params, *batch, clip)
+                grads, metrics = across_envs(jax.lax.pmean, (grads, metrics), env_axis)
+                updates, opt_state = optimizer.update(grads, opt_state)
+                return (optax.apply_updates(params, updates), opt_state), metrics
+
+            (params, opt_state), metrics = jax.lax.scan(minibatch, (params, opt_state),
+                                                        minibatches)
+            return (params, opt_state, key), metrics
+
+        (params, opt_state, key), metrics = jax.lax.scan(
+            epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
+        episodes, successes, return_sum, overflows = across_envs(
+            jax.lax.psum, episode_ends.sum(0), env_axis)
+        curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
+                 "success": successes / jnp.maximum(episodes, 1.0),
+                 "return": return_sum / jnp.maximum(episodes, 1.0),
+                 "episodes": episodes,
+                 "overflowed_episodes": overflows,
+                 **jax.tree.map(jnp.mean, metrics),
+                 "finite": jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in
+                                              jax.tree.leaves((metrics, params))]))}
+        if progress is not None:
+            jax.lax.cond((update_index + 1) % progress_every == 0,
+                         lambda: jax.debug.callback(progress, update_index + 1,
+                                                    curve["env_steps"], curve["success"],
+                                                    curve["return"]),
+                         lambda: None)
+        return (params, opt_state, stats, states, episode_return, key), curve
+
+    def run(learner: Learner, first_update):
+        reset_key = jnp.where(first_update == 0, learner.reset_key,
+                              jax.random.fold_in(learner.reset_key, first_update))
         states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-        params = agent.init(init_key, first_env(env, states))
-        runner = (params, optimizer.init(params), init_stats(env.observation_size), states,
-                  jnp.zeros(num_envs), key)
+        runner = (learner.params, learner.opt_state, learner.obs_stats, states,
+                  jnp.zeros(num_envs), learner.key)
+        runner, curves = jax.lax.scan(update, runner,
+                                      first_update + jnp.arange(segment_updates))
+        params, opt_state, stats, _, _, key = runner
+        return Learner(params, opt_state, stats, key, learner.reset_key), curves
 
-        def env_step(carry, _):
-            params, opt_state, stats, states, episode_return, key = carry
-            key, step_key, reset_key = jax.random.split(key, 3)
-            next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
-            episode_return = episode_return + transitions.reward.sum(0)
-            if config.time_limit == "bootstrap":  # a time limit truncates: bootstrap through it
-                truncated = next_states.info["truncation"]
-                bootstrap = config.gamma * initial_value(agent, params, stats, next_states)
-                transitions = transitions._replace(
-                    reward=transitions.reward.at[-1].add(truncated * bootstrap))
-            done = next_states.done
-            metrics = next_states.metrics
-            episode_ends = jnp.stack([done.sum(), (done * metrics["success"]).sum(),
-                                      (done * episode_return).sum(),
-                                      (done * metrics["overflow"]).sum()])
-            carry = (params, opt_state, stats, reset_done(env, next_states, reset_key),
-                     episode_return * (1 - done), key)
-            return carry, (transitions, states.obs, episode_ends)
-
-        def update(runner, update_index):
-            runner, (transitions, raw_obs, episode_ends) = jax.lax.scan(env_step, runner, None,
-                                                                        num_steps)
-            params, opt_state, stats, states, episode_return, key = runner
-            transitions = jax.tree.map(lambda x: x.reshape((policy_steps,) + x.shape[2:]),
-                                       transitions)
-            last_value = initial_value(agent, params, stats, states)
-            advantages, returns = generalized_advantages(
-                transitions.reward, transitions.value, transitions.done, last_value,
-                config.gamma, config.gae_lambda)
-            stats = update_stats(stats, raw_obs.reshape(-1, raw_obs.shape[-1]), env_axis)
-
-            def epoch(carry, epoch_index):
-                params, opt_state, key = carry
-                key, permute_key = jax.random.split(key)
-                order = jax.random.permutation(permute_key, batch_size)
-                shuffle = lambda x: x.reshape((batch_size,) + x.shape[2:])[order].reshape(
-                    (config.num_minibatches, -1) + x.shape[2:])
-                minibatches = jax.tree.map(shuffle, (transitions, advantages, returns))
-                clip = clip_range(config, update_index, epoch_index)
-
-                def minibatch(carry, batch):
-                    params, opt_state = carry
-                    grads, metrics = jax.grad(loss_fn, has_aux=True)(params, *batch, clip)
-                    grads, metrics = across_envs(jax.lax.pmean, (grads, metrics), env_axis)
-                    updates, opt_state = optimizer.update(grads, opt_state)
-                    return (optax.apply_updates(params, updates), opt_state), metrics
-
-                (params, opt_state), metrics = jax.lax.scan(minibatch, (params, opt_state),
-                                                            minibatches)
-                return (params, opt_state, key), metrics
-
-            (params, opt_state, key), metrics = jax.lax.scan(
-                epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
-            episodes, successes, return_sum, overflows = across_envs(
-                jax.lax.psum, episode_ends.sum(0), env_axis)
-            curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
-                     "success": successes / jnp.maximum(episodes, 1.0),
-                     "return": return_sum / jnp.maximum(episodes, 1.0),
-                     "episodes": episodes,
-                     "overflowed_episodes": overflows,
-                     **jax.tree.map(jnp.mean, metrics),
-                     "finite": jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in
-                                                  jax.tree.leaves((metrics, params))]))}
-            if progress is not None:
-                jax.lax.cond((update_index + 1) % progress_every == 0,
-                             lambda: jax.debug.callback(progress, update_index + 1,
-                                                        curve["env_steps"], curve["success"],
-                                                        curve["return"]),
-                             lambda: None)
-            return (params, opt_state, stats, states, episode_return, key), curve
-
-        runner, curves = jax.lax.scan(update, runner, jnp.arange(config.num_updates))
-        params, _, stats, _, _, key = runner
+    def finish(learner: Learner) -> TrainOutput:
+        params, stats, key = learner.params, learner.obs_stats, learner.key
         # The mode and the samples on the same starts (the starts depend on the key alone).
         mode, mode_overflowed = evaluate(agent, params, stats, key, config.eval_episodes)
         sampled, sampled_overflowed = evaluate(agent, params, stats, key, config.eval_episodes,
                                                deterministic=False)
         mean = lambda x: across_envs(jax.lax.pmean, x, env_axis)
-        return TrainOutput(params, stats, curves, mean(mode), mean(sampled),
+        return TrainOutput(params, stats, None, mean(mode), mean(sampled),
                            across_envs(jax.lax.psum, mode_overflowed + sampled_overflowed,
                                        env_axis))
 
-    return train
+    return Segments(start, run, finish)

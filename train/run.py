@@ -4,7 +4,9 @@ spread over the visible devices, then write what came out.
 A run directory holds `results.json` (config, per-seed curves, final success per
 configuration and per split, wall-clock, env steps per second, device), `tensorboard/seed_K`
 scalars and `checkpoints/seed_K` (orbax: each seed's final parameters and observation
-statistics, which `load_policy` turns back into a policy).
+statistics, which `load_policy` turns back into a policy). A run with `checkpoint_every` >
+0 trains in segments and keeps `resume/` while it runs: the learner of every seed and the
+curves so far after the last finished segment, from which `run(..., resume=True)` goes on.
 """
 
 from __future__ import annotations
@@ -12,11 +14,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
@@ -25,7 +29,7 @@ from tasks.base import SPLITS, evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
 from train.envs import make_env, make_train_env
-from train.ppo import ENV_AXIS, RunningStats, make_train
+from train.ppo import ENV_AXIS, RunningStats, make_segments, make_train
 
 
 class Progress:
@@ -34,11 +38,13 @@ class Progress:
 
     def __init__(self, config: TrainConfig, reports: int | None = None):
         self.config, self.pending, self.start = config, {}, time.perf_counter()
+        self.first_update = 0
         self.reports = config.seeds if reports is None else reports
 
-    def started(self) -> None:
-        """Marks the start of execution (after compiling), for the time-left estimate."""
-        self.start = time.perf_counter()
+    def started(self, first_update: int = 0) -> None:
+        """Marks the start of execution (after compiling) at update `first_update` (a
+        resumed run's), for the time-left estimate."""
+        self.start, self.first_update = time.perf_counter(), first_update
 
     def __call__(self, update, env_steps, success, episode_return):
         reports = self.pending.setdefault(int(update), [])
@@ -46,7 +52,8 @@ class Progress:
         if len(reports) == self.reports:
             success, returns = np.array(self.pending.pop(int(update))).T
             elapsed = time.perf_counter() - self.start
-            left = elapsed * (self.config.num_updates - int(update)) / int(update)
+            done = max(int(update) - self.first_update, 1)
+            left = elapsed * (self.config.num_updates - int(update)) / done
             print(f"{self.config.task} {self.config.method} update {int(update)}/"
                   f"{self.config.num_updates} ({int(env_steps):,} env steps per seed): "
                   f"success {success.mean():.3f} [{success.min():.2f}, {success.max():.2f}], "
@@ -104,26 +111,127 @@ def gather_to_host(output):
     return multihost_utils.process_allgather(output, tiled=True)
 
 
-def run(config: TrainConfig, out_dir: Path | None = None) -> dict:
-    """Train `config.seeds` seeds in one program; write the run directory if `out_dir`."""
+def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) -> dict:
+    """Train `config.seeds` seeds; write the run directory if `out_dir`. With
+    `checkpoint_every` > 0 the run goes in segments, checkpointed to `out_dir/resume`, and
+    `resume` continues from the checkpoint there if it was made by this config and code."""
     env = make_train_env(config)
     mesh = train_mesh(config)  # each host hears the progress reports of its own devices
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size)
-    start = time.perf_counter()
-    compiled, keys, _ = compile_train(config, env, progress, mesh)
-    compile_s = time.perf_counter() - start
-    progress.started()
-    start = time.perf_counter()
-    output = jax.block_until_ready(compiled(keys))
-    train_s = time.perf_counter() - start
-    output = gather_to_host(output)
+    if config.checkpoint_every:
+        output, compile_s, train_s = run_segments(config, env, progress, mesh, out_dir, resume)
+    else:
+        start = time.perf_counter()
+        compiled, keys, _ = compile_train(config, env, progress, mesh)
+        compile_s = time.perf_counter() - start
+        progress.started()
+        start = time.perf_counter()
+        output = gather_to_host(jax.block_until_ready(compiled(keys)))
+        train_s = time.perf_counter() - start
     check_finite(output)
     check_capacity(output, config)
     results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)
     if out_dir is not None:
         write_run(Path(out_dir), config, results, output)
+        if config.checkpoint_every and jax.process_index() == 0:
+            shutil.rmtree(Path(out_dir) / RESUME_DIR, ignore_errors=True)
     return results
+
+
+RESUME_DIR = "resume"
+
+
+def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
+                 resume: bool):
+    """(output, compile seconds, train seconds) of `config`'s run in segments of
+    `checkpoint_every` updates (`train.ppo.make_segments`), each seed's learner and the
+    curves so far checkpointed after every segment; from the checkpoint in `out_dir` if
+    `resume` and it matches. A run resumed at any segment computes what the uninterrupted
+    run does, bit for bit; its train seconds add those of the processes before it."""
+    if jax.process_count() > 1:
+        raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
+                           "for a multi-host run")
+    seeds = PartitionSpec("seeds")
+    segments = make_segments(config, env, progress, env_shards=mesh.shape[ENV_AXIS])
+    over_seeds = lambda fn, in_specs, axes: jax.jit(jax.shard_map(
+        jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=in_specs, out_specs=seeds,
+        check_vma=False))
+    began = time.perf_counter()
+    keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
+                          NamedSharding(mesh, seeds))
+    start = over_seeds(segments.start, seeds, 0).lower(keys).compile()
+    learner = start(keys)
+    step = over_seeds(segments.run, (seeds, PartitionSpec()), (0, None)).lower(
+        learner, jnp.int32(0)).compile()
+    finish = over_seeds(segments.finish, seeds, 0).lower(learner).compile()
+    compile_s = time.perf_counter() - began
+    checkpoint = Path(out_dir) / RESUME_DIR if out_dir is not None else None
+    first_update, curves, train_s = 0, [], 0.0
+    if resume and checkpoint is not None:
+        restored = restore_segment(checkpoint, config, learner)
+        if restored is not None:
+            learner, curves, first_update, train_s = restored
+            print(f"resuming {config.task} {config.method} at update {first_update} of "
+                  f"{config.num_updates} from {checkpoint}", flush=True)
+    progress.started(first_update)
+    began = time.perf_counter()
+    for first in range(first_update, config.num_updates, config.checkpoint_every):
+        learner, segment_curves = step(learner, jnp.int32(first))
+        curves.append(jax.device_get(segment_curves))
+        if checkpoint is not None:
+            save_segment(checkpoint, config, learner, curves, first + config.checkpoint_every,
+                         train_s + time.perf_counter() - began)
+    evaluation = jax.device_get(finish(learner))
+    train_s += time.perf_counter() - began
+    curves = jax.tree.map(lambda *parts: np.concatenate(parts, axis=1), *curves)
+    return evaluation._replace(curves=curves), compile_s, train_s
+
+
+def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
+                 next_update: int, train_s: float) -> None:
+    """Checkpoint `learner` (orbax) and `curves` (one dict per segment, numpy) at
+    `next_update` under `checkpoint`: both are written under new names, then `state.json`
+    names them (atomically), then older ones go, so a process killed at any point leaves
+    the last complete checkpoint."""
+    import orbax.checkpoint as ocp
+
+    name = f"update_{next_update}"
+    checkpointer = ocp.StandardCheckpointer()
+    checkpointer.save((checkpoint / name).resolve(), learner, force=True)
+    checkpointer.wait_until_finished()
+    parts = {f"{i}/{key}": value for i, part in enumerate(curves) for key, value in part.items()}
+    temporary = checkpoint / f".{name}.curves.npz"
+    np.savez(temporary, **parts)
+    os.replace(temporary, checkpoint / f"{name}.curves.npz")
+    write_json_atomic(checkpoint / "state.json", {
+        "config": dataclasses.asdict(config), "revision": code_revision(),
+        "next_update": next_update, "segments": len(curves), "train_s": train_s,
+        "name": name})
+    for old in checkpoint.glob("update_*"):
+        if not old.name.startswith(f"{name}.") and old.name != name:
+            shutil.rmtree(old) if old.is_dir() else old.unlink()
+
+
+def restore_segment(checkpoint: Path, config: TrainConfig, learner):
+    """(learner, curves, next update, train seconds) from `checkpoint`, the learner restored
+    onto the shardings of `learner`; None, saying why, where there is none or it was made
+    by another config or code revision."""
+    import orbax.checkpoint as ocp
+
+    state_file = checkpoint / "state.json"
+    if not state_file.exists():
+        return None
+    state = json.loads(state_file.read_text())
+    if state["config"] != dataclasses.asdict(config) or state["revision"] != code_revision():
+        print(f"{checkpoint} was made by another config or code revision "
+              f"({state['revision']}): starting the run afresh", flush=True)
+        return None
+    restored = ocp.StandardCheckpointer().restore((checkpoint / state["name"]).resolve(), learner)
+    with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
+        curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files
+                   if key.startswith(f"{i}/")} for i in range(state["segments"])]
+    return restored, curves, state["next_update"], state["train_s"]
 
 
 def check_finite(output) -> None:

@@ -6,8 +6,11 @@
 # and each new run's results.json + seed-0 checkpoint into $OUT/sweep_TASK.tar.gz (the
 # methods finished before the limit; the next call resumes at the first unfinished one),
 # and, for each method trained here, draws the selection picture of its seed 0 on the
-# first train configuration into $OUT/pictures. The log goes to $OUT/sweep_TASK.log as it
-# is written. Warp's kernel cache comes back as $OUT/warp_kernels.tar.xz (setup.sh).
+# first train configuration into $OUT/pictures. A method whose config checkpoints
+# (checkpoint_every) and did not finish packs its last checkpoint (runs/sweep/TASK/gpu/
+# METHOD/resume): carry runs/sweep/TASK/gpu in the next call and it goes on there. The log
+# goes to $OUT/sweep_TASK.log as it is written. Warp's kernel cache comes back as
+# $OUT/warp_kernels.tar.xz (setup.sh).
 # Usage: OBJCTRL_REVISION=<commit> [SWEEP_S=480] [PICTURES=0] bash experiments/device/sweep.sh
 #   blockfit 1-ctrlr,3-priority [--jobs 2]   (further arguments go to experiments.sweep)
 source "$(dirname "$0")/setup.sh"
@@ -19,6 +22,7 @@ timeout "${SWEEP_S:-480}" python3 -m experiments.sweep --task "$task" --methods 
 pack=(experiments/results/"$task"/gpu) trained=()
 for method in ${methods//,/ }; do
   run=runs/sweep/$task/gpu/$method
+  [ -d "$run/resume" ] && pack+=("$run/resume")  # unfinished: its last checkpoint
   [ -f "$run/results.json" ] && [ -d "$run/checkpoints/seed_0" ] || continue
   pack+=("$run/results.json" "$run/checkpoints/seed_0") trained+=("$run")
 done

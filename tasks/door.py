@@ -7,8 +7,9 @@ edge. The robot must grasp the lever, turn it down to its stop (90 deg,
 `success_angle_deg`). A latch bolt in the panel's free edge, driven by the handle's
 spindle (an equality constraint of bolt travel to handle angle), keeps the panel shut in
 its strike until the handle is turned past `latch_release_deg`; the handle's spring turns
-it back when released. The fingers' tips carry inward lips that close behind the lever,
-so a pull holds the handle by contact, not by friction alone.
+it back when released. The fingers' pads grip the lever by friction; their tips carry
+inward lips, which a pulled lever slides along the pads to, and between which it stays
+clamped.
 
 The controllers are appendix A.1's (reach the grasp point, curl about the axle in the
 panel's plane, a 50 N pull, three axis alignments with the handle's frame) plus null and
@@ -27,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 from string import Template
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -36,9 +38,9 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from objctrl import controllers as ctrl
-from objctrl.compose import CAP_STAGES, init_integrals
+from objctrl.compose import init_integrals
 from tasks import TaskSpec, panda, physics
-from tasks.base import SPLITS, check_split
+from tasks.base import SPLITS
 
 SCENE = Template((Path(__file__).parent / "assets" / "door.xml").read_text())
 # (axle's distance from the panel's free edge, axle height), m; test A, B, C as Table 8.
@@ -57,53 +59,40 @@ LEVER = (0.12, 0.02, 0.03)  # along r_x, r_y, r_z (m)
 LEVER_DEPTH = 0.06  # the lever's centre in front of the panel's face
 FINGER_TRAVEL = 0.04  # each finger's opening (m)
 TIP_Z = 0.10  # the tip site (the pads' grasp centre) along the hand's z
-GRIPPER = Template("""
-<body name="finger_left">
-  <inertial pos="0 0.01 0.09" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>
-  <joint name="finger_left" type="slide" axis="0 1 0" range="0 $travel" damping="100" armature="0.5"/>
-  <geom name="pad_left" type="box" size="0.01 0.005 0.03" pos="0 0.005 0.09" contype="2" friction="1 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
-  <geom name="lip_left" type="box" size="0.01 0.009 0.005" pos="0 0.001 0.125" contype="2"/>
-</body>
-<body name="finger_right">
-  <inertial pos="0 -0.01 0.09" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>
-  <joint name="finger_right" type="slide" axis="0 -1 0" range="0 $travel" damping="100" armature="0.5"/>
-  <geom name="pad_right" type="box" size="0.01 0.005 0.03" pos="0 -0.005 0.09" contype="2" friction="1 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
-  <geom name="lip_right" type="box" size="0.01 0.009 0.005" pos="0 -0.001 0.125" contype="2"/>
-</body>
-<site name="tip" pos="0 0 $tip" size="0.004"/>""")
+FINGER = Template("""
+<body name="finger_$side">
+  <inertial pos="0 ${sign}0.01 0.09" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>
+  <joint name="finger_$side" type="slide" axis="0 ${sign}1 0" range="0 $travel" damping="100"
+         armature="0.5"/>
+  <geom name="pad_$side" type="box" size="0.01 0.005 0.03" pos="0 ${sign}0.005 0.09" contype="2"
+        friction="1 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
+  <geom name="lip_$side" type="box" size="0.01 0.009 0.005" pos="0 ${sign}0.001 0.125" contype="2"/>
+</body>""")
+
+
+def gripper_xml() -> str:
+    """The gripper's two fingers (slide joints opening along the hand's +-y) and the tip
+    site between their pads, for `panda.robot_xml`."""
+    fingers = [FINGER.substitute(side=side, sign=sign, travel=FINGER_TRAVEL)
+               for side, sign in (("left", ""), ("right", "-"))]
+    return "\n".join(fingers + [f'<site name="tip" pos="0 0 {TIP_Z}" size="0.004"/>'])
 
 
 @dataclasses.dataclass(frozen=True)
-class DoorConfig:
-    """Door-Opening's physics, controllers and rewards.
+class DoorConfig(panda.PandaConfig):
+    """Door-Opening's scene, gripper, controllers and rewards on the arm's
+    `panda.PandaConfig`.
 
-    Controller gains and caps are the paper's Table 3 (as Hex-Screw's), K_S and T its
-    Table 4, the pull force appendix A.1's; the 70-step episode, the handle's and panel's
+    The pull force is appendix A.1's; the 70-step episode, the handle's and panel's
     targets and the reward weights are the original experiments' and appendix B.4's
     (shared/reference/original_setup.md). The door's masses, springs and latch are ours.
     """
 
-    split: str = "train"
-    timestep: float = 0.005
-    substeps: int = 2
-    control_steps: int = 10  # T (Table 4)
+    positive_fields: ClassVar[tuple[str, ...]] = (
+        "grip_force", "grasp_offset", "bolt_throw", "panel_mass", "start_distance")
+
     episode_length: int = 70
-    solver_iterations: int = 4
-    solver_ls_iterations: int = 8
-    stiffness: float = 1000.0  # K_S, N/m
-    damping: float = 250.0  # N s/m
-    rotation_stiffness: float = 50.0  # N m/rad
-    rotation_damping: float = 5.0  # N m s/rad
-    posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
-    posture_damping: float = 2.0
-    position_cap: float = 0.03  # D_x (m)
-    force_cap: float = 1e-4  # D_f (m)
-    rotation_cap_deg: float = 10.0  # D_R
-    position_gain: float = 1.0  # K_x
-    force_gain: float = 1.0  # K_f
-    force_integral_gain: float = 1e-4  # K_I
     pull_force: float = 50.0  # f_d (appendix A.1), N
-    cap_stage: str = "error"
     grip_force: float = 30.0  # N per finger
     grasp_offset: float = 0.08  # the grasp point along the lever from the axle (m)
     handle_target_deg: float = 90.0
@@ -124,21 +113,9 @@ class DoorConfig:
     alive_penalty: float = 0.01
     force_penalty: float = 0.001  # per N of contact force on the gripper
     success_bonus: float = 100.0
-    contacts_per_world: int = 64
 
     def __post_init__(self):
-        check_split(self.split)
-        if self.cap_stage not in CAP_STAGES:
-            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
-        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
-                     "rotation_cap_deg", "grip_force", "grasp_offset", "bolt_throw",
-                     "panel_mass", "start_distance"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("substeps", "control_steps", "episode_length",
-                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        super().__post_init__()
         if not 0 < self.latch_release_deg < 90:
             raise ValueError("latch_release_deg must lie between 0 and the handle's stop "
                              f"(90), got {self.latch_release_deg}")
@@ -188,7 +165,7 @@ def scene_xml(config: DoorConfig, position: tuple[float, float]) -> tuple[str, d
         bolt_travel=1.5 * c.bolt_throw,
         bolt_per_rad=(c.bolt_throw - strike_gap) / np.radians(c.latch_release_deg),
         grip_force=c.grip_force), {
-        "panda.xml": panda.robot_xml(GRIPPER.substitute(travel=FINGER_TRAVEL, tip=TIP_Z)).encode()}
+        "panda.xml": panda.robot_xml(gripper_xml()).encode()}
 
 
 def mj_model(config: DoorConfig, position: tuple[float, float]) -> mujoco.MjModel:
@@ -221,18 +198,13 @@ class Door(panda.PandaTask):
 
     def __init__(self, config: DoorConfig, impl: str = "jax", max_envs: int = 1):
         self.config = config
-        self.impl = impl
         self.positions = tuple(p for split in SPLITS for p in HANDLE_POSITIONS[split])
-        self.splits = tuple(split for split in SPLITS for _ in HANDLE_POSITIONS[split])
+        splits = [split for split in SPLITS for _ in HANDLE_POSITIONS[split]]
         models = [mj_model(config, p) for p in self.positions]
-        self._mj_model = models[0]
-        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
-                                                          config.contacts_per_world)
-        self._config_fields = physics.config_fields(models, self._mjx_model)
         starts = np.array([start_posture(m, config) for m in models])
         self._start_postures = jnp.asarray(starts, jnp.float32)
-        self.home = starts[self.split_ids("train")].mean(axis=0)
-        self._init_robot()
+        self.home = starts[[s == "train" for s in splits]].mean(axis=0)
+        self._init_robot(models, splits, impl, max_envs)
         m = self._mj_model
         fingers = [m.joint(f"finger_{side}") for side in ("left", "right")]
         self._finger_qpos = np.array([int(f.qposadr[0]) for f in fingers])
@@ -242,7 +214,6 @@ class Door(panda.PandaTask):
         self._handle_qpos = int(m.joint("handle").qposadr[0])
         self._handle_body = m.body("handle").id
         self._grasp_site = m.site("grasp").id
-        self.config_ids = self.split_ids(config.split)
 
     # ---- Brax Env interface -------------------------------------------------------------
     @property
@@ -252,15 +223,6 @@ class Door(panda.PandaTask):
     @property
     def config_names(self) -> tuple[str, ...]:
         return CONFIG_NAMES
-
-    def split_ids(self, split: str) -> np.ndarray:
-        check_split(split)
-        return np.array([i for i, s in enumerate(self.splits) if s == split])
-
-    def model_for(self, config_id: jax.Array) -> mjx.Model:
-        """The MJX model of handle configuration `config_id`."""
-        return self._mjx_model.replace(**{k: v[config_id]
-                                          for k, v in self._config_fields.items()})
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
         """The door shut, the gripper open, the arm at the configuration's start posture
@@ -430,18 +392,14 @@ class Door(panda.PandaTask):
                                 data.site_xpos[self._grasp_site]])
 
 
-def door_config(**overrides) -> DoorConfig:
-    return DoorConfig(**overrides)
-
-
 def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
-    return Door(door_config(split=split, **overrides), impl, max_envs)
+    return Door(DoorConfig(split=split, **overrides), impl, max_envs)
 
 
 # Table 5's Door column; the original's repeat rule, whose penalty is 0 on Door. The
 # presets' sizes are ours, the CPU preset a smoke run as Hex-Screw's.
 TASKS = (
-    TaskSpec("door", make=_make, config=door_config,
+    TaskSpec("door", make=_make, config=DoorConfig,
              paper_ppo=dict(num_steps=480, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
              gpu_preset=dict(num_envs=1024, num_steps=50, total_env_steps=20_000_000,

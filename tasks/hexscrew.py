@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 from string import Template
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -38,9 +39,9 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry
-from objctrl.compose import CAP_STAGES, init_integrals
+from objctrl.compose import init_integrals
 from tasks import TaskSpec, panda, physics
-from tasks.base import SPLITS, check_split
+from tasks.base import SPLITS
 
 SCENE = Template((Path(__file__).parent / "assets" / "hexscrew.xml").read_text())
 SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2, 1.4),
@@ -58,42 +59,22 @@ HOLDING_FINGERS = ('<geom type="box" size="0.01 0.01 0.025" pos="0 0.02 0.085"/>
 
 
 @dataclasses.dataclass(frozen=True)
-class HexScrewConfig:
-    """Hex-Screw's physics, controllers and rewards.
+class HexScrewConfig(panda.PandaConfig):
+    """Hex-Screw's scene, controllers and rewards on the arm's `panda.PandaConfig`.
 
-    Controller gains and caps are the paper's Table 3 (D_x 0.03 m, D_f 1e-4 m, D_R 10 deg,
-    K_x = K_f = 1, K_I = 1e-4), K_S and T its Table 4; the translational damping, the
-    control timestep (0.01 s in 2 physics steps), the lock's conditions and the 250-step
-    episode are the original experiments' (shared/reference/original_setup.md). The
-    original's interpolation of the delta over the control steps is left out: the delta
-    here is composed afresh at every control step, and a ramp on it only scaled the push
-    down (experiments/results/NOTES.md). Rotational stiffness is ours: at D_R = 10 deg it
-    asks 8.7 N m, within the wrist's 12 N m.
+    The lock's conditions and the 250-step episode are the original experiments'
+    (shared/reference/original_setup.md). The original's interpolation of the delta over
+    the control steps is left out: the delta here is composed afresh at every control
+    step, and a ramp on it only scaled the push down (experiments/results/NOTES.md).
     """
 
-    split: str = "train"
-    timestep: float = 0.005
-    substeps: int = 2
-    control_steps: int = 10  # T (Table 4)
+    positive_fields: ClassVar[tuple[str, ...]] = (
+        "key_width", "key_length", "socket_depth", "wall_thickness", "socket_clearance")
+
     episode_length: int = 250
-    solver_iterations: int = 4
-    solver_ls_iterations: int = 8
-    stiffness: float = 1000.0  # K_S, N/m
-    damping: float = 250.0  # N s/m
-    rotation_stiffness: float = 50.0  # N m/rad
-    rotation_damping: float = 5.0  # N m s/rad
-    posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
-    posture_damping: float = 2.0
-    position_cap: float = 0.03  # D_x (m)
-    force_cap: float = 1e-4  # D_f (m)
-    rotation_cap_deg: float = 10.0  # D_R
-    position_gain: float = 1.0  # K_x
-    force_gain: float = 1.0  # K_f
-    force_integral_gain: float = 1e-4  # K_I
     force_target: float = 20.0  # f_d (appendix A.1), N
     approach_height: float = 0.02  # x_g above the screw (appendix A.1), m
     turn_deg: float = 100.0  # the turning controllers' targets, R_z(+-turn) e_x
-    cap_stage: str = "error"
     key_width: float = 0.01  # across flats at size 1 (m)
     key_length: float = 0.08  # m
     socket_clearance: float = 0.1  # socket across flats = key's x (1 + this)
@@ -115,18 +96,7 @@ class HexScrewConfig:
     contacts_per_world: int = 96
 
     def __post_init__(self):
-        check_split(self.split)
-        if self.cap_stage not in CAP_STAGES:
-            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
-        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
-                     "rotation_cap_deg", "key_width", "key_length", "socket_depth",
-                     "wall_thickness", "socket_clearance"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("substeps", "control_steps", "episode_length",
-                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
+        super().__post_init__()
         if self.socket_clearance >= 2 / np.sqrt(3) - 1:
             raise ValueError("socket_clearance must stay below 0.155: a wider socket lets "
                              "the key's corners turn freely inside it")
@@ -201,15 +171,10 @@ class HexScrew(panda.PandaTask):
 
     def __init__(self, config: HexScrewConfig, impl: str = "jax", max_envs: int = 1):
         self.config = config
-        self.impl = impl
         self.scales = tuple(s for split in SPLITS for s in SPLIT_SCALES[split])
-        self.splits = tuple(split for split in SPLITS for _ in SPLIT_SCALES[split])
-        models = [mj_model(config, s) for s in self.scales]
-        self._mj_model = models[self.scales.index(1.0)]
-        self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
-                                                          config.contacts_per_world)
-        self._config_fields = physics.config_fields(models, self._mjx_model)
-        self._init_robot()
+        self._init_robot([mj_model(config, s) for s in self.scales],
+                         [split for split in SPLITS for _ in SPLIT_SCALES[split]], impl,
+                         max_envs, shown=self.scales.index(1.0))
         m = self._mj_model
         screw_joint = m.joint("screw").id
         self._screw_dof = int(m.jnt_dofadr[screw_joint])
@@ -217,7 +182,6 @@ class HexScrew(panda.PandaTask):
         self._socket_floor = jnp.array([*SCREW_XY, BASE_TOP + FLOOR], jnp.float32)  # every size
         depth = jnp.asarray(config.socket_depth * np.asarray(self.scales), jnp.float32)
         self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
-        self.config_ids = self.split_ids(config.split)
 
     # ---- Brax Env interface -------------------------------------------------------------
     @property
@@ -227,10 +191,6 @@ class HexScrew(panda.PandaTask):
     @property
     def config_names(self) -> tuple[str, ...]:
         return tuple(f"x{s:g}" for s in self.scales)
-
-    def split_ids(self, split: str) -> np.ndarray:
-        check_split(split)
-        return np.array([i for i, s in enumerate(self.splits) if s == split])
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
         """The arm at panda.HOME with joints 1-6 moved by up to `start_joint_noise` and
@@ -314,11 +274,6 @@ class HexScrew(panda.PandaTask):
                          jnp.where(ready | descending, insert, approach))
 
     # ---- physics: the lock -------------------------------------------------------------
-    def model_for(self, config_id: jax.Array) -> mjx.Model:
-        """The MJX model of size configuration `config_id`."""
-        return self._mjx_model.replace(**{k: v[config_id]
-                                          for k, v in self._config_fields.items()})
-
     def lock_conditions(self, data: mjx.Data, ee: ctrl.EndEffectorState | None = None
                         ) -> jax.Array:
         """(axial push > lock_force, tip within lock_depth of the floor, tip within
@@ -393,19 +348,15 @@ class HexScrew(panda.PandaTask):
                                 self._socket_top[config_id]])
 
 
-def hexscrew_config(**overrides) -> HexScrewConfig:
-    return HexScrewConfig(**overrides)
-
-
 def _make(split="train", impl="jax", max_envs=1, **overrides) -> HexScrew:
-    return HexScrew(hexscrew_config(split=split, **overrides), impl, max_envs)
+    return HexScrew(HexScrewConfig(split=split, **overrides), impl, max_envs)
 
 
 # Table 5's Hex-Screw column; the original's repeat rule (a -0.1 penalty). The presets'
 # sizes are ours: on a CPU an env step costs 20 physics steps of a 7-link arm, so the CPU
 # preset is a smoke run (400 env steps a seed, one evaluation episode per size).
 TASKS = (
-    TaskSpec("hexscrew", make=_make, config=hexscrew_config,
+    TaskSpec("hexscrew", make=_make, config=HexScrewConfig,
              paper_ppo=dict(num_steps=450, vf_coef=0.5, num_minibatches=30,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.1),
              gpu_preset=dict(num_envs=1024, num_steps=60, total_env_steps=20_000_000,

@@ -11,8 +11,10 @@ rewards and resets.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from string import Template
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -22,7 +24,9 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
-from tasks.base import ControlledTask
+from objctrl.compose import CAP_STAGES
+from tasks import physics
+from tasks.base import ControlledTask, check_split
 
 ROBOT = Template((Path(__file__).parent / "assets" / "panda.xml").read_text())
 NUM_JOINTS = 7
@@ -32,6 +36,57 @@ HOME = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, np.pi / 2, np.pi / 4])
 # The tool pointing forward (+x), the hand's x axis along +y and its y axis up.
 FORWARD = np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, np.pi, -np.pi / 4])
 TORQUE_LIMITS = np.array([87.0] * 4 + [12.0] * 3)
+
+
+@dataclasses.dataclass(frozen=True)
+class PandaConfig:
+    """What every Franka task's config holds: the physics step, the control loop, the arm's
+    impedance and the controllers' gains and caps.
+
+    Gains and caps are the paper's Table 3 (D_x 0.03 m, D_f 1e-4 m, D_R 10 deg, K_x = K_f
+    = 1, K_I = 1e-4), K_S and T its Table 4; the translational damping and the control
+    timestep (0.01 s in 2 physics steps) the original experiments'
+    (shared/reference/original_setup.md). Rotational stiffness is ours: at D_R = 10 deg it
+    asks 8.7 N m, within the wrist's 12 N m. A task's config adds its scene, rewards and
+    episode, and names in `positive_fields` its own fields that must be positive.
+    """
+
+    positive_fields: ClassVar[tuple[str, ...]] = ()
+
+    split: str = "train"
+    timestep: float = 0.005
+    substeps: int = 2
+    control_steps: int = 10  # T (Table 4)
+    episode_length: int = 100
+    solver_iterations: int = 4
+    solver_ls_iterations: int = 8
+    stiffness: float = 1000.0  # K_S, N/m
+    damping: float = 250.0  # N s/m
+    rotation_stiffness: float = 50.0  # N m/rad
+    rotation_damping: float = 5.0  # N m s/rad
+    posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
+    posture_damping: float = 2.0
+    position_cap: float = 0.03  # D_x (m)
+    force_cap: float = 1e-4  # D_f (m)
+    rotation_cap_deg: float = 10.0  # D_R
+    position_gain: float = 1.0  # K_x
+    force_gain: float = 1.0  # K_f
+    force_integral_gain: float = 1e-4  # K_I
+    cap_stage: str = "error"
+    contacts_per_world: int = 64
+
+    def __post_init__(self):
+        check_split(self.split)
+        if self.cap_stage not in CAP_STAGES:
+            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
+        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
+                     "rotation_cap_deg", *self.positive_fields):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("substeps", "control_steps", "episode_length",
+                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
 
 
 def robot_xml(tool: str = "") -> str:
@@ -99,16 +154,25 @@ class PandaTask(ControlledTask):
     `tip` is the end-effector of section 3.1 (x_c, R_c; R_c's z axis points along the
     tool), the force f_c it exerts on the world, and impedance torques toward a 6D delta.
 
-    The subclass sets `self._mj_model`, `self.config` (with `stiffness`,
-    `rotation_stiffness`, `damping`, `rotation_damping`, `posture_stiffness`,
-    `posture_damping`, `position_cap` and `rotation_cap_deg`) and calls `_init_robot()`;
-    it may set `home`, the posture the nullspace spring pulls toward.
+    The subclass sets `self.config` (a `PandaConfig`) and calls `_init_robot` with its
+    configurations' MuJoCo models; it may set `home`, the posture the nullspace spring
+    pulls toward.
     """
 
     home: np.ndarray = HOME
 
-    def _init_robot(self) -> None:
-        m = self._mj_model
+    def _init_robot(self, models: list, splits: tuple[str, ...], impl: str, max_envs: int,
+                    shown: int = 0) -> None:
+        """One MJX program for the configurations' MuJoCo `models` (of one scene; `splits`
+        names each one's split): the arrays that differ between them are per-env data
+        (`tasks.physics.config_fields`), model `shown` is the one of pictures; then the
+        arm's ids and impedance gains."""
+        self.impl, self.splits = impl, tuple(splits)
+        self._mj_model = m = models[shown]
+        self._mjx_model, self._initial_data = physics.put(m, impl, max_envs,
+                                                          self.config.contacts_per_world)
+        self._config_fields = physics.config_fields(models, self._mjx_model)
+        self.config_ids = self.split_ids(self.config.split)
         self._tip_site = m.site("tip").id
         self._hand = m.body("hand").id
         self._joint_ids = np.array([m.joint(f"joint{i + 1}").id for i in range(NUM_JOINTS)])
@@ -119,6 +183,15 @@ class PandaTask(ControlledTask):
         self._gains = impedance.ImpedanceGains(
             stiffness=jnp.array([c.stiffness] * 3 + [c.rotation_stiffness] * 3, jnp.float32),
             damping=jnp.array([c.damping] * 3 + [c.rotation_damping] * 3, jnp.float32))
+
+    def split_ids(self, split: str) -> np.ndarray:
+        check_split(split)
+        return np.array([i for i, s in enumerate(self.splits) if s == split])
+
+    def model_for(self, config_id: jax.Array) -> mjx.Model:
+        """The MJX model of configuration `config_id`."""
+        return self._mjx_model.replace(**{k: v[config_id]
+                                          for k, v in self._config_fields.items()})
 
     def arm_qpos(self, data: mjx.Data) -> jax.Array:
         return data.qpos[self._arm_qpos]

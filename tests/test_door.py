@@ -13,6 +13,7 @@ import pytest
 import tasks
 from experiments import scripted
 from tasks import door
+from tests import rollouts
 
 BATCH = 8  # envs of every batched program here (one compiled reset)
 SCRIPTED, NEVER_TURN, RELEASED = 0, 1, 2  # the latch test's three cases
@@ -132,19 +133,8 @@ def test_random_selections_stay_finite(env, reset):
     """Uniformly random controller selections for a whole episode: no NaN, no contact
     overflow, the tip near the door and every joint of the door within its range."""
     state = reset(jax.random.split(jax.random.PRNGKey(3), BATCH), jnp.arange(BATCH) % 7)
-    orders = jax.random.randint(jax.random.PRNGKey(4), (env.episode_length, BATCH, 3), 0,
-                                env.num_controllers)
-
-    @jax.jit
-    def rollout(state, orders):
-        step = jax.vmap(env.step_selection)
-        return jax.lax.scan(lambda s, o: (step(s, o), None), state, orders)[0]
-
-    final = rollout(state, orders)
-    for leaf in jax.tree.leaves(final):
-        if jnp.issubdtype(leaf.dtype, jnp.floating):
-            assert bool(jnp.all(jnp.isfinite(leaf)))
-    assert float(final.metrics["overflow"].sum()) == 0.0
+    final = rollouts.random_selections(env, state, jax.random.PRNGKey(4))
+    rollouts.assert_finite_without_overflow(final)
     tip = final.pipeline_state.site_xpos[:, env._tip_site]
     grasp = final.pipeline_state.site_xpos[:, env._grasp_site]
     assert float(jnp.max(jnp.linalg.norm(tip - grasp, axis=1))) < 0.6

@@ -14,6 +14,7 @@ import tasks
 from experiments import scripted
 from objctrl import geometry
 from tasks import hexscrew, panda
+from tests import rollouts
 
 # Modified DH (Craig) of the Panda from shared/reference/panda_facts.md: a, d, alpha.
 DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
@@ -165,22 +166,10 @@ def test_scripted_policy_solves_every_size(env):
 def test_random_selections_stay_finite(env, reset):
     """Uniformly random controller selections for a whole 250-step episode: no NaN, no
     contact overflow, the screw's angle and the tip's pose bounded."""
-    n = BATCH
     long_env = tasks.make("hexscrew")
-    state = jax.jit(jax.vmap(long_env.reset_to))(jax.random.split(jax.random.PRNGKey(3), n),
-                                                 jnp.arange(n) % 9)
-    orders = jax.random.randint(jax.random.PRNGKey(4), (long_env.episode_length, n, 3), 0,
-                                long_env.num_controllers)
-
-    @jax.jit
-    def rollout(state, orders):
-        step = jax.vmap(long_env.step_selection)
-        return jax.lax.scan(lambda s, o: (step(s, o), None), state, orders)[0]
-
-    final = rollout(state, orders)
-    for leaf in jax.tree.leaves(final):
-        if jnp.issubdtype(leaf.dtype, jnp.floating):
-            assert bool(jnp.all(jnp.isfinite(leaf)))
-    assert float(final.metrics["overflow"].sum()) == 0.0
+    state = jax.jit(jax.vmap(long_env.reset_to))(jax.random.split(jax.random.PRNGKey(3), BATCH),
+                                                 jnp.arange(BATCH) % 9)
+    final = rollouts.random_selections(long_env, state, jax.random.PRNGKey(4))
+    rollouts.assert_finite_without_overflow(final)
     tip = final.pipeline_state.site_xpos[:, long_env._tip_site]
     assert float(jnp.max(jnp.abs(tip - long_env._socket_top[1]))) < 0.5

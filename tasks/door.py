@@ -235,10 +235,11 @@ class Door(panda.PandaTask):
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
                 "integrals": init_integrals(), "truncation": jnp.float32(0.0),
                 "gripper": jnp.float32(0.0)}
+        ee = self.end_effector(data)
         state = State(pipeline_state=self.with_gripper(data, jnp.float32(0.0)),
                       obs=jnp.zeros(1), reward=jnp.float32(0.0), done=jnp.float32(0.0),
-                      metrics=self.metrics(data), info=info)
-        return state.replace(obs=self._observe(state))
+                      metrics=self.metrics(data, ee), info=info)
+        return state.replace(obs=self._observe(state, ee))
 
     def step(self, state: State, action: jax.Array) -> State:
         """EE-Space step: aim at the tip's pose + action[:6] * (D_x, D_R) for T control
@@ -342,28 +343,28 @@ class Door(panda.PandaTask):
                          jnp.where(closed, reopen, jnp.where(at_grasp, grasp, reach)))
 
     # ---- rewards and observations ------------------------------------------------------
-    def metrics(self, data: mjx.Data) -> dict:
+    def metrics(self, data: mjx.Data, ee: ctrl.EndEffectorState) -> dict:
         """Appendix B.4's progress terms (phi_d: tip to grasp point; phi_theta, phi_rho:
         the handle's and panel's distance to their targets), the contact force on the
-        gripper, success and contact overflow."""
+        gripper (`ee`, the end-effector in `data`), success and contact overflow."""
         c = self.config
         handle = data.qpos[self._handle_qpos]
         panel = -data.qpos[self._panel_qpos]  # opening toward the robot is negative
         panel_error = jnp.abs(panel - np.radians(c.panel_target_deg))
-        force = self.end_effector(data).force
         return {"approach_distance": jnp.linalg.norm(data.site_xpos[self._tip_site]
                                                      - data.site_xpos[self._grasp_site]),
                 "handle_angle": handle, "panel_angle": panel,
                 "handle_error": jnp.abs(handle - np.radians(c.handle_target_deg)),
                 "panel_error": panel_error,
-                "contact_force": jnp.linalg.norm(force),
+                "contact_force": jnp.linalg.norm(ee.force),
                 "success": (panel_error < np.radians(c.success_angle_deg)).astype(jnp.float32),
                 "overflow": physics.overflowed(data, self.impl)}
 
     def finish(self, state: State, data: mjx.Data, slots) -> State:
         """Appendix B.4's reward, success and the time limit after a policy step."""
         c, previous = self.config, state.metrics
-        metrics = self.metrics(data)
+        ee = self.end_effector(data)
+        metrics = self.metrics(data, ee)
         progress = lambda name: previous[name] - metrics[name]
         reward = (c.approach_weight * progress("approach_distance")
                   + c.handle_weight * progress("handle_error")
@@ -377,14 +378,14 @@ class Door(panda.PandaTask):
                 "truncation": truncated * (1.0 - metrics["success"])}
         state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
                               info=info)
-        return state.replace(obs=self._observe(state))
+        return state.replace(obs=self._observe(state, ee))
 
-    def _observe(self, state: State) -> jax.Array:
+    def _observe(self, state: State, ee: ctrl.EndEffectorState) -> jax.Array:
         """Appendix B.4: joint angles, the gripper's width, the tip's position and
         quaternion, the contact force on the gripper (in units of the pull force), the
-        panel's opening and the grasp point's position, in the base's frame (the world's)."""
+        panel's opening and the grasp point's position, in the base's frame (the world's);
+        `ee` is the end-effector in the state's data."""
         data = state.pipeline_state
-        ee = self.end_effector(data)
         return jnp.concatenate([self.arm_qpos(data), self.gripper_width(data)[None],
                                 ee.position, data.xquat[self._hand],
                                 ee.force / self.config.pull_force,

@@ -143,20 +143,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", action=argparse.BooleanOptionalAction, default=True,
                         help="also render the MuJoCo frame strip (needs an OpenGL context)")
     args = parser.parse_args(argv)
-    env = tasks.make(args.task)
+    if args.run is None:
+        env = tasks.make(args.task)
+        advance, policy = scripted_advance(env), "scripted"
+    else:
+        from train.run import load_policy
+
+        agent, params, stats = load_policy(args.run, args.seed)
+        env = agent.env  # the run's task, with the task settings it trained on
+        advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
     name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:
         print(f"error: unknown configuration {name!r}; expected one of "
               f"{', '.join(env.config_names)}", file=sys.stderr)
         return 2
     config_id = env.config_names.index(name)
-    if args.run is None:
-        advance, policy = scripted_advance(env), "scripted"
-    else:
-        from train.run import load_policy
-
-        agent, params, stats = load_policy(args.run, args.seed)
-        advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
     episode = jax.jit(lambda key: record_episode(env, advance, key, config_id))(
         jax.random.PRNGKey(args.start))
     args.out.mkdir(parents=True, exist_ok=True)

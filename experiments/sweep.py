@@ -63,12 +63,13 @@ def finished(config: TrainConfig, path: Path) -> bool:
     if "revision" not in record or "task_config" not in record:
         print(f"{path} names no code revision or task config: training it again", flush=True)
         return False
-    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    defaults = {f.name: f.default_factory() if f.default_factory is not dataclasses.MISSING
+                else f.default for f in dataclasses.fields(TrainConfig)}
     recorded = {**defaults, **record["config"]}  # a key newer than the record: its default
     changed = {k: (recorded.get(k), v) for k, v in dataclasses.asdict(config).items()
                if recorded.get(k) != v and k not in DISPLAY_ONLY_KEYS}
     changed.update({f"task's {k}": (record["task_config"].get(k), v)
-                    for k, v in task_config(config.task).items()
+                    for k, v in task_config(config.task, **config.task_settings).items()
                     if record["task_config"].get(k) != v})
     if changed:
         details = ", ".join(f"{k} {old!r} there, {new!r} now" for k, (old, new) in changed.items())

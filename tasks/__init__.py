@@ -119,8 +119,9 @@ def make(name: str, split: str = "train", impl: str = "jax", max_envs: int = 1, 
     return adapt(spec(name).make(split=split, impl=impl, max_envs=max_envs, **overrides))
 
 
-def task_config(name: str) -> dict:
-    """The settings of task `name`'s env (physics, controllers, rewards) as a run record
-    keeps them beside its TrainConfig; empty for a task whose settings are its code."""
+def task_config(name: str, **overrides) -> dict:
+    """The settings of task `name`'s env (physics, controllers, rewards) with `overrides`,
+    as a run record keeps them beside its TrainConfig; empty for a task whose settings are
+    its code."""
     config = spec(name).config
-    return {} if config is None else dataclasses.asdict(config())
+    return {} if config is None else dataclasses.asdict(config(**overrides))

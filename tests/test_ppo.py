@@ -15,7 +15,7 @@ from train import ppo
 from train import run as train_run
 from train.__main__ import main as cli
 from train.config import METHODS, ConfigError, make_config
-from train.envs import make_env
+from train.envs import make_env, make_train_env
 from train.run import load_policy
 
 
@@ -118,6 +118,26 @@ def test_bad_config_is_a_one_line_error_before_compiling(capsys):
     assert cli(["--task", "hexagon", "--method", "exp-single", "--preset", "cpu"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown task") and "\n" not in err
+
+
+def test_task_settings_change_the_env_a_run_trains_on():
+    """`--set task.KEY=VALUE` sets the task config's KEY (appendix E.1's T = 80, T_MDP = 15
+    ablation as values), read as its field's type and checked by the task's own config."""
+    config = make_config("blockfit", "exp-single", "cpu",
+                         {"task.control_steps": "80", "task.episode_length": "15"})
+    assert config.task_settings == {"control_steps": 80, "episode_length": 15}
+    env = make_train_env(config)
+    assert (env.config.control_steps, env.config.episode_length) == (80, 15)
+    for texts, message in (({"task.steps": "3"}, "unknown key 'steps'"),
+                           ({"task.split": "test"}, "unknown key 'split'"),
+                           ({"task.episode_length": "long"}, "not a valid int"),
+                           ({"task.episode_length": "0"}, "episode_length must be a positive")):
+        with pytest.raises(ConfigError, match=message):
+            make_config("blockfit", "exp-single", "cpu", texts)
+    with pytest.raises(ConfigError, match="not a run's to choose"):
+        make_config("blockfit", "exp-single", "cpu", task_settings={"split": "test"})
+    with pytest.raises(ConfigError, match="has no config to change"):
+        make_config("reach1d", "ee-space", "cpu", {"task.episode_length": "5"})
 
 
 def test_ppo_solves_reach1d_within_32k_env_steps():

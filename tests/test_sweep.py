@@ -101,3 +101,6 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
     record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": physics,
                                   "revision": "abc"}))
     assert finished(config, record)
+    ablation = make_config("blockpush", "ee-space", "cpu", {"task.control_steps": "80"}, seeds=2)
+    with pytest.raises(ConfigError, match="control_steps 10 there, 80 now"):
+        finished(ablation, record)  # a record of the task's defaults is not the ablation's

@@ -20,6 +20,8 @@ REPEAT_RULES = ("mask", "penalty")
 CLIP_DECAY_STEPS = ("epoch", "update")  # what "every epoch" of appendix C.1 counts
 VALUE_CLIPS = ("policy", "off")
 TIME_LIMITS = ("terminal", "bootstrap")  # how GAE treats an episode ended by its time limit
+TASK_PREFIX = "task."  # `--set task.episode_length=15`: a key of the task's own config
+TASK_FIXED_KEYS = ("split", "task")  # task config keys a run does not choose
 
 # Per-device sizes (our choice: the paper does not give its number of envs); a task's own
 # presets (tasks.TaskSpec.gpu_preset, cpu_preset) refine them.
@@ -61,7 +63,10 @@ class TrainConfig:
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
     and warp-lang are present. `checkpoint_every` > 0 trains in segments of that many
     updates, checkpointing the learner after each (`train.run`, `--resume`); each segment
-    starts its envs afresh, so it is part of what a run computes.
+    starts its envs afresh, so it is part of what a run computes. `task_settings` are the
+    values of the task's own config (`tasks.TaskSpec.config`: physics, controllers,
+    rewards, episode length) that this run changes from the task's defaults, e.g.
+    {"control_steps": 80, "episode_length": 15} for appendix E.1's T = 80 ablation.
     """
 
     task: str  # a registered task (tasks.names()) or package.module:factory
@@ -92,9 +97,10 @@ class TrainConfig:
     time_limit: str = "bootstrap"  # or "terminal": the paper tasks' setting (their paper_ppo)
     progress_lines: int = 10  # progress printed this many times over the run
     checkpoint_every: int = 0  # updates per segment between checkpoints; 0: one program
+    task_settings: dict = dataclasses.field(default_factory=dict)  # the task config's changes
 
     def __post_init__(self):
-        task_spec(self.task)
+        check_task_settings(self.task, self.task_settings)
         if self.method not in METHODS:
             raise ConfigError(f"unknown method {self.method!r}; expected one of "
                               f"{', '.join(METHODS)}")
@@ -149,8 +155,28 @@ class TrainConfig:
         return self.num_envs * self.num_steps
 
 
+def check_task_settings(task: str, settings: dict) -> None:
+    """A ConfigError unless `task` is registered and `settings` make a valid config of it
+    (its config dataclass's own checks) without choosing its split or task."""
+    spec = task_spec(task)
+    if not settings:
+        return
+    if spec.config is None:
+        raise ConfigError(f"task {task!r} has no config to change (task settings "
+                          f"{', '.join(settings)})")
+    for key in TASK_FIXED_KEYS:
+        if key in settings:
+            raise ConfigError(f"task setting {key!r} is not a run's to choose")
+    try:
+        spec.config(**settings)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"task settings {settings} for {task!r}: {error}") from None
+
+
 def _parse(field: dataclasses.Field, text: str):
-    kind = {"int": int, "float": float, "str": str}[field.type]
+    kind = {"int": int, "float": float, "str": str}.get(field.type)
+    if kind is None:
+        raise ConfigError(f"{field.name} ({field.type}) cannot be set from text")
     try:
         return kind(float(text)) if kind is int and "e" in text.lower() else kind(text)
     except ValueError:
@@ -168,15 +194,31 @@ def typed_overrides(config_class, texts: dict[str, str], fixed: tuple[str, ...] 
     return {key: _parse(fields[key], text) for key, text in texts.items()}
 
 
+def typed_task_settings(task: str, texts: dict[str, str]) -> dict:
+    """`task_settings` from the CLI's `--set task.key=value` texts (prefix stripped), each
+    read as the type of its field of the task's config."""
+    spec = task_spec(task)
+    if spec.config is None:
+        return dict(texts)  # check_task_settings names the problem
+    return typed_overrides(type(spec.config()), texts, fixed=TASK_FIXED_KEYS)
+
+
 def make_config(task: str, method: str, preset: str | None = None,
                 overrides: dict[str, str] | None = None, **values) -> TrainConfig:
     """The paper's defaults for `task`, then `preset` ("cpu" or "gpu"), then `values`, then
-    `overrides` given as text (the CLI's --set key=value)."""
+    `overrides` given as text (the CLI's --set key=value; a key `task.NAME` sets the task
+    config's NAME, into `task_settings`)."""
     if preset is not None and preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
     spec = task_spec(task)
     own = {"gpu": spec.gpu_preset, "cpu": spec.cpu_preset}.get(preset, {})
     sizes = {**PRESETS.get(preset, {}), **own}
+    overrides = overrides or {}
+    task_texts = {k.removeprefix(TASK_PREFIX): v for k, v in overrides.items()
+                  if k.startswith(TASK_PREFIX)}
+    ppo_texts = {k: v for k, v in overrides.items() if not k.startswith(TASK_PREFIX)}
+    settings = {**values.pop("task_settings", {}), **typed_task_settings(task, task_texts)}
     merged = {**spec.paper_ppo, **sizes, "impl": physics.default_impl(), **values,
-              **typed_overrides(TrainConfig, overrides or {}, fixed=("task", "method"))}
-    return TrainConfig(task=task, method=method, **merged)
+              **typed_overrides(TrainConfig, ppo_texts,
+                                fixed=("task", "method", "task_settings"))}
+    return TrainConfig(task=task, method=method, task_settings=settings, **merged)

@@ -11,22 +11,24 @@ from tasks.base import evaluation_ids
 from train.config import TrainConfig
 
 
-def make_env(task: str, impl: str = "jax", max_envs: int = 1):
+def make_env(task: str, impl: str = "jax", max_envs: int = 1, **settings):
     """The env of registered task `task` (or import path `package.module:factory`), its
     train split for resets and every split for evaluation, its physics under MJX
-    implementation `impl` for batches of up to `max_envs` envs."""
-    return tasks.make(task, impl=impl, max_envs=max_envs)
+    implementation `impl` for batches of up to `max_envs` envs, its config changed by
+    `settings`."""
+    return tasks.make(task, impl=impl, max_envs=max_envs, **settings)
 
 
 def make_train_env(config: TrainConfig):
     """The env of `config`'s run under `config.impl`, Warp's contact room sized for the
     largest batch its program steps at once: every seed's envs, or every seed's evaluation
     episodes of every configuration."""
-    env = make_env(config.task)
+    env = make_env(config.task, **config.task_settings)
     if config.impl == "jax":
         return env
     evaluation = len(evaluation_ids(env)) * config.eval_episodes
-    return make_env(config.task, config.impl, config.seeds * max(config.num_envs, evaluation))
+    return make_env(config.task, config.impl, config.seeds * max(config.num_envs, evaluation),
+                    **config.task_settings)
 
 
 def _single_state_leaves(env) -> list:

@@ -265,7 +265,7 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
     agent = Agent(config, env)
     return {
         "config": dataclasses.asdict(config),
-        "task_config": tasks.task_config(config.task),
+        "task_config": tasks.task_config(config.task, **config.task_settings),
         "has_success": env.has_success,
         "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
                          "policy_input_size": agent.input_size,
@@ -354,7 +354,7 @@ def load_policy(run_dir: Path, seed: int = 0):
 
     record = json.loads((Path(run_dir) / "results.json").read_text())
     config = TrainConfig(**{k: v for k, v in record["config"].items()})
-    agent = Agent(config, make_env(config.task))
+    agent = Agent(config, make_env(config.task, **config.task_settings))
     state = ocp.StandardCheckpointer().restore((Path(run_dir) / "checkpoints" /
                                                 f"seed_{seed}").resolve())
     return agent, state["params"], RunningStats(**state["obs_stats"])

@@ -23,7 +23,7 @@ import numpy as np
 
 from experiments import paper
 from tasks.base import SPLITS
-from experiments.sweep import RESULTS_DIR
+from experiments.sweep import RESULTS_DIR, VARIANTS, record_group
 from train.config import METHODS
 
 REPORT_DIR = Path(__file__).resolve().parent / "report"
@@ -35,10 +35,11 @@ README_END = "<!-- end of results -->"
 SD_FLOOR = 0.01  # below this, a difference is not called significant (both sds near 0)
 
 
-def load_records(results_dir: Path, preset: str) -> dict:
-    """{task: {method: record}} of every record under results_dir/<task>/<preset>/."""
+def load_records(results_dir: Path, group: str) -> dict:
+    """{task: {method: record}} of every record under results_dir/<task>/<group>/ (a
+    preset, or a sweep variant's preset_variant)."""
     records = {}
-    for path in sorted(Path(results_dir).glob(f"*/{preset}/*.json")):
+    for path in sorted(Path(results_dir).glob(f"*/{group}/*.json")):
         records.setdefault(path.parent.parent.name, {})[path.stem] = json.loads(path.read_text())
     return records
 
@@ -159,6 +160,20 @@ def single_runs_table(results_dir: Path) -> list[str]:
     return lines if len(lines) > 2 else []
 
 
+def variant_tables(results_dir: Path, preset: str) -> list[str]:
+    """A section per sweep variant (experiments.sweep.VARIANTS) with records: what it
+    changes, then each task's per-split table, ours / the paper's Table 1 (its T = 10)."""
+    lines = []
+    for variant, settings in VARIANTS.items():
+        records = load_records(results_dir, record_group(preset, variant))
+        if not records:
+            continue
+        changes = ", ".join(f"{k}={v}" for k, v in settings.items())
+        lines += [f"## Variant `{variant}` ({changes})", "",
+                  *split_table(records, tuple(records)), "", *runs_table(records), ""]
+    return lines
+
+
 def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULTS_DIR) -> str:
     """The report's Markdown; writes each task's curves PNG into `out_dir`."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -179,6 +194,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
         plot_curves(task, methods, out_dir / f"{task}_curves.png")
         lines += [f"![{task} training curves]({task}_curves.png)", ""]
     lines += ["## Runs", "", *runs_table(records), ""]
+    lines += variant_tables(results_dir, preset)
     single = single_runs_table(results_dir)
     if single:
         lines += ["## Single runs outside the sweep (tuning)", "", *single, ""]

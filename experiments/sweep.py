@@ -1,5 +1,6 @@
 """python -m experiments.sweep --task blockfit [--methods ee-space,exp-single] [--seeds 8]
-[--preset cpu|gpu] [--set key=value ...] [--results DIR] [--runs DIR] [--jobs N]
+[--preset cpu|gpu] [--set key=value ...] [--variant NAME] [--results DIR] [--runs DIR]
+[--jobs N]
 
 Trains every method (default: all seven) on one task, each method's seeds in one program
 (`train.run.run`), and writes one record per (task, method) to
@@ -8,8 +9,10 @@ whose record exists with the same config is skipped, so an interrupted sweep (Ct
 killed process) starts again at the first unfinished method and never recomputes or loses
 a finished one; records are written atomically. A method whose config checkpoints
 (`checkpoint_every`) resumes inside the run from its last checkpoint. With `--jobs N`, N
-methods train at once, each in its own process on the same device. Checkpoints and tensorboard scalars go to
-`runs/sweep/<task>/<preset>/<method>/`. `make report` reads the records.
+methods train at once, each in its own process on the same device. `--variant NAME` applies
+one of `VARIANTS` to every method and records under `<task>/<preset>_<variant>/`.
+Checkpoints and tensorboard scalars go to `runs/sweep/<task>/<group>/<method>/` (group: the
+preset or preset_variant). `make report` reads the records.
 """
 
 from __future__ import annotations
@@ -31,11 +34,28 @@ from tasks import task_config
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
+# Named changes of every method's config (`--variant`), as --set texts; a variant's records
+# live beside the preset's, under <task>/<preset>_<variant>/. They ask the block tables'
+# generalisation question: does EE-Space fall behind the object-centric methods on
+# test-large at the paper's horizon and budget (appendix E.1: T x T_MDP = 1200 control
+# steps, about 10M env steps; one rollout is one 120-step episode), or at its T = 80,
+# T_MDP = 15 ablation (the budget of the GPU preset's 15-step episodes cut to 300k)?
+VARIANTS = {
+    "paper-horizon": {"task.episode_length": "120", "num_steps": "120",
+                      "total_env_steps": "10080000", "checkpoint_every": "21"},
+    "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
+            "total_env_steps": "300000"},
+}
 
 
-def record_path(results_dir: Path, config: TrainConfig, preset: str) -> Path:
-    """Where the record of `config`'s (task, method) lives."""
-    return Path(results_dir) / config.task / preset / f"{config.method}.json"
+def record_group(preset: str, variant: str | None) -> str:
+    """The folder of a sweep's records under <task>/: the preset, or preset_variant."""
+    return preset if variant is None else f"{preset}_{variant}"
+
+
+def record_path(results_dir: Path, config: TrainConfig, group: str) -> Path:
+    """Where the record of `config`'s (task, method) lives in record group `group`."""
+    return Path(results_dir) / config.task / group / f"{config.method}.json"
 
 
 def plan(task: str, methods: list[str], seeds: int, preset: str,
@@ -86,6 +106,8 @@ def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str]) 
     jobs = min(args.jobs, len(methods))
     env = {**os.environ, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.9 / jobs:.3f}"}
     sets = [f"--set={pair}" for pair in args.overrides]
+    if args.variant:
+        sets.append(f"--variant={args.variant}")
     pending, running, failed = list(methods), {}, []
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a `timeout` ends them all
     try:
@@ -136,14 +158,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=Path, default=Path("runs") / "sweep")
     parser.add_argument("--jobs", type=int, default=1,
                         help="methods trained at once, each in its own process (default 1)")
+    parser.add_argument("--variant", choices=sorted(VARIANTS),
+                        help="a named change of every method's config (VARIANTS), recorded "
+                             "under <task>/<preset>_<variant>/")
     parser.add_argument("--concurrent", type=int, default=1, help=argparse.SUPPRESS)
     add_run_arguments(parser)  # --seeds, --preset, --set (for every method), --distributed
     args = parser.parse_args(argv)
     try:
         preset = join_and_pick_preset(args)
+        group = record_group(preset, args.variant)
+        overrides = {**VARIANTS.get(args.variant, {}), **parse_overrides(args.overrides)}
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
-                       preset, parse_overrides(args.overrides))
-        todo = [c for c in configs if not finished(c, record_path(args.results, c, preset))]
+                       preset, overrides)
+        todo = [c for c in configs if not finished(c, record_path(args.results, c, group))]
         if args.jobs < 1:
             raise ConfigError(f"--jobs must be at least 1, not {args.jobs}")
     except ConfigError as error:
@@ -154,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         failures = run_concurrently(args, preset, [c.method for c in todo])
         print(f"sweep of {args.task}: {len(todo) - failures} of {len(todo)} methods trained "
               f"{min(args.jobs, len(todo))} at a time in {time.perf_counter() - began:.0f} s; "
-              f"records in {args.results / args.task / preset}", flush=True)
+              f"records in {args.results / args.task / group}", flush=True)
         return 1 if failures else 0
     import jax
 
@@ -174,10 +201,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{index}/{len(todo)}] {config.task} {config.method}: {config.seeds} seeds x "
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
         began = time.perf_counter()
-        results = run(config, args.runs / config.task / preset / config.method, resume=True)
+        results = run(config, args.runs / config.task / group / config.method, resume=True)
         results["concurrent_runs"] = args.concurrent  # runs sharing the device with this one
         if jax.process_index() == 0:
-            write_json_atomic(record_path(args.results, config, preset), results)
+            write_json_atomic(record_path(args.results, config, group), results)
         durations.append(time.perf_counter() - began)
         summary = ", ".join(f"{split} {s['mean']:.3f}"
                             for split, s in results["final"]["per_split"].items())
@@ -185,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{index}/{len(todo)}] {config.method} done in {durations[-1]:.0f} s: {summary}; "
               f"about {left / 60:.0f} min left", flush=True)
     print(f"sweep of {args.task} complete: {len(configs)} methods in "
-          f"{args.results / args.task / preset} ({time.perf_counter() - began:.0f} s)")
+          f"{args.results / args.task / group} ({time.perf_counter() - began:.0f} s)")
     return 0
 
 

@@ -37,6 +37,10 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
         path = results / "blockfit" / "gpu" / f"{method}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record("blockfit", method, splits)))
+    horizon = results / "blockfit" / "gpu_paper-horizon" / "ee-space.json"
+    horizon.parent.mkdir()
+    horizon.write_text(json.dumps(record("blockfit", "ee-space", {
+        "train": (0.9, 0.1), "test-small": (0.8, 0.1), "test-large": (0.4, 0.2)})))
     tuning = results / "train" / "blockpush_exp-multi_256envs.json"
     tuning.parent.mkdir(parents=True)
     tuning.write_text(json.dumps(record("blockpush", "exp-multi", {
@@ -45,8 +49,9 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     text = (tmp_path / "out" / "report.md").read_text()
     assert "||" not in text  # every table row well formed
     assert "| blockpush_exp-multi_256envs | cpu | 3 x 4 | 300 | 0.079 (0.034) |" in text
-    rows = {tuple(c.strip() for c in line.split("|")[1:3]): line for line in text.splitlines()
-            if line.startswith("| Block Fit |")}
+    table_1 = text.split("## Variant", 1)[0]
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): line
+            for line in table_1.splitlines() if line.startswith("| Block Fit |")}
     large = rows[("Block Fit", "test-large")]
     assert "0.913 (0.060) / 0.371 (0.246) **!**" in large  # EE-Space beats the paper's by far
     assert "0.950 (0.060) / 0.974 (0.048) |" in large  # within noise: not flagged
@@ -57,6 +62,9 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     assert "| train/A | 0.500 (0.408) | 0.500 (0.408) |" in text
     assert (tmp_path / "out" / "blockfit_curves.png").stat().st_size > 1000
     assert paper.PER_SPLIT["blockpush"]["test-large"]["exp-multi"] == (0.788, 0.132)
+    variant = text.split("## Variant `paper-horizon` (task.episode_length=120,", 1)[1]
+    assert "| Block Fit | test-large | 0.400 (0.200) / 0.371 (0.246) |" in variant
+    assert text.count("| Block Fit | test-large |") == 2  # the variant's row is its own
 
 
 def test_report_rewrites_only_the_readme_results_section(tmp_path):

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from experiments.sweep import finished
+from experiments.sweep import VARIANTS, finished, plan
 from experiments.sweep import main as sweep
-from train.config import ConfigError, make_config
+from train.config import METHODS, ConfigError, make_config
 from tasks import task_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,3 +104,13 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
     ablation = make_config("blockpush", "ee-space", "cpu", {"task.control_steps": "80"}, seeds=2)
     with pytest.raises(ConfigError, match="control_steps 10 there, 80 now"):
         finished(ablation, record)  # a record of the task's defaults is not the ablation's
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_every_variant_is_a_valid_block_fit_config_for_every_method(variant):
+    """Both generalisation variants run 1200 control steps an episode (appendix E.1's
+    T x T_MDP) on the GPU preset, one episode per rollout, for all seven methods."""
+    for config in plan("blockfit", list(METHODS), 8, "gpu", VARIANTS[variant]):
+        settings = {"control_steps": 10, **config.task_settings}
+        assert settings["control_steps"] * settings["episode_length"] == 1200
+        assert config.num_steps == settings["episode_length"]

@@ -11,22 +11,26 @@
 # METHOD/resume): carry runs/sweep/TASK/gpu in the next call and it goes on there. The log
 # goes to $OUT/sweep_TASK.log as it is written. Warp's kernel cache comes back as
 # $OUT/warp_kernels.tar.xz (setup.sh).
-# Usage: OBJCTRL_REVISION=<commit> [SWEEP_S=480] [PICTURES=0] bash experiments/device/sweep.sh
-#   blockfit 1-ctrlr,3-priority [--jobs 2]   (further arguments go to experiments.sweep)
+# VARIANT=NAME sweeps experiments.sweep's variant NAME instead: records and checkpoints
+# under gpu_NAME in place of gpu.
+# Usage: OBJCTRL_REVISION=<commit> [SWEEP_S=480] [PICTURES=0] [VARIANT=t80]
+#   bash experiments/device/sweep.sh blockfit 1-ctrlr,3-priority [--jobs 2]
+#   (further arguments go to experiments.sweep)
 source "$(dirname "$0")/setup.sh"
 set +e +o pipefail  # a sweep stopped at its limit still packs what it finished
-task=$1 methods=$2
+task=$1 methods=$2 group=gpu${VARIANT:+_$VARIANT}
 timeout "${SWEEP_S:-480}" python3 -m experiments.sweep --task "$task" --methods "$methods" \
-  --preset gpu "${@:3}" 2>&1 | grep --line-buffered -v "import .*warp" \
+  --preset gpu ${VARIANT:+--variant "$VARIANT"} "${@:3}" 2>&1 | grep --line-buffered -v "import .*warp" \
   | tee "$OUT/sweep_${task}.log"
-pack=(experiments/results/"$task"/gpu) trained=()
+pack=(experiments/results/"$task"/"$group") trained=()
+[ -d "${pack[0]}" ] || pack=()  # nothing finished yet
 for method in ${methods//,/ }; do
-  run=runs/sweep/$task/gpu/$method
+  run=runs/sweep/$task/$group/$method
   [ -d "$run/resume" ] && pack+=("$run/resume")  # unfinished: its last checkpoint
   [ -f "$run/results.json" ] && [ -d "$run/checkpoints/seed_0" ] || continue
   pack+=("$run/results.json" "$run/checkpoints/seed_0") trained+=("$run")
 done
-tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}"
+[ ${#pack[@]} -eq 0 ] || tar -czf "$OUT/sweep_${task}.tar.gz" "${pack[@]}"
 if [ -d "$HOME/.cache/warp" ]; then  # for setup.sh on the next machine
   tar -cJf "$OUT/warp_kernels.tar.xz" -C "$HOME/.cache" warp
 fi

@@ -55,7 +55,8 @@ class TaskSpec:
     config dataclass (a run record keeps it); `paper_ppo` the task's column of the paper's
     PPO table (appendix C.1, Table 5), `gpu_preset` and `cpu_preset` the task's sizes of a
     GPU and a CPU run where the generic presets do not suit it, all as
-    `train.config.TrainConfig` keys.
+    `train.config.TrainConfig` keys; `gpu_preset_tuning` how the GPU preset was chosen, as
+    the report states it beside the results.
     """
 
     name: str
@@ -64,6 +65,7 @@ class TaskSpec:
     paper_ppo: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     gpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     cpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    gpu_preset_tuning: str = "not tuned on any method"
 
 
 _REGISTRY: dict[str, TaskSpec] = {}

@@ -36,7 +36,11 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
                                           "test-large": (0.95, 0.06)}}.items():
         path = results / "blockfit" / "gpu" / f"{method}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(record("blockfit", method, splits)))
+        made = record("blockfit", method, splits)
+        if method == "exp-single":  # the other, an older record, kept no sampled success
+            made["final_sampled"] = record("blockfit", method, {
+                s: (m - 0.02, sd - 0.01) for s, (m, sd) in splits.items()})["final"]
+        path.write_text(json.dumps(made))
     horizon = results / "blockfit" / "gpu_paper-horizon" / "ee-space.json"
     horizon.parent.mkdir()
     horizon.write_text(json.dumps(record("blockfit", "ee-space", {
@@ -49,7 +53,7 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     text = (tmp_path / "out" / "report.md").read_text()
     assert "||" not in text  # every table row well formed
     assert "| blockpush_exp-multi_256envs | cpu | 3 x 4 | 300 | 0.079 (0.034) |" in text
-    table_1 = text.split("## Variant", 1)[0]
+    table_1 = text.split("## Table 1 (block tasks), the policy's mode", 1)[1].split("##", 1)[0]
     rows = {tuple(c.strip() for c in line.split("|")[1:3]): line
             for line in table_1.splitlines() if line.startswith("| Block Fit |")}
     large = rows[("Block Fit", "test-large")]
@@ -58,13 +62,17 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     assert "no result / 0.396 (0.423)" in large  # 1-Ctrlr not run
     assert "no result / not in the paper" in large  # 3-Exp-Features has no Table 1 column
     assert all("no result" in cell for cell in rows[("Block Fit", "train")].split("|")[4:7])
-    assert text.count("| Block Push |") == 3 and "| Hex-Screw |" in text
+    assert table_1.count("| Block Push |") == 3 and "| Hex-Screw |" in text
+    sampled = text.split("## Table 1 (block tasks), the policy's samples", 1)[1].split("##")[0]
+    assert "| Block Fit | test-large | no result / 0.371 (0.246) |" in sampled  # not kept
+    assert "0.930 (0.050) / 0.974 (0.048) |" in sampled  # 3-Exp-Single's sampled success
+    assert "| Block Fit | num_steps=24, total_env_steps=1000000 | not tuned on any method |" in text
     assert "| train/A | 0.500 (0.408) | 0.500 (0.408) |" in text
     assert (tmp_path / "out" / "blockfit_curves.png").stat().st_size > 1000
     assert paper.PER_SPLIT["blockpush"]["test-large"]["exp-multi"] == (0.788, 0.132)
     variant = text.split("## Variant `paper-horizon` (task.episode_length=120,", 1)[1]
     assert "| Block Fit | test-large | 0.400 (0.200) / 0.371 (0.246) |" in variant
-    assert text.count("| Block Fit | test-large |") == 2  # the variant's row is its own
+    assert text.count("| Block Fit | test-large |") == 3  # mode, samples, the variant
 
 
 def test_report_rewrites_only_the_readme_results_section(tmp_path):

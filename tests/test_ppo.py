@@ -169,21 +169,32 @@ def test_cli_writes_a_run_that_loads_back(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def fit():
-    return make_env("blockfit")
+def envs():
+    return {"reach1d": make_env("reach1d"), "blockfit": make_env("blockfit")}
 
 
-@pytest.mark.parametrize("method", METHODS)
-def test_every_method_runs_a_full_update_on_blockfit(fit, method):
+# Each method once. On Block Fit (MJX: 80-120 s of CPU compile a program) the three that
+# reach the env by each of its entry points: `step` (EE-Space), `step_selection` once per
+# env step (3-Priority) and, with `controller_features`, once per three Expanded-MDP policy
+# steps (3-Exp-Features); the other four, whose difference is the policy's alone, on
+# Reach1D (about 18 s each).
+ON_BLOCKFIT = ("ee-space", "3-priority", "exp-features")
+FULL_UPDATE_RUNS = [("blockfit" if method in ON_BLOCKFIT else "reach1d", method)
+                    for method in METHODS]
+
+
+@pytest.mark.parametrize("task, method", FULL_UPDATE_RUNS)
+def test_every_method_runs_a_full_update(envs, task, method):
     """Two updates (rollout, GAE, 4 epochs of minibatches) and the final evaluation of every
     split, two seeds vmapped; finite, deterministic per seed, different across seeds."""
-    config = make_config("blockfit", method, "cpu", seeds=2, num_envs=4, num_steps=4,
+    env = envs[task]
+    config = make_config(task, method, "cpu", seeds=2, num_envs=4, num_steps=4,
                          num_minibatches=2, total_env_steps=32, eval_episodes=1)
-    train = jax.jit(jax.vmap(ppo.make_train(config, fit)))
+    train = jax.jit(jax.vmap(ppo.make_train(config, env)))
     keys = jax.random.split(jax.random.PRNGKey(0), 2)
     out = train(keys)
     assert np.asarray(out.curves["finite"]).all()
-    assert out.eval_success.shape == (2, len(evaluation_ids(fit)))
+    assert out.eval_success.shape == (2, len(evaluation_ids(env)))
     assert np.all((out.eval_success >= 0) & (out.eval_success <= 1))
     again = train(keys)
     for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(again)):

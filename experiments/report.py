@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import paper
+from tasks import spec as task_spec
 from tasks.base import SPLITS
 from experiments.sweep import RESULTS_DIR, VARIANTS, record_group
 from train.config import METHODS
@@ -186,11 +187,9 @@ def variant_tables(results_dir: Path, preset: str) -> list[str]:
 def presets_table() -> list[str]:
     """Each paper task's GPU preset (its own sizes over the generic ones) and how it was
     chosen (tasks.TaskSpec.gpu_preset_tuning)."""
-    import tasks
-
     lines = ["| Task | GPU preset | How it was chosen |", "| --- | --- | --- |"]
     for task in (t for names in TABLES.values() for t in names):
-        spec = tasks.spec(task)
+        spec = task_spec(task)
         sizes = ", ".join(f"{k}={v}" for k, v in spec.gpu_preset.items()) or "generic"
         lines.append(f"| {paper.TASK_NAMES.get(task, task)} | {sizes} | "
                      f"{spec.gpu_preset_tuning} |")

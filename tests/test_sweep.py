@@ -111,6 +111,6 @@ def test_every_variant_is_a_valid_block_fit_config_for_every_method(variant):
     """Both generalisation variants run 1200 control steps an episode (appendix E.1's
     T x T_MDP) on the GPU preset, one episode per rollout, for all seven methods."""
     for config in plan("blockfit", list(METHODS), 8, "gpu", VARIANTS[variant]):
-        settings = {"control_steps": 10, **config.task_settings}
+        settings = task_config("blockfit", **config.task_settings)
         assert settings["control_steps"] * settings["episode_length"] == 1200
         assert config.num_steps == settings["episode_length"]

@@ -4,6 +4,11 @@ walls, start regions and goal) under experiments/figures/."""
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 from pathlib import Path
 
 import matplotlib

@@ -8,6 +8,11 @@ bit-identical runs. Used to show that a restructuring changed no number.
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 import argparse
 import hashlib
 import json

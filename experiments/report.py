@@ -13,6 +13,11 @@ the paper's (`make report` passes the project's README).
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 import argparse
 import json
 import math

@@ -12,6 +12,11 @@ and _frames.png into DIR (default experiments/report).
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 import argparse
 import sys
 from pathlib import Path

@@ -10,6 +10,11 @@ physics on the first N of them, the reference both MJX implementations approxima
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 import argparse
 import dataclasses
 import json
@@ -23,7 +28,7 @@ from mujoco import mjx
 
 import tasks
 from tasks import physics
-from train.__main__ import parse_overrides
+from train.cli import parse_overrides
 from train.config import ConfigError, typed_overrides
 from train.run import code_revision
 

@@ -9,6 +9,11 @@ both times and the share of envs then touching something:
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 import argparse
 
 import jax

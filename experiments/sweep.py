@@ -17,6 +17,11 @@ preset or preset_variant). `make report` reads the records.
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
 import argparse
 import dataclasses
 import json
@@ -28,7 +33,7 @@ import threading
 import time
 from pathlib import Path
 
-from train.__main__ import add_run_arguments, join_and_pick_preset, parse_overrides
+from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
 from train.config import METHODS, ConfigError, TrainConfig, make_config
 from tasks import task_config
 

@@ -6,45 +6,16 @@ PPO table and its GPU preset. `make(name, split=..., impl=..., max_envs=...)` bu
 `names()` lists them, and `spec(name)` gives the rest. A name may also be an import path
 `package.module:factory` of any Brax `Env` factory (called with no arguments): such an env
 trains on its train split alone, with the defaults of `tasks.base.adapt` for the extras
-it lacks. Nothing outside `tasks/` names a task.
+it lacks. Nothing outside `tasks/` names a task. Importing the package changes nothing in the
+process: entry points call `tasks.runtime.prepare_process()` first.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import importlib
-import importlib.util
-import io
-import os
-import pathlib
 import pkgutil
 from typing import Any, Callable, Mapping
-
-# XLA's CPU fusion emitters recompute every level of a kinematic tree in each level below
-# it: MJX's kinematics of a 7-link chain cost 6.6 ms a step with them and 0.08 ms without
-# (experiments/results/NOTES.md). Turn them off where this jaxlib has the switch (an
-# unknown XLA flag is fatal), before JAX starts its backends; GPU programs are unaffected.
-CPU_FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
-
-
-def _turn_off_cpu_fusion_emitters() -> None:
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags:
-        return
-    jaxlib_spec = importlib.util.find_spec("jaxlib")
-    libraries = pathlib.Path(jaxlib_spec.origin).parent.glob("*.so") if jaxlib_spec else ()
-    if any(b"xla_cpu_use_fusion_emitters" in library.read_bytes() for library in libraries):
-        os.environ["XLA_FLAGS"] = f"{flags} {CPU_FUSION_FLAG}".strip()
-
-
-_turn_off_cpu_fusion_emitters()
-
-# MJX prints "Failed to import warp" on import where warp-lang is absent (the CPU default):
-# import it once here, quietly unless warp-lang is installed.
-with (contextlib.nullcontext() if importlib.util.find_spec("warp")
-      else contextlib.redirect_stdout(io.StringIO())):
-    from mujoco import mjx  # noqa: F401
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,7 +16,7 @@ from objctrl import controllers as ctrl
 from objctrl.compose import compose, init_integrals
 from tasks.base import Task, evaluation_ids
 from train import ppo
-from train.__main__ import main as cli
+from train.cli import main as cli
 from train.config import METHODS, ConfigError, make_config
 
 

@@ -13,7 +13,7 @@ from objctrl import actions
 from tasks.base import evaluation_ids
 from train import ppo
 from train import run as train_run
-from train.__main__ import main as cli
+from train.cli import main as cli
 from train.config import METHODS, ConfigError, make_config
 from train.envs import make_env, make_train_env
 from train.run import load_policy

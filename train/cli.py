@@ -1,0 +1,99 @@
+"""The command line `python -m train --task blockfit --method exp-single --seeds 8
+[--preset cpu|gpu] [--set key=value ...] [--out DIR] [--resume]
+
+Trains every seed in one program and writes DIR (default runs/<task>/<method>): see
+train/run.py. With `--set checkpoint_every=N` the run checkpoints every N updates, and
+`--resume` continues an interrupted one from DIR. Bad input gives a one-line error before
+anything compiles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import tasks
+from train.config import METHODS, PRESETS, ConfigError, make_config
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options `python -m train` and `python -m experiments.sweep` share."""
+    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--preset", choices=sorted(PRESETS),
+                        help="device sizes; default gpu when a GPU is present, else cpu")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="override a config key")
+    parser.add_argument("--distributed", action="store_true",
+                        help="one host of a multi-host run (jax.distributed.initialize)")
+
+
+def join_and_pick_preset(args: argparse.Namespace) -> str:
+    """Join the multi-host run if `--distributed` (before JAX computes anything); the
+    preset: the one asked for, else gpu when JAX sees a GPU, else cpu."""
+    if args.distributed:
+        from train.run import init_distributed
+
+        init_distributed()
+    return args.preset or ("gpu" if has_gpu() else "cpu")
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, str]:
+    overrides = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        overrides[key] = value
+    return overrides
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train",
+                                     description="Train one method on one task, every seed in one program.")
+    parser.add_argument("--task", required=True,
+                        help=f"{', '.join(tasks.names())}, or package.module:factory")
+    parser.add_argument("--method", required=True, help=", ".join(METHODS))
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from DIR's checkpoint (a run with checkpoint_every > 0)")
+    add_run_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        preset = join_and_pick_preset(args)
+        config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),
+                             seeds=args.seeds)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    from train.compilation_cache import enable_compilation_cache
+    from train.run import run
+
+    enable_compilation_cache()
+    out = args.out or Path("runs") / config.task / config.method
+    print(f"training {config.task} {config.method}: {config.seeds} seeds x {config.num_envs} envs, "
+          f"{config.num_updates} updates of {config.env_steps_per_update:,} env steps "
+          f"(preset {preset}); writing {out}", flush=True)
+    if args.resume and not config.checkpoint_every:
+        print("error: --resume needs a run that checkpoints: --set checkpoint_every=N",
+              file=sys.stderr)
+        return 2
+    results = run(config, out, resume=args.resume)
+    sampled = results["final_sampled"]["per_split"]
+    if not results["has_success"]:
+        returns = [curve[-1] for curve in results["curves"]["return"]]
+        print(f"episode return at the last update: {sum(returns) / len(returns):.2f} (mean "
+              f"over seeds; this env has no success metric)")
+    for split, summary in results["final"]["per_split"].items():
+        print(f"{split}: success {summary['mean']:.3f} (sd {summary['std']:.3f}) of the "
+              f"policy's mode, {sampled[split]['mean']:.3f} of its samples")
+    print(f"compile {results['compile_s']} s, train {results['train_s']} s, "
+          f"{results['env_steps_per_s']:,.0f} env steps/s on {results['device']}")
+    return 0
+
+
+def has_gpu() -> bool:
+    import jax
+
+    return jax.default_backend() == "gpu"
+

@@ -395,6 +395,8 @@ def main() -> None:
     parser.add_argument("--impls", nargs="*", choices=physics.IMPLS,
                         help="MJX implementations, side by side (default: jax, and warp "
                              "where it is the default: an NVIDIA GPU with warp-lang)")
+    parser.add_argument("--tag", help="a name every row of this run carries (the device "
+                        "queue's item id: experiments/device_queue.py)")
     parser.add_argument("--merge", nargs="+", type=Path, metavar="FILE",
                         help="merge these bench files, returned from device machines, into "
                              "--out's file of their device (in this order), and stop")
@@ -416,7 +418,8 @@ def main() -> None:
         and rewrite it and its Markdown table after every measurement, so a bench cut off,
         or split over several calls, keeps every row it measured."""
         memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
-        rows = merge_rows(earlier, [{**r, "revision": revision} for r in results])
+        tag = {"queue_item": args.tag} if args.tag else {}
+        rows = merge_rows(earlier, [{**r, "revision": revision, **tag} for r in results])
         record = {"device": device.device_kind, "platform": device.platform,
                   "peak_bytes_in_use": memory, "results": rows}
         path.write_text(json.dumps(record, indent=1))

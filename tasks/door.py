@@ -398,13 +398,18 @@ def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
 
 
 # Table 5's Door column; the original's repeat rule, whose penalty is 0 on Door. The
-# presets' sizes are ours, the CPU preset a smoke run as Hex-Screw's.
+# presets are ours, the CPU preset a smoke run as Hex-Screw's. The GPU preset's value loss
+# is unclipped and its clip range decays once per update (PPO2's schedule): Table 5's
+# clipping in reward units with a per-epoch decay stalled Block Push's learning.
 TASKS = (
     TaskSpec("door", make=_make, config=DoorConfig,
              paper_ppo=dict(num_steps=480, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
-             gpu_preset=dict(num_envs=1024, num_steps=50, total_env_steps=20_000_000,
-                             checkpoint_every=39),
+             gpu_preset=dict(num_envs=512, num_steps=70, num_minibatches=64,
+                             total_env_steps=1_433_600, value_clip="off",
+                             clip_decay_every="update", checkpoint_every=10),
              cpu_preset=dict(num_envs=8, num_steps=35, num_minibatches=5,
-                             total_env_steps=560, eval_episodes=1)),
+                             total_env_steps=560, eval_episodes=1),
+             gpu_preset_tuning="3-Exp-Single, 8 seeds on an H200 at these settings solved "
+             "train and test-small (1.000) and test-large at 0.840; used for every method"),
 )

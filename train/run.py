@@ -12,6 +12,7 @@ curves so far after the last finished segment, from which `run(..., resume=True)
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import shutil
@@ -206,7 +207,7 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
     os.replace(temporary, checkpoint / f"{name}.curves.npz")
     write_json_atomic(checkpoint / "state.json", {
         "config": dataclasses.asdict(config), "revision": code_revision(),
-        "next_update": next_update, "segments": len(curves), "train_s": train_s,
+        "code": code_digest(), "next_update": next_update, "segments": len(curves), "train_s": train_s,
         "name": name})
     for old in checkpoint.glob("update_*"):
         if not old.name.startswith(f"{name}.") and old.name != name:
@@ -216,16 +217,17 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
 def restore_segment(checkpoint: Path, config: TrainConfig, learner):
     """(learner, curves, next update, train seconds) from `checkpoint`, the learner restored
     onto the shardings of `learner`; None, saying why, where there is none or it was made
-    by another config or code revision."""
+    by another config or other code (`code_digest`: a commit that changes no code, results
+    only, keeps a checkpoint valid)."""
     import orbax.checkpoint as ocp
 
     state_file = checkpoint / "state.json"
     if not state_file.exists():
         return None
     state = json.loads(state_file.read_text())
-    if state["config"] != dataclasses.asdict(config) or state["revision"] != code_revision():
-        print(f"{checkpoint} was made by another config or code revision "
-              f"({state['revision']}): starting the run afresh", flush=True)
+    if state["config"] != dataclasses.asdict(config) or state.get("code") != code_digest():
+        print(f"{checkpoint} was made by another config or other code (revision "
+              f"{state['revision']}): starting the run afresh", flush=True)
         return None
     restored = ocp.StandardCheckpointer().restore((checkpoint / state["name"]).resolve(), learner)
     with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
@@ -270,7 +272,7 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
                          "policy_input_size": agent.input_size,
                          "policy_steps_per_env_step": config.policy_steps_per_env_step},
-        "revision": code_revision(),
+        "revision": code_revision(), "code": code_digest(),
         "device": device.device_kind, "platform": device.platform, "num_devices": num_devices,
         "compile_s": round(compile_s, 2), "train_s": round(train_s, 2),
         "env_steps_per_seed": env_steps,
@@ -312,6 +314,21 @@ def code_revision() -> str:
         return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+CODE_PACKAGES = ("objctrl", "tasks", "train")  # what a run computes depends on these alone
+
+
+def code_digest() -> str:
+    """SHA-256 of the source and scene files of `CODE_PACKAGES`: equal wherever the code a
+    run executes is equal, whatever commit carries it."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for package in CODE_PACKAGES:
+        for path in sorted((root / package).rglob("*")):
+            if path.suffix in (".py", ".xml", ".json") and "__pycache__" not in path.parts:
+                digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
 
 
 def write_json_atomic(path: Path, record: dict) -> None:

@@ -1,0 +1,450 @@
+"""The GPU work of the paper's tables as one ordered queue (`experiments/device/queue.toml`).
+
+`python -m experiments.device_queue` prints every item of the queue as done, partial (how
+far) or waiting, read from the committed records alone. On a GPU machine
+`experiments/device/next.sh` calls `run`: a start check, then the first unfinished unit of
+work that fits the time left, then the next, until the time is spent; every unit's results
+are packed under `--out` as soon as it ends, so a call cut off keeps what finished. Back
+here, `unpack DIR` lays what a call returned into the tree, ready to commit.
+
+Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
+- `sweep`: `task`, `methods`, `jobs` (methods trained at once), optional `preset` (default
+  gpu), `variant`, `seeds` (8), `set` (KEY=VALUE texts for every method) and `round_s` (the
+  seconds one round of `jobs` methods takes, compile included). Done when every method has
+  its record with this config (`experiments.sweep.finished`). A method whose config
+  checkpoints (`checkpoint_every`) may start in any time left: cut off, its learner
+  checkpoint comes back under `<results>/resume/` and the next call goes on from it; the
+  checkpoint is removed once the method's record lands.
+- `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
+  `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
+  every impl for every split.
+- `bench`: `args` (of `python -m experiments.bench`) and `unit_s`. Done when a GPU bench
+  file under `<results>/bench/` has a row tagged with the item's id.
+- `waiting`: work whose code does not exist yet; `needs` says what.
+
+A unit whose physics needs MuJoCo Warp (`impls` with "warp", or `set` impl=warp) waits
+where warp-lang is not installed.
+"""
+
+from __future__ import annotations
+
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
+import argparse
+import contextlib
+import dataclasses
+import importlib.util
+import io
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tarfile
+import threading
+import time
+import tomllib
+from pathlib import Path
+
+QUEUE_FILE = Path(__file__).resolve().parent / "device" / "queue.toml"
+RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RUNS_DIR = Path("runs") / "sweep"
+KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
+         "scripted": ("task", "splits", "starts", "impls", "split_s"),
+         "bench": ("args", "unit_s"),
+         "waiting": ("needs",)}
+OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set"), "scripted": ("set",),
+            "bench": (), "waiting": ()}
+PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
+
+
+class QueueError(ValueError):
+    """A malformed queue file, reported before anything runs."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Unit:
+    """One command of an item: what it runs, how long it takes, whether a cut is safe."""
+
+    item: str
+    label: str
+    command: tuple[str, ...]
+    seconds: float
+    resumable: bool  # cut off, it goes on from a checkpoint next time
+    methods: tuple[str, ...] = ()  # a sweep unit's methods (for its checkpoints)
+
+
+@dataclasses.dataclass
+class State:
+    """An item's progress: `done`, `partial` (with `detail`) or `waiting`, and its units."""
+
+    status: str
+    detail: str
+    units: list = dataclasses.field(default_factory=list)
+
+
+def load_queue(path: Path = QUEUE_FILE) -> list[dict]:
+    """The queue's items in order, each checked for its kind's keys."""
+    try:
+        items = tomllib.loads(Path(path).read_text())["item"]
+    except (OSError, tomllib.TOMLDecodeError, KeyError) as error:
+        raise QueueError(f"{path}: not a queue file ({error})") from None
+    seen = set()
+    for item in items:
+        kind, name = item.get("kind"), item.get("id")
+        if kind not in KINDS or not name or "why" not in item:
+            raise QueueError(f"{path}: item {name!r} needs an id, a why and a kind of "
+                             f"{', '.join(KINDS)}")
+        missing = [key for key in KINDS[kind] if key not in item]
+        unknown = set(item) - {"id", "kind", "why", *KINDS[kind], *OPTIONAL[kind]}
+        if missing or unknown or name in seen:
+            raise QueueError(f"{path}: item {name!r}: missing {missing}, unknown "
+                             f"{sorted(unknown)}{', a repeated id' if name in seen else ''}")
+        seen.add(name)
+    return items
+
+
+def _texts(pairs: list[str]) -> dict[str, str]:
+    from train.cli import parse_overrides
+
+    return parse_overrides(pairs)
+
+
+def has_warp() -> bool:
+    return importlib.util.find_spec("warp") is not None
+
+
+def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
+    """Where a cut-off method's learner checkpoint is kept between calls (committed)."""
+    return results / "resume" / task / group / method
+
+
+def sweep_state(item: dict, results: Path, runs: Path) -> State:
+    """Which of a sweep item's methods have their records; units of `jobs` methods each."""
+    from experiments.sweep import VARIANTS, finished, plan, record_group, record_path
+    from train.config import ConfigError
+
+    preset, variant = item.get("preset", "gpu"), item.get("variant")
+    group = record_group(preset, variant)
+    overrides = {**VARIANTS.get(variant, {}), **_texts(item.get("set", []))}
+    configs = plan(item["task"], item["methods"], item.get("seeds", 8), preset, overrides)
+    todo, notes = [], []
+    for config in configs:
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # its "training it again" note
+                if finished(config, record_path(results, config, group)):
+                    continue
+        except ConfigError as error:
+            return State("waiting", f"a record of another config stands in the way: {error}")
+        todo.append(config)
+        state_file = resume_dir(results, config.task, group, config.method) / "state.json"
+        if state_file.exists():
+            state = json.loads(state_file.read_text())
+            notes.append(f"{config.method} at update {state['next_update']} of "
+                         f"{config.num_updates}")
+    if not todo:
+        return State("done", f"{len(configs)} of {len(configs)} records")
+    if any(config.impl == "warp" for config in todo) and not has_warp():
+        return State("waiting", "needs warp-lang on the machine (experiments/device/README.md)")
+    units = []
+    for start in range(0, len(todo), item["jobs"]):
+        batch = todo[start:start + item["jobs"]]
+        methods = tuple(config.method for config in batch)
+        command = (sys.executable, "-m", "experiments.sweep", "--task", item["task"],
+                   "--methods", ",".join(methods), "--preset", preset,
+                   "--seeds", str(item.get("seeds", 8)), "--jobs", str(item["jobs"]),
+                   "--results", str(results), "--runs", str(runs),
+                   *(["--variant", variant] if variant else []),
+                   *(f"--set={pair}" for pair in item.get("set", [])))
+        units.append(Unit(item["id"], f"{item['task']} {','.join(methods)}", command,
+                          item["round_s"], all(c.checkpoint_every for c in batch), methods))
+    done = len(configs) - len(todo)
+    detail = f"{done} of {len(configs)} records" + (f"; {', '.join(notes)}" if notes else "")
+    return State("partial" if done or notes else "waiting to run", detail, units)
+
+
+def scripted_path(results: Path, task: str, split: str, starts: int) -> Path:
+    return results / "scripted" / f"{task}_{split}_{starts}starts_gpu.json"
+
+
+def scripted_state(item: dict, results: Path, runs: Path) -> State:
+    """Which splits have a GPU record of every impl; a unit per split left."""
+    units, done = [], 0
+    for split in item["splits"]:
+        path = scripted_path(results, item["task"], split, item["starts"])
+        if path.exists() and set(item["impls"]) <= set(json.loads(path.read_text())["success"]):
+            done += 1
+            continue
+        command = (sys.executable, "-m", "experiments.scripted", "--task", item["task"],
+                   "--split", split, "--starts", str(item["starts"]), "--impls", *item["impls"],
+                   "--out", str(path), *(f"--set={pair}" for pair in item.get("set", [])))
+        units.append(Unit(item["id"], f"{item['task']} {split} scripted", command,
+                          item["split_s"], False))
+    detail = f"{done} of {len(item['splits'])} splits"
+    if not units:
+        return State("done", detail)
+    if "warp" in item["impls"] and not has_warp():
+        return State("waiting", f"{detail}; needs warp-lang on the machine")
+    return State("partial" if done else "waiting to run", detail, units)
+
+
+def bench_state(item: dict, results: Path, runs: Path) -> State:
+    """Done once a GPU bench file holds a row tagged with this item's id."""
+    for path in sorted((results / "bench").glob("*.json")):
+        record = json.loads(path.read_text())
+        if record.get("platform") == "gpu" and any(
+                row.get("queue_item") == item["id"] for row in record["results"]):
+            return State("done", f"rows in {path.name}")
+    command = (sys.executable, "-m", "experiments.bench", *item["args"],
+               "--out", str(results / "bench"), "--tag", item["id"])
+    return State("waiting to run", "no rows yet",
+                 [Unit(item["id"], f"bench {' '.join(item['args'])}", command, item["unit_s"],
+                       False)])
+
+
+def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -> State:
+    """`item`'s progress, read from the records under `results`; its sweeps' runs go to
+    `runs`."""
+    if item["kind"] == "waiting":
+        return State("waiting", f"needs {item['needs']}")
+    return {"sweep": sweep_state, "scripted": scripted_state,
+            "bench": bench_state}[item["kind"]](item, results, runs)
+
+
+def next_unit(items: list[dict], results: Path, runs: Path, seconds_left: float,
+              tried: set[str]) -> Unit | None:
+    """The first unit, in queue order, not yet tried in this call that fits `seconds_left`
+    (or is resumable); an item whose first unit does not fit lets later ones go first."""
+    for item in items:
+        for unit in item_state(item, results, runs).units:
+            if unit.label in tried:
+                continue
+            if unit.resumable or unit.seconds <= seconds_left:
+                return unit
+            break  # the item's later units wait for this one
+    return None
+
+
+def queue_lines(items: list[dict], results: Path = RESULTS_DIR,
+                runs: Path = RUNS_DIR) -> list[str]:
+    """One line per item: its number, id, state and why it is where it is."""
+    lines = []
+    for number, item in enumerate(items, 1):
+        state = item_state(item, results, runs)
+        lines.append(f"{number}. {item['id']}: {state.status} ({state.detail})")
+    return lines
+
+
+def start_check() -> str:
+    """One line saying whether this machine runs the project: JAX's device, one jitted
+    program on it, the XLA flags in force and a task built; raises if any of it fails."""
+    began = time.perf_counter()
+    import jax
+    import jax.numpy as jnp
+    import mujoco
+
+    import tasks
+
+    device = jax.devices()[0]
+    value = float(jax.jit(lambda x: (x @ x).sum())(jnp.ones((64, 64))))
+    if value != 64 ** 3:
+        raise RuntimeError(f"a 64 x 64 matrix product summed to {value}, not {64 ** 3}")
+    env = tasks.make("blockfit")
+    return (f"start check ok in {time.perf_counter() - began:.1f} s: {device.device_kind} "
+            f"({device.platform}), jax {jax.__version__}, mujoco {mujoco.__version__}, "
+            f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, warp "
+            f"{'present' if has_warp() else 'absent'}, blockfit with {env.num_controllers} "
+            f"controllers")
+
+
+def run_unit(unit: Unit, seconds: float, log) -> int:
+    """Run `unit`'s command for at most `seconds` (then SIGTERM to its whole process group,
+    and SIGKILL 20 s later), its output to `log`; its exit status (124 when cut off)."""
+    process = subprocess.Popen(unit.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True, start_new_session=True)
+    deadline = time.monotonic() + seconds
+
+    def stop():
+        for sig, wait in ((signal.SIGTERM, 20), (signal.SIGKILL, 10)):
+            try:
+                os.killpg(process.pid, sig)
+                process.wait(wait)
+                return
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                continue
+
+    timer = threading.Timer(max(seconds, 1), stop)
+    timer.start()
+    try:
+        for line in process.stdout:
+            log.write(line)
+            log.flush()
+        process.wait()
+    finally:
+        timer.cancel()
+    return 124 if time.monotonic() >= deadline and process.returncode else process.returncode
+
+
+def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
+    """After a sweep unit: a method that left a learner checkpoint and no record keeps it
+    under `<results>/resume/`; a method whose record landed drops its kept one."""
+    from experiments.sweep import record_group
+
+    group = record_group(item.get("preset", "gpu"), item.get("variant"))
+    for method in unit.methods:
+        kept = resume_dir(results, item["task"], group, method)
+        fresh = runs / item["task"] / group / method / "resume"
+        if (results / item["task"] / group / f"{method}.json").exists():
+            shutil.rmtree(kept, ignore_errors=True)
+        elif (fresh / "state.json").exists():
+            shutil.rmtree(kept, ignore_errors=True)
+            shutil.copytree(fresh, kept)
+
+
+def restore_checkpoints(items: list[dict], results: Path, runs: Path) -> None:
+    """Before a call's first unit: every kept checkpoint goes where its sweep resumes."""
+    for kept in sorted((results / "resume").glob("*/*/*")):
+        task, group, method = kept.relative_to(results / "resume").parts
+        target = runs / task / group / method / "resume"
+        if not target.exists():
+            shutil.copytree(kept, target)
+
+
+def pack(results: Path, since: float, out: Path) -> list[Path]:
+    """Every file under `results` changed since `since` (epoch s), as
+    `out/results.tar.gz`, and each kept checkpoint as its own archive (a call returns at
+    most 8 files of 16 MiB each); paths inside are relative to the repository root."""
+    root = results.resolve().parents[1]
+    changed = [p for p in results.rglob("*") if p.is_file() and p.stat().st_mtime >= since
+               and "resume" not in p.relative_to(results).parts[:1]]
+    written = []
+
+    def archive(name: str, paths: list[Path]) -> None:
+        if paths:
+            path = out / name
+            with tarfile.open(path, "w:gz") as tar:
+                for p in paths:
+                    tar.add(p.resolve(), arcname=str(p.resolve().relative_to(root)))
+            written.append(path)
+
+    archive("results.tar.gz", changed)
+    for kept in sorted((results / "resume").glob("*/*/*")):
+        files = [p for p in kept.rglob("*") if p.is_file()]
+        if any(p.stat().st_mtime >= since for p in files):
+            archive(f"resume_{'_'.join(kept.relative_to(results / 'resume').parts)}.tar.gz",
+                    files)
+    return written
+
+
+def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out: Path) -> str:
+    """The device call's work: the start check, then units in queue order while they fit
+    `seconds`, each packed under `out` as it ends. Returns the call's summary line."""
+    began, since = time.monotonic(), time.time() - 1
+    out.mkdir(parents=True, exist_ok=True)
+    log = (out / "next.log").open("a")
+    say = lambda text: (print(text, flush=True), log.write(text + "\n"), log.flush())
+    try:
+        say(start_check())
+    except Exception as error:  # the one line that says this machine cannot run it
+        say(f"start check FAILED: {type(error).__name__}: {error}")
+        return f"start check failed ({error}); nothing ran"
+    restore_checkpoints(items, results, runs)
+    did, tried = [], set()
+    while True:
+        left = seconds - (time.monotonic() - began) - PACK_MARGIN_S
+        unit = next_unit(items, results, runs, left, tried) if left > 10 else None
+        if unit is None:
+            break
+        tried.add(unit.label)
+        say(f"queue: {unit.item}: {unit.label} (about {unit.seconds:.0f} s, {left:.0f} s left)")
+        unit_began = time.monotonic()
+        code = run_unit(unit, left, _Relay(log))
+        item = next(i for i in items if i["id"] == unit.item)
+        if unit.methods:
+            keep_checkpoints(unit, item, results, runs)
+        outcome = {0: "finished", 124: "cut off at the call's limit"}.get(code, f"failed ({code})")
+        say(f"queue: {unit.label}: {outcome} in {time.monotonic() - unit_began:.0f} s")
+        did.append(f"{unit.label} {outcome}")
+        pack(results, since, out)
+    pending = [line for line in queue_lines(items, results, runs) if ": done (" not in line]
+    summary = (f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
+               f"{pending[0] if pending else 'the queue is done'}")
+    say(summary)
+    (out / "summary.txt").write_text(summary + "\n")
+    return summary
+
+
+class _Relay:
+    """A unit's output, to this process's stdout and the call's log."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def write(self, text: str) -> None:
+        sys.stdout.write(text)
+        self.log.write(text)
+
+    def flush(self) -> None:
+        sys.stdout.flush()
+        self.log.flush()
+
+
+def unpack(folder: Path, root: Path = RESULTS_DIR.parents[1]) -> list[str]:
+    """Lay a call's returned archives into the tree at `root` and drop the kept
+    checkpoint of every method whose record came back; the names of what landed."""
+    landed = []
+    for archive in sorted(Path(folder).glob("*.tar.gz")):
+        if archive.name.startswith("resume_"):
+            with tarfile.open(archive) as tar:
+                first = Path(tar.getnames()[0])
+            kept = root / Path(*first.parts[:first.parts.index("resume") + 4])
+            shutil.rmtree(kept, ignore_errors=True)
+        with tarfile.open(archive) as tar:
+            tar.extractall(root, filter="data")
+            landed += tar.getnames()
+    results = root / RESULTS_DIR.relative_to(RESULTS_DIR.parents[1])
+    for kept in sorted((results / "resume").glob("*/*/*")):
+        task, group, method = kept.relative_to(results / "resume").parts
+        if (results / task / group / f"{method}.json").exists():
+            shutil.rmtree(kept)
+            landed.append(f"removed {kept.relative_to(root)} (its record landed)")
+    return landed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.device_queue",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("action", nargs="?", default="status",
+                        choices=("status", "check", "run", "unpack"))
+    parser.add_argument("folder", nargs="?", type=Path, help="unpack: a call's returned files")
+    parser.add_argument("--queue", type=Path, default=QUEUE_FILE)
+    parser.add_argument("--results", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--runs", type=Path, default=RUNS_DIR)
+    parser.add_argument("--seconds", type=float, default=540,
+                        help="run: the call's time for work and packing")
+    parser.add_argument("--out", type=Path, default=Path(os.environ.get("OUT", "/tmp/out")))
+    args = parser.parse_args(argv)
+    try:
+        items = load_queue(args.queue)
+        if args.action == "status":
+            print("\n".join(queue_lines(items, args.results, args.runs)))
+        elif args.action == "check":
+            print(start_check())
+        elif args.action == "run":
+            run_queue(items, args.results, args.runs, args.seconds, args.out)
+        else:
+            if args.folder is None:
+                parser.error("unpack needs the folder a call's files came back to")
+            print("\n".join(unpack(args.folder)))
+    except QueueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

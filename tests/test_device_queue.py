@@ -1,0 +1,125 @@
+"""The device queue: the committed queue builds, units run in order within their time, a
+call's results travel back and land, and finished work is never run again."""
+
+import io
+import json
+import sys
+import tarfile
+
+import pytest
+
+from experiments import device_queue as dq
+
+
+def write_queue(path, text):
+    path.write_text(text)
+    return dq.load_queue(path)
+
+
+def test_committed_queue_builds_every_config():
+    items = dq.load_queue()
+    lines = dq.queue_lines(items)
+    assert len(lines) == len(items)
+    assert not [line for line in lines if "stands in the way" in line]
+    sweeps = [item for item in items if item["kind"] == "sweep"]
+    assert all("impl=jax" in item["set"] for item in sweeps)  # the same config anywhere
+
+
+def test_malformed_queue_is_refused(tmp_path):
+    with pytest.raises(dq.QueueError, match="missing"):
+        write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\nwhy = "x"\n')
+    with pytest.raises(dq.QueueError, match="kind"):
+        write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "train"\nwhy = "x"\n')
+
+
+SCRIPTED = '''
+[[item]]
+id = "{id}"
+kind = "scripted"
+task = "reach1d"
+splits = ["train"]
+starts = 4
+impls = ["jax"]
+split_s = {seconds}
+why = "test"
+'''
+
+
+def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
+    items = write_queue(tmp_path / "q.toml", SCRIPTED.format(id="long", seconds=100)
+                        + SCRIPTED.format(id="short", seconds=10).replace("train", "test-small"))
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    assert dq.next_unit(items, results, runs, 200, set()).item == "long"
+    assert dq.next_unit(items, results, runs, 50, set()).item == "short"
+    assert dq.next_unit(items, results, runs, 5, set()) is None
+    tried = {dq.next_unit(items, results, runs, 50, set()).label}
+    assert dq.next_unit(items, results, runs, 50, tried) is None  # tried once a call
+    path = dq.scripted_path(results, "reach1d", "test-small", 4)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"success": {"jax": {}}}))
+    assert dq.item_state(items[1], results, runs).status == "done"
+
+
+def test_a_unit_past_its_time_is_cut_off():
+    unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, False)
+    assert dq.run_unit(unit, 1, io.StringIO()) == 124
+
+
+def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_path):
+    device, here = tmp_path / "device", tmp_path / "here"
+    results, runs = device / "experiments" / "results", device / "runs" / "sweep"
+    fresh = runs / "hexscrew" / "gpu" / "exp-single" / "resume"
+    (fresh / "update_10").mkdir(parents=True)
+    (fresh / "update_10" / "weights").write_bytes(b"w")
+    (fresh / "state.json").write_text('{"next_update": 10}')
+    record = results / "blockfit" / "gpu" / "ee-space.json"
+    record.parent.mkdir(parents=True)
+    record.write_text("{}")
+    item = {"task": "hexscrew", "preset": "gpu"}
+    unit = dq.Unit("x", "hexscrew exp-single", (), 1, True, ("exp-single",))
+    dq.keep_checkpoints(unit, item, results, runs)
+    out = tmp_path / "out"
+    out.mkdir()
+    names = sorted(p.name for p in dq.pack(results, 0, out))
+    assert names == ["results.tar.gz", "resume_hexscrew_gpu_exp-single.tar.gz"]
+    with tarfile.open(out / "results.tar.gz") as tar:
+        assert tar.getnames() == ["experiments/results/blockfit/gpu/ee-space.json"]
+    landed = dq.unpack(out, here)
+    kept = here / "experiments" / "results" / "resume" / "hexscrew" / "gpu" / "exp-single"
+    assert (kept / "update_10" / "weights").read_bytes() == b"w"
+    assert "experiments/results/blockfit/gpu/ee-space.json" in landed
+    # The next call: the kept checkpoint goes where the sweep resumes; its record lands.
+    next_runs = tmp_path / "next" / "runs"
+    dq.restore_checkpoints([], here / "experiments" / "results", next_runs)
+    assert (next_runs / "hexscrew" / "gpu" / "exp-single" / "resume" / "state.json").exists()
+    done = here / "experiments" / "results" / "hexscrew" / "gpu" / "exp-single.json"
+    done.parent.mkdir(parents=True)
+    done.write_text("{}")
+    assert any("removed" in line for line in dq.unpack(tmp_path / "empty", here))
+    assert not kept.exists()
+
+
+def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):
+    items = write_queue(tmp_path / "q.toml", '''
+[[item]]
+id = "reach"
+kind = "sweep"
+task = "reach1d"
+methods = ["ee-space"]
+jobs = 1
+preset = "cpu"
+seeds = 1
+set = ["impl=jax", "num_envs=4", "num_steps=8", "num_minibatches=2", "total_env_steps=64",
+       "eval_episodes=1"]
+round_s = 120
+why = "test"
+''')
+    results, runs, out = tmp_path / "experiments" / "results", tmp_path / "runs", tmp_path / "out"
+    summary = dq.run_queue(items, results, runs, 400, out)
+    assert "reach1d ee-space finished" in summary and "the queue is done" in summary
+    assert json.loads((results / "reach1d" / "cpu" / "ee-space.json").read_text())["code"]
+    with tarfile.open(out / "results.tar.gz") as tar:
+        assert "experiments/results/reach1d/cpu/ee-space.json" in tar.getnames()
+    assert "start check ok" in (out / "next.log").read_text()
+    again = dq.run_queue(items, results, runs, 400, tmp_path / "again")
+    assert again.startswith("did: nothing that fitted")

@@ -1,6 +1,6 @@
 """The paper's reported success rates (Sharma, Liang et al., CoRL 2020), transcribed from
 its LaTeX source: Table 1 (block tasks), Table 2 (Franka tasks) and the appendix tables of
-per-configuration test success (Block Fit, Block Push, Door-Opening). Values are (mean, sd) over 8 seeds;
+per-configuration test success (Block Fit, Block Push, Hex-Screw, Door-Opening). Values are (mean, sd) over 8 seeds;
 a method the table leaves out is absent. `make report` sets ours beside these."""
 
 from __future__ import annotations
@@ -59,8 +59,9 @@ def _configs(rows: dict) -> dict:
 
 
 # Appendix tables of test success per configuration: config -> method -> (mean, sd). The
-# paper's test layouts are unpublished (ours follow its description), so these rows are
-# the paper's configurations, not ours of the same letter.
+# paper's block layouts and door placements are unpublished (ours follow its description),
+# so those rows are the paper's configurations, not ours of the same letter; Hex-Screw's
+# sizes are the paper's own (`SAME_CONFIGURATIONS`).
 PER_TEST_CONFIG = {
     "blockfit": _configs({
         "A": [(0.86, 0.07), (0.98, 0.01), (1.0, 0.0), (0.19, 0.12), (1.0, 0.0), (1.0, 0.0), (1.0, 0.0)],
@@ -80,8 +81,17 @@ PER_TEST_CONFIG = {
         "F": [(0.96, 0.03), (0.73, 0.41), (0.38, 0.42), (0.0, 0.0), (0.88, 0.11), (0.95, 0.06), (0.96, 0.03)],
         "G": [(0.89, 0.10), (0.67, 0.49), (0.35, 0.39), (0.0, 0.0), (0.97, 0.03), (0.92, 0.06), (0.89, 0.07)],
         "H": [(0.61, 0.26), (0.27, 0.41), (0.34, 0.38), (0.0, 0.0), (0.79, 0.11), (0.78, 0.10), (0.88, 0.07)]}),
-    "door": _configs({  # Table 8; A and B make Table 2's test-small, C its test-large
+    "hexscrew": _configs({  # tab:franka_hex_screw_result, keyed by our size names
+        "x0.7": [(0.0, 0.0), (0.05, 0.14), (0.69, 0.44), (0.45, 0.43), (0.95, 0.04), (0.97, 0.02), (0.96, 0.035)],
+        "x0.8": [(0.0, 0.0), (0.11, 0.17), (0.66, 0.49), (0.43, 0.43), (0.97, 0.05), (0.96, 0.03), (0.98, 0.01)],
+        "x1.1": [(0.0, 0.0), (0.21, 0.37), (0.63, 0.49), (0.43, 0.36), (0.96, 0.03), (0.98, 0.03), (0.97, 0.03)],
+        "x1.2": [(0.0, 0.0), (0.07, 0.15), (0.57, 0.42), (0.44, 0.42), (0.97, 0.04), (0.95, 0.03), (0.95, 0.04)],
+        "x1.4": [(0.0, 0.0), (0.0, 0.0), (0.67, 0.48), (0.34, 0.36), (0.92, 0.03), (0.94, 0.04), (0.95, 0.03)],
+        "x1.5": [(0.0, 0.0), (0.03, 0.14), (0.54, 0.46), (0.24, 0.36), (0.92, 0.04), (0.90, 0.05), (0.92, 0.03)]}),
+    "door": _configs({  # tab:door_open_gen_result; A and B make Table 2's test-small, C its test-large
         "A": [(0.13, 0.13), (0.87, 0.06), (0.93, 0.08), (0.97, 0.01), (0.99, 0.01), (0.99, 0.01), (0.99, 0.01)],
         "B": [(0.00, 0.00), (0.96, 0.02), (0.99, 0.01), (0.99, 0.01), (0.99, 0.01), (0.99, 0.01), (0.99, 0.02)],
         "C": [(0.00, 0.00), (0.93, 0.03), (0.99, 0.01), (0.99, 0.01), (1.00, 0.00), (0.99, 0.01), (0.99, 0.01)]}),
 }
+
+SAME_CONFIGURATIONS = ("hexscrew",)  # tasks whose configuration names are the paper's

@@ -98,15 +98,23 @@ def split_table(records: dict, tasks: tuple[str, ...], evaluation: str = "final"
 
 
 def config_table(task: str, methods: dict) -> list[str]:
-    """Markdown rows of our success per configuration, mean (sd) over seeds."""
+    """Markdown rows of our success per configuration, mean (sd) over seeds; where the
+    task's configurations are the paper's own, its cell beside ours (ours / the paper's)."""
     names = list(next(iter(methods.values()))["final"]["per_config"])
     shown = [m for m in METHODS if m in methods]
+    theirs = paper.PER_TEST_CONFIG.get(task, {}) if task in paper.SAME_CONFIGURATIONS else {}
     lines = ["| Configuration | " + " | ".join(paper.METHOD_NAMES[m] for m in shown) + " |",
              "| --- |" + " --- |" * len(shown)]
     for name in names:
-        values = [np.asarray(methods[m]["final"]["per_config"][name]) for m in shown]
-        lines.append(f"| {name} | " + " | ".join(f"{v.mean():.3f} ({v.std():.3f})"
-                                                  for v in values) + " |")
+        config = name.split("/", 1)[1]
+        cells = []
+        for method in shown:
+            value = np.asarray(methods[method]["final"]["per_config"][name])
+            cell = f"{value.mean():.3f} ({value.std():.3f})"
+            if method in theirs.get(config, {}):
+                cell += " / {:.2f} ({:.2f})".format(*theirs[config][method])
+            cells.append(cell)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -219,7 +227,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     for task, methods in records.items():
         lines += [f"## {paper.TASK_NAMES.get(task, task)}: success per configuration (ours)", "",
                   *config_table(task, methods), ""]
-        if task in paper.PER_TEST_CONFIG:
+        if task in paper.PER_TEST_CONFIG and task not in paper.SAME_CONFIGURATIONS:
             lines += ["The paper's appendix table of test configurations (its configurations "
                       "are unpublished; ours follow its description, so letters do not name "
                       "the same ones):", "", *paper_config_table(task), ""]

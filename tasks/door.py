@@ -43,7 +43,7 @@ from tasks import TaskSpec, panda, physics
 from tasks.base import SPLITS
 
 SCENE = Template((Path(__file__).parent / "assets" / "door.xml").read_text())
-# (axle's distance from the panel's free edge, axle height), m; test A, B, C as Table 8.
+# (axle's distance from the panel's free edge, axle height), m; test A, B, C as the paper's tab:door_open_gen_result.
 HANDLE_POSITIONS = {"train": ((0.05, 0.62), (0.09, 0.62), (0.05, 0.74), (0.09, 0.74)),
                     "test-small": ((0.07, 0.68), (0.05, 0.68)),
                     "test-large": ((0.07, 0.80),)}

@@ -17,8 +17,9 @@ hinge carries a rotor inertia (armature) of 1 kg m^2, which holds the screw
 (experiments/results/NOTES.md has the alternatives measured).
 
 Configurations are the size multiplier of key and socket (their section and the socket's
-depth; the key's length is fixed): train 0.9, 1.0, 1.3; test-small 0.8, 1.1, 1.2, 1.4 and
-test-large 0.7, 1.5, grouped by the distance to the nearest train size (0.1 against 0.2).
+depth; the key's length is fixed): train 0.9, 1.0, 1.3; test-small 0.8, 1.1, 1.2 and
+test-large 0.7, 1.4, 1.5. The paper names no grouping; this is the one its tables imply:
+the only split of the six test sizes under which its per-size table averages to Table 2.
 Each size is one MuJoCo model compiled from the same scene; the model arrays that differ
 between them are per-env data of one MJX program (`tasks.physics.config_fields`).
 """
@@ -44,8 +45,8 @@ from tasks import TaskSpec, panda, physics
 from tasks.base import SPLITS
 
 SCENE = Template((Path(__file__).parent / "assets" / "hexscrew.xml").read_text())
-SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2, 1.4),
-                "test-large": (0.7, 1.5)}
+SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2),
+                "test-large": (0.7, 1.4, 1.5)}
 CONTROLLERS = ("null", "pos-vertical", "pos-error", "no-vertical-move", "force-down",
                "keep-vertical", "rotate-ccw", "rotate-cw")
 SCREW_XY = (0.55, 0.0)  # the screw's axis in the world (the arm's base is the origin)

@@ -93,3 +93,18 @@ def test_report_rewrites_only_the_readme_results_section(tmp_path):
     readme.write_text("# no section\n")
     with pytest.raises(SystemExit, match="no <!-- results"):
         report.main(args + ["--readme", str(readme)])
+
+
+def test_hexscrew_sizes_show_the_papers_cell_beside_ours(tmp_path):
+    results = tmp_path / "results"
+    path = results / "hexscrew" / "gpu" / "exp-single.json"
+    path.parent.mkdir(parents=True)
+    made = record("hexscrew", "exp-single", {"train": (0.9, 0.1), "test-small": (0.8, 0.1),
+                                             "test-large": (0.7, 0.1)})
+    made["final"]["per_config"] = {"test-large/x0.7": [1.0, 0.5], "train/x1": [1.0, 1.0]}
+    path.write_text(json.dumps(made))
+    assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "| test-large/x0.7 | 0.750 (0.250) / 0.97 (0.02) |" in text
+    assert "| train/x1 | 1.000 (0.000) |" in text  # a train size has no paper cell
+    assert "Paper test config" not in text

@@ -48,7 +48,7 @@ def trained_advance(agent, params, stats) -> Callable:
 
     def advance(state, key):
         batch = jax.tree.map(lambda x: x[None], state)
-        next_states, transitions = policy_step(agent, params, stats, batch, key, True)
+        next_states, transitions, _ = policy_step(agent, params, stats, batch, key, True)
         action = transitions.action[:, 0]  # (policy sub-steps, ...) of the one env
         if agent.expanded:
             order = action

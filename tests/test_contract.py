@@ -148,3 +148,57 @@ def test_every_registered_task_and_preset_is_a_valid_config_for_every_method(pre
     for task in tasks.names():
         for method in METHODS:
             make_config(task, method, preset)
+
+
+class Faulty(Slide):
+    """Slide, where about a fifth of the episodes meet a fault at their third step: "nan"
+    returns a NaN observation and reward there, "end" ends the episode there with reward 0
+    and no success (what the learner makes of a non-finite step)."""
+
+    def __init__(self, fault):
+        self.fault = fault
+
+    def reset_to(self, rng, config_id):
+        state = super().reset_to(rng, config_id)
+        victim = jax.random.uniform(jax.random.fold_in(rng, 7)) < 0.2
+        return state.replace(info={**state.info, "victim": victim})
+
+    def _move(self, state, dx):
+        moved = super()._move(state, dx)
+        hit = state.info["victim"] & (moved.info["steps"] == 3)
+        if self.fault == "nan":
+            return moved.replace(obs=jnp.where(hit, jnp.nan, moved.obs),
+                                 reward=jnp.where(hit, jnp.nan, moved.reward))
+        return moved.replace(reward=jnp.where(hit, 0.0, moved.reward),
+                             done=jnp.where(hit, 1.0, moved.done),
+                             metrics={**moved.metrics, "success": jnp.where(
+                                 hit, 0.0, moved.metrics["success"])})
+
+
+@pytest.mark.parametrize("method", ["ee-space", "exp-single"])
+def test_a_nonfinite_env_step_ends_its_episode_and_poisons_nothing(method):
+    """The run whose envs return NaN equals, bit for bit, the run whose envs end those
+    episodes with reward 0: parameters, observation statistics and evaluation; and it
+    counts the steps it ended."""
+    tasks.register(tasks.TaskSpec("slide", make=lambda split="train", impl="jax", max_envs=1:
+                                  Slide(), paper_ppo=dict(num_steps=8, num_minibatches=2)))
+    config = make_config("slide", method, "cpu", seeds=1, num_envs=8, num_steps=8,
+                         num_minibatches=2, total_env_steps=8 * 8 * 6, eval_episodes=8,
+                         time_limit="bootstrap")
+    key = jax.random.split(jax.random.PRNGKey(0), 1)
+    nan, end = (jax.jit(jax.vmap(ppo.make_train(config, Faulty(fault))))(key)
+                for fault in ("nan", "end"))
+    assert int(np.sum(nan.curves["nonfinite_steps"])) > 0
+    assert int(np.sum(end.curves["nonfinite_steps"])) == 0
+    for got, want in zip(jax.tree.leaves((nan.params, nan.obs_stats, nan.eval_success)),
+                         jax.tree.leaves((end.params, end.obs_stats, end.eval_success))):
+        assert np.all(np.isfinite(got)) and np.array_equal(got, want)
+
+
+def test_a_run_stops_once_a_seed_passes_the_nonfinite_limit():
+    from train.run import check_nonfinite_steps
+
+    config = make_config("reach1d", "ee-space", "cpu", nonfinite_limit=100)
+    check_nonfinite_steps({"nonfinite_steps": np.array([[60.0, 40.0], [0.0, 0.0]])}, config)
+    with pytest.raises(FloatingPointError, match="101 env steps of seed 1"):
+        check_nonfinite_steps({"nonfinite_steps": np.array([[0.0, 0.0], [100.0, 1.0]])}, config)

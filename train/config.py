@@ -63,7 +63,10 @@ class TrainConfig:
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
     and warp-lang are present. `checkpoint_every` > 0 trains in segments of that many
     updates, checkpointing the learner after each (`train.run`, `--resume`); each segment
-    starts its envs afresh, so it is part of what a run computes. `task_settings` are the
+    starts its envs afresh, so it is part of what a run computes. An env step whose
+    observation or reward is not finite ends that env's episode, as with reward 0
+    (`train.ppo.end_nonfinite_steps`); a seed with more than `nonfinite_limit` of them stops
+    the run. `task_settings` are the
     values of the task's own config (`tasks.TaskSpec.config`: physics, controllers,
     rewards, episode length) that this run changes from the task's defaults, e.g.
     {"control_steps": 80, "episode_length": 15} for appendix E.1's T = 80 ablation.
@@ -97,6 +100,7 @@ class TrainConfig:
     time_limit: str = "bootstrap"  # or "terminal": the paper tasks' setting (their paper_ppo)
     progress_lines: int = 10  # progress printed this many times over the run
     checkpoint_every: int = 0  # updates per segment between checkpoints; 0: one program
+    nonfinite_limit: int = 100  # env steps a seed may end for non-finite numbers, then stop
     task_settings: dict = dataclasses.field(default_factory=dict)  # the task config's changes
 
     def __post_init__(self):
@@ -129,6 +133,8 @@ class TrainConfig:
         if self.num_updates < 1:
             raise ConfigError(f"total_env_steps={self.total_env_steps} is less than one update "
                               f"({self.num_envs * self.num_steps} env steps)")
+        if self.nonfinite_limit < 0:
+            raise ConfigError(f"nonfinite_limit must be at least 0, got {self.nonfinite_limit}")
         if self.checkpoint_every < 0 or (self.checkpoint_every
                                          and self.num_updates % self.checkpoint_every):
             raise ConfigError(f"checkpoint_every={self.checkpoint_every} must be 0 or divide "

@@ -134,9 +134,24 @@ def clip_range(config: TrainConfig, update_index, epoch_index) -> jax.Array:
 
 
 # ---- acting ----------------------------------------------------------------------------
+def end_nonfinite_steps(states):
+    """Batched `states` in which an env whose step returned a non-finite observation or
+    reward has ended its episode there, as with reward 0 and no success (its observation
+    and metrics zeroed; the rollout resets it like any finished env), and a flag per env
+    saying which did. So one env's blown-up physics never reaches the observation
+    statistics, the advantages or the gradients."""
+    bad = ~(jnp.all(jnp.isfinite(states.obs), axis=-1) & jnp.isfinite(states.reward))
+    clean = lambda x: jnp.where(bad.reshape(bad.shape + (1,) * (x.ndim - 1)),
+                                jnp.zeros_like(x), x)
+    return states.replace(obs=clean(states.obs), reward=clean(states.reward),
+                          done=jnp.where(bad, jnp.ones_like(states.done), states.done),
+                          metrics=jax.tree.map(clean, states.metrics)), bad
+
+
 def policy_step(agent: Agent, params, stats: RunningStats, states, key, deterministic: bool):
     """Every env's policy acts once (N_c times for an Expanded-MDP method, then the physics
-    steps once): (next states, transitions with leading axis of policy steps)."""
+    steps once): (next states, transitions with leading axis of policy steps, a flag per
+    env whose step was not finite: `end_nonfinite_steps`)."""
     num_envs = states.done.shape[0]
     obs = jax.vmap(normalize, (None, 0))(stats, states.obs)
 
@@ -150,21 +165,22 @@ def policy_step(agent: Agent, params, stats: RunningStats, states, key, determin
     keys = jax.random.split(key, NUM_SLOTS)
     if not agent.expanded:
         parts = act(selected, 0, keys[0])
-        next_states = jax.vmap(agent.env_step)(states, parts[2])
+        next_states, nonfinite = end_nonfinite_steps(jax.vmap(agent.env_step)(states, parts[2]))
         return next_states, jax.tree.map(lambda x: x[None], Transition(
-            *parts, next_states.reward, next_states.done))
+            *parts, next_states.reward, next_states.done)), nonfinite
     steps, penalties = [], []
     for filled in range(NUM_SLOTS):
         parts = act(selected, filled, keys[filled])
         penalties.append(jax.vmap(agent.repeat_penalty, (0, None, 0))(selected, filled, parts[2]))
         selected = selected.at[:, filled].set(parts[2])
         steps.append(parts)
-    next_states = jax.vmap(agent.env.step_selection)(states, selected)
+    next_states, nonfinite = end_nonfinite_steps(
+        jax.vmap(agent.env.step_selection)(states, selected))
     zeros = jnp.zeros(num_envs)
     rewards = penalties[:-1] + [penalties[-1] + next_states.reward]
     dones = [zeros] * (NUM_SLOTS - 1) + [next_states.done]
     transitions = [Transition(*p, r, d) for p, r, d in zip(steps, rewards, dones)]
-    return next_states, jax.tree.map(lambda *x: jnp.stack(x), *transitions)
+    return next_states, jax.tree.map(lambda *x: jnp.stack(x), *transitions), nonfinite
 
 
 def initial_value(agent: Agent, params, stats: RunningStats, states) -> jax.Array:
@@ -189,7 +205,7 @@ def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
 
     def step(carry, key):
         states, alive, solved = carry
-        states, _ = policy_step(agent, params, stats, states, key, deterministic)
+        states, _, _ = policy_step(agent, params, stats, states, key, deterministic)
         solved = solved | (alive & (states.metrics["success"] > 0))
         return (states, alive & (states.done == 0), solved), None
 
@@ -212,7 +228,8 @@ class Learner(NamedTuple):
 class TrainOutput(NamedTuple):
     params: Any
     obs_stats: RunningStats
-    curves: dict  # per update: env_steps, success, return, episodes, losses, finite
+    curves: dict  # per update: env_steps, success, return, episodes, losses, finite, and
+    # nonfinite_steps (env steps ended by `end_nonfinite_steps`)
     eval_success: jax.Array  # (C,) the policy's mode, per configuration (`evaluation_ids`)
     eval_sampled_success: jax.Array  # (C,) the policy's samples, on the same starts
     eval_overflowed: jax.Array  # evaluation episodes that ran out of contact room
@@ -286,7 +303,8 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
     def env_step(carry, _):
         params, opt_state, stats, states, episode_return, key = carry
         key, step_key, reset_key = jax.random.split(key, 3)
-        next_states, transitions = policy_step(agent, params, stats, states, step_key, False)
+        next_states, transitions, nonfinite = policy_step(agent, params, stats, states,
+                                                          step_key, False)
         episode_return = episode_return + transitions.reward.sum(0)
         if config.time_limit == "bootstrap":  # a time limit truncates: bootstrap through it
             truncated = next_states.info["truncation"]
@@ -297,7 +315,7 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         metrics = next_states.metrics
         episode_ends = jnp.stack([done.sum(), (done * metrics["success"]).sum(),
                                   (done * episode_return).sum(),
-                                  (done * metrics["overflow"]).sum()])
+                                  (done * metrics["overflow"]).sum(), nonfinite.sum()])
         carry = (params, opt_state, stats, reset_done(env, next_states, reset_key),
                  episode_return * (1 - done), key)
         return carry, (transitions, states.obs, episode_ends)
@@ -336,13 +354,14 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
 
         (params, opt_state, key), metrics = jax.lax.scan(
             epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
-        episodes, successes, return_sum, overflows = across_envs(
+        episodes, successes, return_sum, overflows, nonfinite = across_envs(
             jax.lax.psum, episode_ends.sum(0), env_axis)
         curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
                  "success": successes / jnp.maximum(episodes, 1.0),
                  "return": return_sum / jnp.maximum(episodes, 1.0),
                  "episodes": episodes,
                  "overflowed_episodes": overflows,
+                 "nonfinite_steps": nonfinite,
                  **jax.tree.map(jnp.mean, metrics),
                  "finite": jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in
                                               jax.tree.leaves((metrics, params))]))}

@@ -130,6 +130,7 @@ def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) 
         start = time.perf_counter()
         output = gather_to_host(jax.block_until_ready(compiled(keys)))
         train_s = time.perf_counter() - start
+    check_nonfinite_steps(output.curves, config)
     check_finite(output)
     check_capacity(output, config)
     results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)
@@ -180,6 +181,8 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     for first in range(first_update, config.num_updates, config.checkpoint_every):
         learner, segment_curves = step(learner, jnp.int32(first))
         curves.append(jax.device_get(segment_curves))
+        check_nonfinite_steps({"nonfinite_steps": np.concatenate(
+            [part["nonfinite_steps"] for part in curves], axis=1)}, config)
         if checkpoint is not None:
             save_segment(checkpoint, config, learner, curves, first + config.checkpoint_every,
                          train_s + time.perf_counter() - began)
@@ -236,6 +239,19 @@ def restore_segment(checkpoint: Path, config: TrainConfig, learner):
     return restored, curves, state["next_update"], state["train_s"]
 
 
+def check_nonfinite_steps(curves: dict, config: TrainConfig) -> None:
+    """Stop the run, naming the seed, once more of a seed's env steps than
+    `config.nonfinite_limit` returned a non-finite observation or reward (`train.ppo.
+    end_nonfinite_steps` ended each as an episode): its physics is blowing up."""
+    counts = np.asarray(curves["nonfinite_steps"]).sum(axis=1)
+    if (counts > config.nonfinite_limit).any():
+        seed = int(np.argmax(counts))
+        raise FloatingPointError(
+            f"{int(counts[seed])} env steps of seed {seed} returned a non-finite observation "
+            f"or reward (limit {config.nonfinite_limit}: --set nonfinite_limit=N); each ended "
+            f"its episode and its env was reset. Check the task's physics")
+
+
 def check_finite(output) -> None:
     """Fail loudly, naming the seed and update, if any loss or parameter went non-finite."""
     finite = np.asarray(output.curves["finite"])
@@ -279,7 +295,8 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "env_steps_per_s": round(config.seeds * env_steps / train_s, 1),
         "curves": {"env_steps": np.asarray(curves["env_steps"][0]).tolist(),
                    **{k: np.asarray(curves[k]).round(4).tolist() for k in
-                      ("success", "return", "episodes", "entropy", "value_loss", "approx_kl")}},
+                      ("success", "return", "episodes", "entropy", "value_loss", "approx_kl",
+                       "nonfinite_steps")}},
         "final": success_summary(env, output.eval_success),
         "final_sampled": success_summary(env, output.eval_sampled_success),
     }

@@ -47,6 +47,7 @@ SCENE = Template((Path(__file__).parent / "assets" / "door.xml").read_text())
 HANDLE_POSITIONS = {"train": ((0.05, 0.62), (0.09, 0.62), (0.05, 0.74), (0.09, 0.74)),
                     "test-small": ((0.07, 0.68), (0.05, 0.68)),
                     "test-large": ((0.07, 0.80),)}
+START_LIMIT_MARGIN = 0.02  # rad every start keeps inside the arm's joint range, noise included
 CONFIG_NAMES = ("train-1", "train-2", "train-3", "train-4", "A", "B", "C")
 CONTROLLERS = ("null", "pos-grasp", "curl", "pull", "align-x", "align-y", "align-z",
                "close", "open")
@@ -184,6 +185,15 @@ def start_posture(model: mujoco.MjModel, config: DoorConfig) -> np.ndarray:
                           start=panda.FORWARD)
 
 
+def check_start_margin(starts: np.ndarray, joint_range: np.ndarray, noise: float) -> None:
+    """A ValueError unless every start posture, moved by up to `noise` a joint, stays
+    START_LIMIT_MARGIN inside the joints' range (a limit's force is no contact force)."""
+    gap = np.minimum(starts - joint_range[:, 0], joint_range[:, 1] - starts).min() - noise
+    if gap < START_LIMIT_MARGIN:
+        raise ValueError(f"a start posture with start_joint_noise={noise} comes within "
+                         f"{gap:.3f} rad of a joint limit (at least {START_LIMIT_MARGIN})")
+
+
 class Door(panda.PandaTask):
     """Franka Door-Opening on the task contract.
 
@@ -202,6 +212,8 @@ class Door(panda.PandaTask):
         splits = [split for split in SPLITS for _ in HANDLE_POSITIONS[split]]
         models = [mj_model(config, p) for p in self.positions]
         starts = np.array([start_posture(m, config) for m in models])
+        check_start_margin(starts, models[0].jnt_range[:panda.NUM_JOINTS],
+                           config.start_joint_noise)
         self._start_postures = jnp.asarray(starts, jnp.float32)
         self.home = starts[[s == "train" for s in splits]].mean(axis=0)
         self._init_robot(models, splits, impl, max_envs)

@@ -137,16 +137,28 @@ def hinge_jacobian(anchors: jax.Array, axes: jax.Array, point: jax.Array) -> jax
     return jnp.concatenate([linear.T, axes.T], axis=0)
 
 
-def tool_wrench(jacobian: jax.Array, joint_constraint_force: jax.Array,
+LIMIT_MARGIN = 1e-3  # rad: a joint this near its limit may carry the limit's force
+
+
+def off_limits(qpos: jax.Array, joint_range: jax.Array, margin: float = LIMIT_MARGIN):
+    """Which joints are more than `margin` inside their range (MuJoCo's limit constraint,
+    of zero margin, acts only at or past the range's ends)."""
+    return (qpos > joint_range[:, 0] + margin) & (qpos < joint_range[:, 1] - margin)
+
+
+def tool_wrench(jacobian: jax.Array, joint_constraint_force: jax.Array, free: jax.Array,
                 regularisation: float = 1e-9) -> jax.Array:
     """The wrench (force, torque about the tool point) that the world exerts on the tool,
-    from the constraint forces on the arm's joints: the least-squares w of J^T w = qfrc.
+    from the constraint forces on the arm's joints: the least-squares w of J^T w = qfrc
+    over the joints `free` of their limits (`off_limits`).
 
     Every contact on the tool maps to the joints as J^T w, so w is exact while the arm
-    touches the world only with its tool and no joint is at its limit (whose constraint
-    force also shows in qfrc)."""
+    touches the world only with its tool. A joint at its limit also carries the limit's
+    constraint force, so its equation is left out (with two or more joints there the
+    solve is the least-norm w of the rest)."""
+    jacobian = jacobian * free[None, :]
     normal = jacobian @ jacobian.T + regularisation * jnp.eye(6)
-    return jnp.linalg.solve(normal, jacobian @ joint_constraint_force)
+    return jnp.linalg.solve(normal, jacobian @ (joint_constraint_force * free))
 
 
 class PandaTask(ControlledTask):
@@ -178,6 +190,7 @@ class PandaTask(ControlledTask):
         self._joint_ids = np.array([m.joint(f"joint{i + 1}").id for i in range(NUM_JOINTS)])
         self._arm_dofs = np.asarray(m.jnt_dofadr[self._joint_ids])
         self._arm_qpos = np.asarray(m.jnt_qposadr[self._joint_ids])
+        self._arm_range = jnp.asarray(m.jnt_range[self._joint_ids], jnp.float32)
         self._actuators = np.array([m.actuator(f"joint{i + 1}").id for i in range(NUM_JOINTS)])
         c = self.config
         self._gains = impedance.ImpedanceGains(
@@ -203,7 +216,8 @@ class PandaTask(ControlledTask):
 
     def end_effector(self, data: mjx.Data) -> ctrl.EndEffectorState:
         """The tip's pose and the force the tool exerts on the world (minus the wrench on it)."""
-        wrench = tool_wrench(self.tip_jacobian(data), data.qfrc_constraint[self._arm_dofs])
+        free = off_limits(self.arm_qpos(data), self._arm_range)
+        wrench = tool_wrench(self.tip_jacobian(data), data.qfrc_constraint[self._arm_dofs], free)
         return ctrl.EndEffectorState(position=data.site_xpos[self._tip_site],
                                      rotation=data.site_xmat[self._tip_site].reshape(3, 3),
                                      force=-wrench[:3])

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from mujoco import mjx
 
 import tasks
 from experiments import scripted
@@ -141,3 +142,25 @@ def test_random_selections_stay_finite(env, reset):
     panel, handle = final.metrics["panel_angle"], final.metrics["handle_angle"]
     assert float(panel.min()) > -0.02 and float(panel.max()) < np.pi / 2 + 0.02
     assert float(handle.min()) > -0.02 and float(handle.max()) < np.pi / 2 + 0.02
+
+
+def test_a_joint_at_its_limit_reads_as_no_tool_force(env):
+    """An arm free of contact with joint 4 pushed past its upper limit: the limit's
+    constraint force is on the joint, yet the tool's force reads zero."""
+    model = env._mj_model
+    data = mujoco.MjData(model)
+    data.qpos[:7] = env.home
+    data.qpos[3] = model.joint("joint4").range[1] + 0.004
+    mujoco.mj_forward(model, data)
+    assert data.ncon == 0 and abs(data.qfrc_constraint[model.joint("joint4").dofadr[0]]) > 0.5
+    force = jax.jit(env.end_effector)(mjx.put_data(model, data)).force
+    assert np.linalg.norm(force) < 1e-3, force
+
+
+def test_start_postures_keep_a_margin_from_the_joint_limits(env):
+    """Every start, its joint noise included, is at least START_LIMIT_MARGIN inside the
+    arm's range, where no limit force can read as contact force."""
+    joint_range = env._mj_model.jnt_range[:7]
+    starts = np.asarray(env._start_postures)
+    gap = np.minimum(starts - joint_range[:, 0], joint_range[:, 1] - starts)
+    assert gap.min() - env.config.start_joint_noise >= door.START_LIMIT_MARGIN, gap.min()

@@ -67,7 +67,11 @@ def test_tool_wrench_recovers_a_wrench_on_the_tip(env, reset):
     jacobian = jax.vmap(env.tip_jacobian)(state.pipeline_state)
     wrench = jax.random.normal(jax.random.PRNGKey(1), (BATCH, 6)) * jnp.array([20.0] * 3 + [1.0] * 3)
     torques = jnp.einsum("bij,bi->bj", jacobian, wrench)
-    np.testing.assert_allclose(jax.vmap(panda.tool_wrench)(jacobian, torques), wrench,
+    free = jnp.ones((BATCH, panda.NUM_JOINTS), bool)
+    np.testing.assert_allclose(jax.vmap(panda.tool_wrench)(jacobian, torques, free), wrench,
+                               atol=1e-3)
+    free = free.at[:, 3].set(False)  # a joint at its limit: the other six still determine w
+    np.testing.assert_allclose(jax.vmap(panda.tool_wrench)(jacobian, torques, free), wrench,
                                atol=1e-3)
 
 

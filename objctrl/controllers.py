@@ -144,14 +144,20 @@ def translation_error(bank_row: ControllerBank, ee: EndEffectorState) -> jnp.nda
     return jnp.where(is_translation, error, 0.0)
 
 
-def features(bank: ControllerBank, ee: EndEffectorState) -> jnp.ndarray:
+def features(bank: ControllerBank, ee: EndEffectorState, force_scale: float) -> jnp.ndarray:
     """Controller features of appendix C.3, one row per controller, (N, 13): one-hot kind
     (null, position, force, rotation), target, axis and current error (delta_x or
-    delta_f for translation rows, the axis-angle delta_R for rotation rows)."""
+    delta_f for translation rows, the axis-angle delta_R for rotation rows).
+
+    A force row's target and error are divided by `force_scale` (N; a task passes its f_d,
+    the scale its observation divides forces by), so that every column reaches the network
+    at about the unit axes' scale: positions in metres, forces in units of f_d, angles in
+    radians."""
 
     def error(row: ControllerBank) -> jnp.ndarray:
         rotation = rotation_error(row.target, row.axis, ee.rotation)
         return jnp.where(row.kind == ROTATION, rotation, translation_error(row, ee))
 
-    return jnp.concatenate([jax.nn.one_hot(bank.kind, len(KIND_NAMES)), bank.target, bank.axis,
-                            jax.vmap(error)(bank)], axis=-1)
+    scale = jnp.where(bank.kind == FORCE, 1.0 / force_scale, 1.0)[:, None]
+    return jnp.concatenate([jax.nn.one_hot(bank.kind, len(KIND_NAMES)), scale * bank.target,
+                            bank.axis, scale * jax.vmap(error)(bank)], axis=-1)

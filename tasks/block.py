@@ -262,7 +262,7 @@ class BlockEnv(ControlledTask):
         """Appendix C.3 features of every controller of the bank, (N, 13)."""
         ee = self.end_effector(state.pipeline_state)
         return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
-                             ee)
+                             ee, self.config.force_target)
 
     def plot_path(self, axes, qpos: np.ndarray, config_id: int) -> None:
         """The walls, the goal and the path of each body of an episode's qpos (T+1, nq) on

@@ -322,7 +322,8 @@ class Door(panda.PandaTask):
         its command aims at and that gap's error (the rows are otherwise null rows)."""
         data = state.pipeline_state
         ee = self.end_effector(data)
-        features = ctrl.features(self.controller_bank(data, state.info["config"], ee), ee)
+        features = ctrl.features(self.controller_bank(data, state.info["config"], ee), ee,
+                                 self.config.pull_force)
         width = self.gripper_width(data)
         rows = jnp.array([CONTROLLERS.index("close"), CONTROLLERS.index("open")])
         targets = jnp.array([0.0, 2 * FINGER_TRAVEL])

@@ -246,7 +246,7 @@ class HexScrew(panda.PandaTask):
     def controller_features(self, state: State) -> jax.Array:
         ee = self.end_effector(state.pipeline_state)
         return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
-                             ee)
+                             ee, self.config.force_target)
 
     def controller_index(self, name: str) -> int:
         return CONTROLLERS.index(name)

@@ -74,7 +74,7 @@ class Reach1D(Task):
         return self._move(state, delta[0])
 
     def controller_features(self, state: State) -> jax.Array:
-        return ctrl.features(self._bank(state), self._end_effector(state))
+        return ctrl.features(self._bank(state), self._end_effector(state), force_scale=1.0)
 
     def _end_effector(self, state: State) -> ctrl.EndEffectorState:
         position = state.pipeline_state["position"]

@@ -50,7 +50,7 @@ class Slide(Task):
         return self._move(state, compose(bank, order, ee, init_integrals())[0][0])
 
     def controller_features(self, state):
-        return ctrl.features(self._bank(), self._ee(state))
+        return ctrl.features(self._bank(), self._ee(state), force_scale=1.0)
 
     def _bank(self):
         x = jnp.array([1.0, 0.0, 0.0])

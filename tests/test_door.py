@@ -61,6 +61,9 @@ def test_gripper_rows_set_and_hold_the_command(env, reset):
     close, open_ = features[:, i("close")], features[:, i("open")]
     assert float(jnp.min(jnp.abs(close - open_).sum(-1))) > 0.1
     assert bool(jnp.all(jnp.isfinite(features)))
+    pull = features[:, i("pull")]  # the 50 N target, in units of f_d
+    np.testing.assert_allclose(np.linalg.norm(pull[:, 4:7], axis=-1), 1.0, rtol=1e-5)
+    assert float(jnp.max(jnp.abs(features))) < 10.0  # every column near the unit axes' scale
 
 
 def _test_policy(env, state, mode):

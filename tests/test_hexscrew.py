@@ -177,3 +177,7 @@ def test_random_selections_stay_finite(env, reset):
     rollouts.assert_finite_without_overflow(final)
     tip = final.pipeline_state.site_xpos[:, long_env._tip_site]
     assert float(jnp.max(jnp.abs(tip - long_env._socket_top[1]))) < 0.5
+    features = jax.jit(jax.vmap(long_env.controller_features))(final)  # 3-Exp-Features' input
+    force_rows = long_env.controller_index("force-down")
+    assert float(jnp.max(jnp.abs(features[:, force_rows, 4:7]))) == pytest.approx(1.0)
+    assert float(jnp.max(jnp.abs(features))) < 10.0  # every column near the unit axes' scale

@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install test train sweep report rollout bench scripted figures
+.PHONY: install smoke test train sweep report rollout bench scripted figures
 TASK ?= blockfit
 METHOD ?= exp-single
 SEEDS ?= 8
@@ -16,8 +16,11 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $@
 
-test: install
-	$(PY) -m pytest -q
+smoke: install
+	$(PY) -m pytest -q -m smoke
+
+test: smoke
+	$(PY) -m pytest -q -m "not smoke"
 
 train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)

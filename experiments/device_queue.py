@@ -5,7 +5,9 @@ far) or waiting, read from the committed records alone. On a GPU machine
 `experiments/device/next.sh` calls `run`: a start check, then the first unfinished unit of
 work that fits the time left, then the next, until the time is spent; every unit's results
 are packed under `--out` as soon as it ends, so a call cut off keeps what finished. Back
-here, `unpack DIR` lays what a call returned into the tree, ready to commit.
+here, `unpack DIR` lays what a call returned into the tree, ready to commit. The same
+runner works through `experiments/cpu_queue.toml` (`--queue`), the CPU-budget sweeps that
+run in the background on a CPU across sessions.
 
 Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
 - `sweep`: `task`, `methods`, `jobs` (methods trained at once), optional `preset` (default
@@ -51,6 +53,7 @@ import tomllib
 from pathlib import Path
 
 QUEUE_FILE = Path(__file__).resolve().parent / "device" / "queue.toml"
+CPU_QUEUE_FILE = Path(__file__).resolve().parent / "cpu_queue.toml"  # the CPU-budget sweeps
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 RUNS_DIR = Path("runs") / "sweep"
 KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
@@ -125,12 +128,12 @@ def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
 
 def sweep_state(item: dict, results: Path, runs: Path) -> State:
     """Which of a sweep item's methods have their records; units of `jobs` methods each."""
-    from experiments.sweep import VARIANTS, finished, plan, record_group, record_path
+    from experiments.sweep import finished, plan, record_group, record_path, variant_settings
     from train.config import ConfigError
 
     preset, variant = item.get("preset", "gpu"), item.get("variant")
     group = record_group(preset, variant)
-    overrides = {**VARIANTS.get(variant, {}), **_texts(item.get("set", []))}
+    overrides = {**variant_settings(item["task"], variant), **_texts(item.get("set", []))}
     configs = plan(item["task"], item["methods"], item.get("seeds", 8), preset, overrides)
     todo, notes = [], []
     for config in configs:

@@ -29,7 +29,8 @@ import numpy as np
 from experiments import paper
 from tasks import spec as task_spec
 from tasks.base import SPLITS
-from experiments.sweep import RESULTS_DIR, VARIANTS, record_group
+from experiments.sweep import (RESULTS_DIR, TASK_VARIANTS, VARIANTS, record_group,
+                               variant_settings)
 from train.config import METHODS
 
 REPORT_DIR = Path(__file__).resolve().parent / "report"
@@ -188,12 +189,58 @@ def variant_tables(results_dir: Path, preset: str) -> list[str]:
     changes, then each task's per-split table, ours / the paper's Table 1 (its T = 10)."""
     lines = []
     for variant, settings in VARIANTS.items():
+        if variant in TASK_VARIANTS:
+            continue  # each task's own: `budget_tables`
         records = load_records(results_dir, record_group(preset, variant))
         if not records:
             continue
         changes = ", ".join(f"{k}={v}" for k, v in settings.items())
         lines += [f"## Variant `{variant}` ({changes})", "",
                   *split_table(records, tuple(records)), "", *runs_table(records), ""]
+    return lines
+
+
+def leader(results: dict[str, float]) -> str:
+    """'Method (value)' of the highest of `results` (method -> success)."""
+    best = max(results, key=results.get)
+    return f"{paper.METHOD_NAMES[best]} ({results[best]:.3f})"
+
+
+def orderings(task: str, methods: dict) -> list[str]:
+    """The paper's orderings against ours: which method leads each split, and each
+    method's drop in success from train to test-large, ours beside the paper's."""
+    ours = {split: {m: r["final"]["per_split"][split]["mean"] for m, r in methods.items()}
+            for split in SPLITS}
+    theirs = {split: {m: cell[0] for m, cell in paper.PER_SPLIT.get(task, {}).get(split, {}).items()
+                      if m in methods} for split in SPLITS}
+    lines = [f"- {split}: ours led by {leader(ours[split])}"
+             + (f", the paper's by {leader(theirs[split])}" if theirs[split] else "")
+             for split in SPLITS]
+    lines += ["", "| Method | drop train to test-large, ours | the paper's |", "| --- | --- | --- |"]
+    for method in (m for m in METHODS if m in methods):
+        drop = ours["train"][method] - ours["test-large"][method]
+        paper_drop = (f"{theirs['train'][method] - theirs['test-large'][method]:.3f}"
+                      if method in theirs["train"] else "not in the paper")
+        lines.append(f"| {paper.METHOD_NAMES[method]} | {drop:.3f} | {paper_drop} |")
+    return lines
+
+
+def budget_tables(results_dir: Path) -> list[str]:
+    """A section per task with `budget` variant records (`<task>/cpu_budget/`): its
+    settings, both evaluations' per-split tables beside the paper's, and the orderings."""
+    group = record_group("cpu", "budget")
+    lines = []
+    for task, methods in load_records(results_dir, group).items():
+        first = next(iter(methods.values()))
+        settings = ", ".join(f"{k}={v}" for k, v in variant_settings(task, "budget").items())
+        lines += [f"## CPU budget: {paper.TASK_NAMES.get(task, task)} ({group}; {settings}; "
+                  f"{first['device']}; {len(methods)} of {len(METHODS)} methods)", "",
+                  "A reduced budget, far below the paper's: the question is whether its "
+                  "orderings hold, not its numbers.", ""]
+        for evaluation, name in EVALUATIONS.items():
+            lines += [f"Success of {name}:", "", *split_table({task: methods}, (task,), evaluation),
+                      ""]
+        lines += ["Orderings (the policy's mode):", "", *orderings(task, methods), ""]
     return lines
 
 
@@ -235,6 +282,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
         lines += [f"![{task} training curves]({task}_curves.png)", ""]
     lines += ["## Runs", "", *runs_table(records), ""]
     lines += variant_tables(results_dir, preset)
+    lines += budget_tables(results_dir)
     single = single_runs_table(results_dir)
     if single:
         lines += ["## Single runs outside the sweep (tuning)", "", *single, ""]

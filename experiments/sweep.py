@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
-from train.config import METHODS, ConfigError, TrainConfig, make_config
+from train.config import METHODS, ConfigError, TrainConfig, make_config, task_spec
 from tasks import task_config
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
@@ -45,12 +45,29 @@ DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of 
 # test-large at the paper's horizon and budget (appendix E.1: T x T_MDP = 1200 control
 # steps, about 10M env steps; one rollout is one 120-step episode), or at its T = 80,
 # T_MDP = 15 ablation (the budget of the GPU preset's 15-step episodes cut to 300k)?
+# The `budget` variant (with --preset cpu: records under <task>/cpu_budget/) is each task's
+# own (tasks.TaskSpec.variants): every method with the same seeds, env steps and learning
+# settings, sized so that one method trains in well under an hour on 2 CPU cores.
 VARIANTS = {
     "paper-horizon": {"task.episode_length": "120", "num_steps": "120",
                       "total_env_steps": "10080000", "checkpoint_every": "21"},
     "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
             "total_env_steps": "300000"},
+    "budget": {},
 }
+TASK_VARIANTS = ("budget",)  # variants that each task defines for itself
+
+
+def variant_settings(task: str, variant: str | None) -> dict[str, str]:
+    """The --set texts of `variant` for `task`: the generic ones, then the task's own; a
+    ConfigError for a per-task variant the task does not define."""
+    if variant is None:
+        return {}
+    own = task_spec(task).variants.get(variant)
+    if own is None and variant in TASK_VARIANTS:
+        raise ConfigError(f"task {task!r} defines no {variant!r} variant "
+                          f"(tasks.TaskSpec.variants)")
+    return {**VARIANTS[variant], **(own or {})}
 
 
 def record_group(preset: str, variant: str | None) -> str:
@@ -172,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         preset = join_and_pick_preset(args)
         group = record_group(preset, args.variant)
-        overrides = {**VARIANTS.get(args.variant, {}), **parse_overrides(args.overrides)}
+        overrides = {**variant_settings(args.task, args.variant),
+                     **parse_overrides(args.overrides)}
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
                        preset, overrides)
         todo = [c for c in configs if not finished(c, record_path(args.results, c, group))]

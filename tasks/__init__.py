@@ -27,7 +27,9 @@ class TaskSpec:
     PPO table (appendix C.1, Table 5), `gpu_preset` and `cpu_preset` the task's sizes of a
     GPU and a CPU run where the generic presets do not suit it, all as
     `train.config.TrainConfig` keys; `gpu_preset_tuning` how the GPU preset was chosen, as
-    the report states it beside the results.
+    the report states it beside the results; `variants` the task's own settings of a sweep
+    variant (`experiments.sweep.VARIANTS`), as `--set` texts: the `budget` variant, a
+    reduced comparison of every method on a CPU, is defined by each task that has one.
     """
 
     name: str
@@ -37,6 +39,7 @@ class TaskSpec:
     gpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     cpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     gpu_preset_tuning: str = "not tuned on any method"
+    variants: Mapping[str, Mapping[str, str]] = dataclasses.field(default_factory=dict)
 
 
 _REGISTRY: dict[str, TaskSpec] = {}

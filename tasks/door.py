@@ -424,5 +424,9 @@ TASKS = (
              cpu_preset=dict(num_envs=8, num_steps=35, num_minibatches=5,
                              total_env_steps=560, eval_episodes=1),
              gpu_preset_tuning="3-Exp-Single, 8 seeds on an H200 at these settings solved "
-             "train and test-small (1.000) and test-large at 0.840; used for every method"),
+             "train and test-small (1.000) and test-large at 0.840; used for every method",
+             variants={"budget": dict(seeds="3", num_envs="32", num_steps="70",
+                                      num_minibatches="16", total_env_steps="100800",
+                                      value_clip="off", clip_decay_every="update",
+                                      eval_episodes="8", checkpoint_every="9")}),
 )

@@ -12,6 +12,8 @@ from tests import reference_compose
 from experiments.banks import random_batch
 from tests.banks import row
 
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
+
 BATCH, N_CONTROLLERS = 4096, 40
 COMPOSE = jax.jit(jax.vmap(compose))  # one compiled program shared by every test here
 

@@ -19,6 +19,8 @@ from tests import reference_compose
 from experiments.banks import random_batch
 from tests.banks import row
 
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
+
 INF = np.inf
 E_X, E_Y, E_Z = np.eye(3, dtype=np.float32)
 PLANAR = np.diag([0.0, 0.0, 1.0]).astype(np.float32)  # the block turns about z only

@@ -10,14 +10,17 @@ import pytest
 
 from experiments import device_queue as dq
 
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
+
 
 def write_queue(path, text):
     path.write_text(text)
     return dq.load_queue(path)
 
 
-def test_committed_queue_builds_every_config():
-    items = dq.load_queue()
+@pytest.mark.parametrize("queue", [dq.QUEUE_FILE, dq.CPU_QUEUE_FILE])
+def test_committed_queue_builds_every_config(queue):
+    items = dq.load_queue(queue)
     lines = dq.queue_lines(items)
     assert len(lines) == len(items)
     assert not [line for line in lines if "stands in the way" in line]

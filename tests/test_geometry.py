@@ -2,9 +2,12 @@
 
 import jax
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from objctrl import geometry
+
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
 
 
 def test_nullspace_projector_equals_pinv_form_for_any_mask_and_rank():

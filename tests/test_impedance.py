@@ -4,9 +4,12 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+import pytest
 from mujoco import mjx
 
 from objctrl import impedance
+
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
 
 PLANAR_BODY = """
 <mujoco>

@@ -3,9 +3,12 @@
 import itertools
 
 import numpy as np
+import pytest
 
 from experiments.paper import PER_SPLIT, PER_TEST_CONFIG
 from tasks.hexscrew import SPLIT_SCALES
+
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
 
 HEX_SIZES = tuple(PER_TEST_CONFIG["hexscrew"])
 

@@ -8,6 +8,8 @@ import pytest
 
 from experiments import paper, report
 
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
+
 
 def record(task, method, per_split, seeds=3):
     """A sweep record holding only what the report reads."""
@@ -108,3 +110,19 @@ def test_hexscrew_sizes_show_the_papers_cell_beside_ours(tmp_path):
     assert "| test-large/x0.7 | 0.750 (0.250) / 0.97 (0.02) |" in text
     assert "| train/x1 | 1.000 (0.000) |" in text  # a train size has no paper cell
     assert "Paper test config" not in text
+
+
+def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
+    results = tmp_path / "results"
+    for method, (train, large) in {"ee-space": (0.9, 0.3), "exp-single": (0.95, 0.9)}.items():
+        path = results / "blockfit" / "cpu_budget" / f"{method}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record("blockfit", method, {
+            "train": (train, 0.05), "test-small": (train, 0.05), "test-large": (large, 0.1)})))
+    assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    section = text.split("## CPU budget: Block Fit", 1)[1]
+    assert "seeds=3" in section.split("\n", 1)[0] and "2 of 7 methods" in section
+    assert "- test-large: ours led by 3-Exp-Single (0.900), the paper's by 3-Exp-Single (0.974)" \
+        in section
+    assert "| EE-Space | 0.600 | 0.499 |" in section

@@ -4,7 +4,11 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from tasks import runtime
+
+pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
 
 
 def test_cpu_flag_added_only_for_a_cpu_backend_that_accepts_it():

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from experiments.sweep import VARIANTS, finished, plan
+import tasks
+from experiments.sweep import VARIANTS, finished, plan, variant_settings
 from experiments.sweep import main as sweep
-from train.config import METHODS, ConfigError, make_config
 from tasks import task_config
+from train.config import METHODS, ConfigError, make_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--task", "reach1d", "--methods", "ee-space,exp-single", "--seeds", "2",
@@ -106,11 +107,25 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
         finished(ablation, record)  # a record of the task's defaults is not the ablation's
 
 
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_every_variant_is_a_valid_block_fit_config_for_every_method(variant):
+@pytest.mark.parametrize("variant", ["paper-horizon", "t80"])
+def test_every_generalisation_variant_is_a_valid_block_fit_config_for_every_method(variant):
     """Both generalisation variants run 1200 control steps an episode (appendix E.1's
     T x T_MDP) on the GPU preset, one episode per rollout, for all seven methods."""
     for config in plan("blockfit", list(METHODS), 8, "gpu", VARIANTS[variant]):
         settings = task_config("blockfit", **config.task_settings)
         assert settings["control_steps"] * settings["episode_length"] == 1200
         assert config.num_steps == settings["episode_length"]
+
+
+def test_budget_variant_gives_every_method_of_a_task_the_same_run():
+    """The CPU-budget comparison is fair: per task, the seven methods' configs differ in
+    the method alone (seeds, env steps, learning settings, task settings all equal)."""
+    budgeted = [task for task in tasks.names() if "budget" in tasks.spec(task).variants]
+    assert {"blockfit", "door"} <= set(budgeted)
+    for task in budgeted:
+        configs = plan(task, list(METHODS), 8, "cpu", variant_settings(task, "budget"))
+        rest = [{k: v for k, v in dataclasses.asdict(c).items() if k != "method"} for c in configs]
+        assert all(r == rest[0] for r in rest), task
+        assert configs[0].seeds >= 3
+    with pytest.raises(ConfigError, match="defines no 'budget' variant"):
+        variant_settings("reach1d", "budget")

@@ -1,0 +1,37 @@
+"""The smoke tier (`make smoke`, run first): every registered task takes a policy step
+under composed controllers and one PPO update trains, each compiled once, in a few
+minutes on a CPU."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import tasks
+from train import ppo
+from train.config import make_config
+
+pytestmark = pytest.mark.smoke
+
+
+@pytest.mark.parametrize("task", tasks.names())
+def test_every_task_takes_a_finite_step(task):
+    env = tasks.make(task)
+    config_id = jnp.int32(env.split_ids("train")[0])
+    order = jnp.array([1, 0, 0], jnp.int32)  # one controller of the task's set, then nulls
+    step = jax.jit(lambda key: env.step_selection(env.reset_to(key, config_id), order))
+    state = step(jax.random.PRNGKey(0))
+    assert state.obs.shape == (env.observation_size,)
+    assert bool(jnp.all(jnp.isfinite(state.obs))) and bool(jnp.isfinite(state.reward))
+
+
+def test_one_ppo_update_trains():
+    config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=4, num_steps=8,
+                         num_minibatches=2, total_env_steps=32, eval_episodes=1)
+    env, keys = tasks.make("reach1d"), jax.random.split(jax.random.PRNGKey(0), 2)
+    before = ppo.make_segments(config, env).start(keys[0])  # seed 0's initial parameters
+    out = jax.jit(jax.vmap(ppo.make_train(config, env)))(keys)
+    assert np.asarray(out.curves["finite"]).all()
+    changed = [not np.array_equal(a[0], b) for a, b in zip(jax.tree.leaves(out.params),
+                                                          jax.tree.leaves(before.params))]
+    assert any(changed)

@@ -264,11 +264,12 @@ def start_check() -> str:
             f"controllers")
 
 
-def run_unit(unit: Unit, seconds: float, log) -> int:
-    """Run `unit`'s command for at most `seconds` (then SIGTERM to its whole process group,
-    and SIGKILL 20 s later), its output to `log`; its exit status (124 when cut off)."""
+def run_unit(unit: Unit, seconds: float, log, environment: dict | None = None) -> int:
+    """Run `unit`'s command under `environment` for at most `seconds` (then SIGTERM to its
+    whole process group, and SIGKILL 20 s later), its output to `log`; its exit status
+    (124 when cut off)."""
     process = subprocess.Popen(unit.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, start_new_session=True)
+                               text=True, start_new_session=True, env=environment)
     deadline = time.monotonic() + seconds
 
     def stop():
@@ -308,7 +309,7 @@ def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
             shutil.copytree(fresh, kept)
 
 
-def restore_checkpoints(items: list[dict], results: Path, runs: Path) -> None:
+def restore_checkpoints(results: Path, runs: Path) -> None:
     """Before a call's first unit: every kept checkpoint goes where its sweep resumes."""
     for kept in sorted((results / "resume").glob("*/*/*")):
         task, group, method = kept.relative_to(results / "resume").parts
@@ -343,19 +344,26 @@ def pack(results: Path, since: float, out: Path) -> list[Path]:
     return written
 
 
-def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out: Path) -> str:
+def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out: Path,
+              environment: dict | None = None) -> str:
     """The device call's work: the start check, then units in queue order while they fit
-    `seconds`, each packed under `out` as it ends. Returns the call's summary line."""
+    `seconds`, each packed under `out` as it ends; every command runs in a process of its
+    own under `environment` (this one's by default), so that this process never holds the
+    accelerator. Returns the call's summary line (also `out/summary.txt`)."""
     began, since = time.monotonic(), time.time() - 1
     out.mkdir(parents=True, exist_ok=True)
     log = (out / "next.log").open("a")
     say = lambda text: (print(text, flush=True), log.write(text + "\n"), log.flush())
-    try:
-        say(start_check())
-    except Exception as error:  # the one line that says this machine cannot run it
-        say(f"start check FAILED: {type(error).__name__}: {error}")
-        return f"start check failed ({error}); nothing ran"
-    restore_checkpoints(items, results, runs)
+    check = subprocess.run([sys.executable, "-m", "experiments.device_queue", "check"],
+                           capture_output=True, text=True, env=environment)
+    lines = check.stdout.strip().splitlines()
+    if check.returncode or not lines:
+        say(f"start check FAILED (exit {check.returncode}): {check.stderr.strip()[-2000:]}")
+        summary = "start check failed; nothing ran"
+        (out / "summary.txt").write_text(summary + "\n")
+        return summary
+    say(lines[-1])
+    restore_checkpoints(results, runs)
     did, tried = [], set()
     while True:
         left = seconds - (time.monotonic() - began) - PACK_MARGIN_S
@@ -365,7 +373,7 @@ def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out:
         tried.add(unit.label)
         say(f"queue: {unit.item}: {unit.label} (about {unit.seconds:.0f} s, {left:.0f} s left)")
         unit_began = time.monotonic()
-        code = run_unit(unit, left, _Relay(log))
+        code = run_unit(unit, left, _Relay(log), environment)
         item = next(i for i in items if i["id"] == unit.item)
         if unit.methods:
             keep_checkpoints(unit, item, results, runs)
@@ -431,6 +439,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="run: the call's time for work and packing")
     parser.add_argument("--out", type=Path, default=Path(os.environ.get("OUT", "/tmp/out")))
     args = parser.parse_args(argv)
+    environment = dict(os.environ)  # the units' own: this process keeps off the accelerator
+    if args.action in ("status", "run"):
+        import jax
+
+        jax.config.update("jax_platforms", "cpu")  # reading records needs no accelerator
     try:
         items = load_queue(args.queue)
         if args.action == "status":
@@ -438,7 +451,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.action == "check":
             print(start_check())
         elif args.action == "run":
-            run_queue(items, args.results, args.runs, args.seconds, args.out)
+            run_queue(items, args.results, args.runs, args.seconds, args.out, environment)
         else:
             if args.folder is None:
                 parser.error("unpack needs the folder a call's files came back to")

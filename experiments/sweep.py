@@ -120,13 +120,14 @@ def finished(config: TrainConfig, path: Path) -> bool:
     return True
 
 
-def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str]) -> int:
+def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str],
+                     environment: dict) -> int:
     """Train `methods` at once, `args.jobs` at a time, each in its own process of this
-    sweep on the same device (compiling in parallel on the host's cores; GPU memory split
-    evenly). Each writes its own record, so the sweep resumes as a sequential one does.
-    Returns the number of methods that failed."""
+    sweep on the same device, under `environment` (compiling in parallel on the host's
+    cores; GPU memory split evenly). Each writes its own record, so the sweep resumes as a
+    sequential one does. Returns the number of methods that failed."""
     jobs = min(args.jobs, len(methods))
-    env = {**os.environ, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.9 / jobs:.3f}"}
+    env = {**environment, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.9 / jobs:.3f}"}
     sets = [f"--set={pair}" for pair in args.overrides]
     if args.variant:
         sets.append(f"--variant={args.variant}")
@@ -186,6 +187,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--concurrent", type=int, default=1, help=argparse.SUPPRESS)
     add_run_arguments(parser)  # --seeds, --preset, --set (for every method), --distributed
     args = parser.parse_args(argv)
+    environment = dict(os.environ)  # the jobs' own
+    if args.jobs > 1:  # this process only schedules: it must not take the memory they share
+        os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     try:
         preset = join_and_pick_preset(args)
         group = record_group(preset, args.variant)
@@ -201,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     began = time.perf_counter()
     if args.jobs > 1 and len(todo) > 1:
-        failures = run_concurrently(args, preset, [c.method for c in todo])
+        failures = run_concurrently(args, preset, [c.method for c in todo], environment)
         print(f"sweep of {args.task}: {len(todo) - failures} of {len(todo)} methods trained "
               f"{min(args.jobs, len(todo))} at a time in {time.perf_counter() - began:.0f} s; "
               f"records in {args.results / args.task / group}", flush=True)

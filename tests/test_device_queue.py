@@ -93,7 +93,7 @@ def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_pa
     assert "experiments/results/blockfit/gpu/ee-space.json" in landed
     # The next call: the kept checkpoint goes where the sweep resumes; its record lands.
     next_runs = tmp_path / "next" / "runs"
-    dq.restore_checkpoints([], here / "experiments" / "results", next_runs)
+    dq.restore_checkpoints(here / "experiments" / "results", next_runs)
     assert (next_runs / "hexscrew" / "gpu" / "exp-single" / "resume" / "state.json").exists()
     done = here / "experiments" / "results" / "hexscrew" / "gpu" / "exp-single.json"
     done.parent.mkdir(parents=True)

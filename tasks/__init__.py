@@ -81,9 +81,26 @@ def spec(name: str) -> TaskSpec:
         except (ImportError, AttributeError) as error:
             raise ValueError(f"cannot load task factory {name!r}: {error}") from None
         return register(TaskSpec(name, make=lambda split="train", impl="jax", max_envs=1,
-                                 **overrides: factory(**overrides)))
+                                 **overrides: _foreign_env(name, factory, overrides)))
     raise ValueError(f"unknown task {name!r}; registered: {', '.join(names())}, or an import "
                      f"path package.module:factory")
+
+
+ENV_METHODS = ("reset", "step", "observation_size", "action_size")  # what makes an env
+
+
+def _foreign_env(name: str, factory: Callable, overrides: dict):
+    """`factory(**overrides)`, or a one-line ValueError where it raises or returns
+    something without an env's `ENV_METHODS`."""
+    try:
+        env = factory(**overrides)
+    except Exception as error:  # the factory is the user's code: say what it raised
+        raise ValueError(f"task factory {name!r} raised {type(error).__name__}: {error}") from None
+    missing = [attribute for attribute in ENV_METHODS if not hasattr(env, attribute)]
+    if missing:
+        raise ValueError(f"task factory {name!r} returned a {type(env).__name__}, not an env "
+                         f"(it lacks {', '.join(missing)})")
+    return env
 
 
 def make(name: str, split: str = "train", impl: str = "jax", max_envs: int = 1, **overrides):

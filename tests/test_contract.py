@@ -134,10 +134,27 @@ def test_a_plain_brax_env_trains_through_the_cli_by_its_import_path(tmp_path):
     assert np.all(returns[:, -1] > returns[:, 0] / 2), returns
 
 
-def test_controller_methods_on_an_env_without_controllers_are_a_config_error():
-    config = make_config("tests.test_contract:make_drift", "exp-single", "cpu")
-    with pytest.raises(ConfigError, match="has no controllers"):
-        ppo.make_train(config, tasks.make(config.task))
+def make_not_an_env():
+    return 42
+
+
+def make_broken():
+    raise KeyError("no such asset")
+
+
+@pytest.mark.parametrize("factory, method, message", [
+    ("make_drift", "exp-single", "has no controllers: train it with method ee-space"),
+    ("make_not_an_env", "ee-space", "returned a int, not an env (it lacks reset, step"),
+    ("make_broken", "ee-space", "raised KeyError: 'no such asset'"),
+])
+def test_a_bad_foreign_env_is_a_one_line_error_before_compiling(capsys, factory, method,
+                                                                 message):
+    name = f"tests.test_contract:{factory}"
+    with pytest.raises(ConfigError, match="has no controllers|not an env|raised"):
+        make_config(name, method, "cpu")
+    assert cli(["--task", name, "--method", method, "--preset", "cpu"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
 
 
 @pytest.mark.parametrize("preset", ["cpu", "gpu"])

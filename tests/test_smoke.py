@@ -35,3 +35,11 @@ def test_one_ppo_update_trains():
     changed = [not np.array_equal(a[0], b) for a, b in zip(jax.tree.leaves(out.params),
                                                           jax.tree.leaves(before.params))]
     assert any(changed)
+
+
+def test_random_selections_report_the_exploration_baseline(capsys):
+    from experiments.random_selections import main
+
+    assert main(["--task", "reach1d", "--envs", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "reach1d: 4 episodes of" in out and "success in" in out

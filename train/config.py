@@ -227,4 +227,19 @@ def make_config(task: str, method: str, preset: str | None = None,
     merged = {**spec.paper_ppo, **sizes, "impl": physics.default_impl(), **values,
               **typed_overrides(TrainConfig, ppo_texts,
                                 fixed=("task", "method", "task_settings"))}
-    return TrainConfig(task=task, method=method, task_settings=settings, **merged)
+    config = TrainConfig(task=task, method=method, task_settings=settings, **merged)
+    if ":" in task:  # an import path, not a registered task
+        check_foreign_env(config)
+    return config
+
+
+def check_foreign_env(config: TrainConfig) -> None:
+    """A ConfigError unless the env at import path `config.task` can be made, and has
+    controllers where `config.method` selects them (the registry's tasks all have)."""
+    try:
+        env = tasks.make(config.task)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    if config.method != "ee-space" and env.num_controllers == 0:
+        raise ConfigError(f"task {config.task!r} has no controllers: train it with method "
+                          f"ee-space")

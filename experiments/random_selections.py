@@ -1,0 +1,80 @@
+"""`python -m experiments.random_selections --task hexscrew [--envs 32] [--set key=value]`:
+what uniformly random controller selections reach in one episode, the exploration a
+selection policy starts from: the share of episodes that succeed, and each of the task's
+metrics at the start and at its best (lowest and highest) over the episode, as means over
+the envs (train configurations in turn).
+"""
+
+from __future__ import annotations
+
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import tasks
+from train.cli import parse_overrides
+from train.config import ConfigError, typed_overrides
+
+
+def random_episode(env, envs: int, key: jax.Array) -> tuple[dict, dict]:
+    """(metrics after reset, metrics after every policy step, stacked) of `envs` episodes
+    of uniformly random selections on the train configurations, one jitted scan."""
+    reset_key, order_key = jax.random.split(key)
+    ids = jnp.asarray(env.split_ids("train"))[jnp.arange(envs) % len(env.split_ids("train"))]
+    orders = jax.random.randint(order_key, (env.episode_length, envs, 3), 0, env.num_controllers)
+    step = jax.vmap(env.step_selection)
+
+    def episode(states, orders):
+        def body(states, order):
+            states = step(states, order)
+            return states, states.metrics
+        return states.metrics, jax.lax.scan(body, states, orders)[1]
+
+    states = jax.vmap(env.reset_to)(jax.random.split(reset_key, envs), ids)
+    return jax.device_get(jax.jit(episode)(states, orders))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.random_selections",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--task", required=True, help=", ".join(tasks.names()))
+    parser.add_argument("--envs", type=int, default=32)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="a key of the task's config")
+    args = parser.parse_args(argv)
+    try:
+        spec = tasks.spec(args.task)
+        settings = (typed_overrides(type(spec.config()), parse_overrides(args.overrides),
+                                    fixed=("task", "split")) if spec.config else {})
+    except (ConfigError, ValueError) as error:
+        parser.error(str(error))
+    from train.compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    env = tasks.make(args.task, **settings)
+    if not env.num_controllers:
+        parser.error(f"task {args.task!r} has no controllers to select")
+    began = time.perf_counter()
+    start, steps = random_episode(env, args.envs, jax.random.PRNGKey(args.seed))
+    print(f"{args.task}: {args.envs} episodes of {env.episode_length} random selections "
+          f"({time.perf_counter() - began:.0f} s): success in "
+          f"{np.mean(steps['success'].max(0) > 0):.3f} of them")
+    for name in sorted(steps):
+        if name in ("success", "overflow"):
+            continue
+        print(f"  {name}: start {np.mean(start[name]):.4g}, lowest {np.mean(steps[name].min(0)):.4g}"
+              f", highest {np.mean(steps[name].max(0)):.4g}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -219,3 +219,22 @@ def test_a_run_stops_once_a_seed_passes_the_nonfinite_limit():
     check_nonfinite_steps({"nonfinite_steps": np.array([[60.0, 40.0], [0.0, 0.0]])}, config)
     with pytest.raises(FloatingPointError, match="101 env steps of seed 1"):
         check_nonfinite_steps({"nonfinite_steps": np.array([[0.0, 0.0], [100.0, 1.0]])}, config)
+
+
+def test_an_env_with_episodes_longer_than_a_rollout_reports_its_latest_return(tmp_path, capsys):
+    """Drift's 50-step episodes over 10-step rollouts: no episode ends before update 5,
+    whose return holds until the next ending (update 10); no line speaks of success."""
+    args = ["--task", "tests.test_contract:make_drift", "--method", "ee-space", "--seeds", "1",
+            "--preset", "cpu", "--set", "num_envs=4", "--set", "num_steps=10",
+            "--set", "num_minibatches=2", "--set", "total_env_steps=400",
+            "--set", "progress_lines=10", "--out", str(tmp_path)]
+    assert cli(args) == 0
+    out = capsys.readouterr().out
+    updates = [line for line in out.splitlines() if " update " in line]
+    assert len(updates) == 10 and all("no episode ended yet" in u for u in updates[:4])
+    assert all("return" in u and "4 episodes a seed" in u for u in updates[4:9])
+    assert "success" not in out and "train: return" in out
+    curves = json.loads((tmp_path / "results.json").read_text())["curves"]
+    returns, episodes = np.array(curves["return"][0]), np.array(curves["episodes"][0])
+    assert list(episodes) == [0, 0, 0, 0, 4, 0, 0, 0, 0, 4]
+    assert np.all(returns[:4] == 0) and returns[4] < 0 and np.all(returns[5:9] == returns[4])

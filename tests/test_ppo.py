@@ -162,8 +162,8 @@ def test_cli_writes_a_run_that_loads_back(tmp_path):
     assert any((tmp_path / "tensorboard" / "seed_1").iterdir())
     agent, params, stats = load_policy(tmp_path, seed=1)
     for deterministic in (True, False):  # the policy's mode, then its samples
-        success, overflowed = ppo.evaluate(agent, params, stats, jax.random.PRNGKey(0),
-                                           episodes=4, deterministic=deterministic)
+        success, overflowed, _ = ppo.evaluate(agent, params, stats, jax.random.PRNGKey(0),
+                                              episodes=4, deterministic=deterministic)
         assert success.shape == (3,) and np.all((success >= 0) & (success <= 1))
         assert overflowed == 0
 

@@ -79,13 +79,11 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     results = run(config, out, resume=args.resume)
-    sampled = results["final_sampled"]["per_split"]
-    if not results["has_success"]:
-        returns = [curve[-1] for curve in results["curves"]["return"]]
-        print(f"episode return at the last update: {sum(returns) / len(returns):.2f} (mean "
-              f"over seeds; this env has no success metric)")
-    for split, summary in results["final"]["per_split"].items():
-        print(f"{split}: success {summary['mean']:.3f} (sd {summary['std']:.3f}) of the "
+    score = "success" if results["has_success"] else "return"  # an env without success
+    key = "" if results["has_success"] else "_return"
+    sampled = results[f"final_sampled{key}"]["per_split"]
+    for split, summary in results[f"final{key}"]["per_split"].items():
+        print(f"{split}: {score} {summary['mean']:.3f} (sd {summary['std']:.3f}) of the "
               f"policy's mode, {sampled[split]['mean']:.3f} of its samples")
     print(f"compile {results['compile_s']} s, train {results['train_s']} s, "
           f"{results['env_steps_per_s']:,.0f} env steps/s on {results['device']}")

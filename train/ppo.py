@@ -192,11 +192,12 @@ def initial_value(agent: Agent, params, stats: RunningStats, states) -> jax.Arra
 
 
 def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
-             deterministic: bool = True) -> tuple[jax.Array, jax.Array]:
+             deterministic: bool = True) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Success rate per configuration (ids in `evaluation_ids` order) of the policy's mode
     (or, with `deterministic=False`, its samples) over `episodes` episodes each (an
-    episode counts once it succeeds), and how many of the episodes ran out of the physics'
-    contact room (`tasks.physics`). The starts depend on `key` alone."""
+    episode counts once it succeeds), how many of the episodes ran out of the physics'
+    contact room (`tasks.physics`), and the mean episode return per configuration. The
+    starts depend on `key` alone."""
     env = agent.env
     ids = evaluation_ids(env)
     config_ids = jnp.repeat(jnp.asarray(ids), episodes)
@@ -204,14 +205,18 @@ def evaluate(agent: Agent, params, stats: RunningStats, key, episodes: int,
     states = jax.vmap(env.reset_to)(jax.random.split(reset_key, len(config_ids)), config_ids)
 
     def step(carry, key):
-        states, alive, solved = carry
+        states, alive, solved, total = carry
         states, _, _ = policy_step(agent, params, stats, states, key, deterministic)
         solved = solved | (alive & (states.metrics["success"] > 0))
-        return (states, alive & (states.done == 0), solved), None
+        total = total + jnp.where(alive, states.reward, 0.0)
+        return (states, alive & (states.done == 0), solved, total), None
 
-    start = (states, jnp.ones(len(config_ids), bool), jnp.zeros(len(config_ids), bool))
-    (states, _, solved), _ = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
-    return solved.reshape(len(ids), episodes).mean(1), states.metrics["overflow"].sum()
+    zeros = jnp.zeros(len(config_ids))
+    start = (states, jnp.ones(len(config_ids), bool), zeros.astype(bool), zeros)
+    (states, _, solved, total), _ = jax.lax.scan(step, start,
+                                                 jax.random.split(key, env.episode_length))
+    per_config = lambda x: x.reshape(len(ids), episodes).mean(1)
+    return per_config(solved), states.metrics["overflow"].sum(), per_config(total)
 
 
 # ---- training ----------------------------------------------------------------------------
@@ -228,11 +233,14 @@ class Learner(NamedTuple):
 class TrainOutput(NamedTuple):
     params: Any
     obs_stats: RunningStats
-    curves: dict  # per update: env_steps, success, return, episodes, losses, finite, and
-    # nonfinite_steps (env steps ended by `end_nonfinite_steps`)
+    curves: dict  # per update: env_steps, success, return (of the latest update in which
+    # episodes ended), episodes (ended in the update), episodes_seen (in the segment so far),
+    # losses, finite, and nonfinite_steps (env steps ended by `end_nonfinite_steps`)
     eval_success: jax.Array  # (C,) the policy's mode, per configuration (`evaluation_ids`)
     eval_sampled_success: jax.Array  # (C,) the policy's samples, on the same starts
     eval_overflowed: jax.Array  # evaluation episodes that ran out of contact room
+    eval_return: jax.Array  # (C,) the policy's mode, mean episode return per configuration
+    eval_sampled_return: jax.Array  # (C,) the policy's samples, on the same starts
 
 
 class Segments(NamedTuple):
@@ -250,9 +258,9 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
     """A pure `train(key) -> TrainOutput` for one seed of `config` on `env`: all of its
     updates in one segment.
 
-    `progress(update, env_steps, success, episode_return)` is called from inside the
-    program about `config.progress_lines` times per seed (by every env shard). With
-    `env_shards` > 1, `train` must run under `shard_map` over a mesh axis ENV_AXIS of that
+    `progress(update, env_steps, success, episode_return, episodes_seen)` is called from
+    inside the program about `config.progress_lines` times per seed (by every env shard).
+    With `env_shards` > 1, `train` must run under `shard_map` over a mesh axis ENV_AXIS of that
     size: each shard steps `num_envs / env_shards` envs (see the module docstring).
     """
     segments = make_segments(config, env, progress, env_shards, config.num_updates)
@@ -320,7 +328,8 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
                  episode_return * (1 - done), key)
         return carry, (transitions, states.obs, episode_ends)
 
-    def update(runner, update_index):
+    def update(carry, update_index):
+        runner, (last_return, seen) = carry
         runner, (transitions, raw_obs, episode_ends) = jax.lax.scan(env_step, runner, None,
                                                                     num_steps)
         params, opt_state, stats, states, episode_return, key = runner
@@ -356,10 +365,15 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
             epoch, (params, opt_state, key), jnp.arange(config.update_epochs))
         episodes, successes, return_sum, overflows, nonfinite = across_envs(
             jax.lax.psum, episode_ends.sum(0), env_axis)
+        # The return of the latest update in which episodes ended (0 before any has).
+        last_return = jnp.where(episodes > 0, return_sum / jnp.maximum(episodes, 1.0),
+                                last_return)
+        seen = seen + episodes
         curve = {"env_steps": (update_index + 1) * config.env_steps_per_update,
                  "success": successes / jnp.maximum(episodes, 1.0),
-                 "return": return_sum / jnp.maximum(episodes, 1.0),
+                 "return": last_return,
                  "episodes": episodes,
+                 "episodes_seen": seen,
                  "overflowed_episodes": overflows,
                  "nonfinite_steps": nonfinite,
                  **jax.tree.map(jnp.mean, metrics),
@@ -369,9 +383,10 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
             jax.lax.cond((update_index + 1) % progress_every == 0,
                          lambda: jax.debug.callback(progress, update_index + 1,
                                                     curve["env_steps"], curve["success"],
-                                                    curve["return"]),
+                                                    last_return, seen),
                          lambda: None)
-        return (params, opt_state, stats, states, episode_return, key), curve
+        runner = (params, opt_state, stats, states, episode_return, key)
+        return (runner, (last_return, seen)), curve
 
     def run(learner: Learner, first_update):
         reset_key = jnp.where(first_update == 0, learner.reset_key,
@@ -379,20 +394,22 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
         runner = (learner.params, learner.opt_state, learner.obs_stats, states,
                   jnp.zeros(num_envs), learner.key)
-        runner, curves = jax.lax.scan(update, runner,
-                                      first_update + jnp.arange(segment_updates))
+        no_episode_yet = (jnp.float32(0.0), jnp.float32(0.0))  # (return, episodes seen)
+        (runner, _), curves = jax.lax.scan(update, (runner, no_episode_yet),
+                                           first_update + jnp.arange(segment_updates))
         params, opt_state, stats, _, _, key = runner
         return Learner(params, opt_state, stats, key, learner.reset_key), curves
 
     def finish(learner: Learner) -> TrainOutput:
         params, stats, key = learner.params, learner.obs_stats, learner.key
         # The mode and the samples on the same starts (the starts depend on the key alone).
-        mode, mode_overflowed = evaluate(agent, params, stats, key, config.eval_episodes)
-        sampled, sampled_overflowed = evaluate(agent, params, stats, key, config.eval_episodes,
-                                               deterministic=False)
+        mode, mode_overflowed, mode_return = evaluate(agent, params, stats, key,
+                                                      config.eval_episodes)
+        sampled, sampled_overflowed, sampled_return = evaluate(
+            agent, params, stats, key, config.eval_episodes, deterministic=False)
         mean = lambda x: across_envs(jax.lax.pmean, x, env_axis)
         return TrainOutput(params, stats, None, mean(mode), mean(sampled),
                            across_envs(jax.lax.psum, mode_overflowed + sampled_overflowed,
-                                       env_axis))
+                                       env_axis), mean(mode_return), mean(sampled_return))
 
     return Segments(start, run, finish)

@@ -37,9 +37,10 @@ class Progress:
     """Prints one line per progress point once every seed (and every env shard of it) has
     reported it, with the time left estimated from the updates done since `started()`."""
 
-    def __init__(self, config: TrainConfig, reports: int | None = None):
+    def __init__(self, config: TrainConfig, reports: int | None = None,
+                 has_success: bool = True):
         self.config, self.pending, self.start = config, {}, time.perf_counter()
-        self.first_update = 0
+        self.first_update, self.has_success = 0, has_success
         self.reports = config.seeds if reports is None else reports
 
     def started(self, first_update: int = 0) -> None:
@@ -47,19 +48,23 @@ class Progress:
         resumed run's), for the time-left estimate."""
         self.start, self.first_update = time.perf_counter(), first_update
 
-    def __call__(self, update, env_steps, success, episode_return):
+    def __call__(self, update, env_steps, success, episode_return, episodes_seen):
         reports = self.pending.setdefault(int(update), [])
-        reports.append((float(success), float(episode_return)))
+        reports.append((float(success), float(episode_return), float(episodes_seen)))
         if len(reports) == self.reports:
-            success, returns = np.array(self.pending.pop(int(update))).T
+            success, returns, seen = np.array(self.pending.pop(int(update))).T
             elapsed = time.perf_counter() - self.start
             done = max(int(update) - self.first_update, 1)
             left = elapsed * (self.config.num_updates - int(update)) / done
+            scores = (f"success {success.mean():.3f} [{success.min():.2f}, {success.max():.2f}], "
+                      if self.has_success else "")
+            if seen.min() > 0:
+                scores += f"return {returns.mean():.1f} ({seen.mean():,.0f} episodes a seed)"
+            else:
+                scores += "no episode ended yet"
             print(f"{self.config.task} {self.config.method} update {int(update)}/"
                   f"{self.config.num_updates} ({int(env_steps):,} env steps per seed): "
-                  f"success {success.mean():.3f} [{success.min():.2f}, {success.max():.2f}], "
-                  f"return {returns.mean():.1f}, {elapsed:.0f} s, about {left:.0f} s left",
-                  flush=True)
+                  f"{scores}, {elapsed:.0f} s, about {left:.0f} s left", flush=True)
 
 
 def train_mesh(config: TrainConfig, devices=None) -> Mesh:
@@ -119,7 +124,7 @@ def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) 
     env = make_train_env(config)
     mesh = train_mesh(config)  # each host hears the progress reports of its own devices
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
-                        * len(mesh.local_devices) // mesh.devices.size)
+                        * len(mesh.local_devices) // mesh.devices.size, env.has_success)
     if config.checkpoint_every:
         output, compile_s, train_s = run_segments(config, env, progress, mesh, out_dir, resume)
     else:
@@ -295,16 +300,18 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "env_steps_per_s": round(config.seeds * env_steps / train_s, 1),
         "curves": {"env_steps": np.asarray(curves["env_steps"][0]).tolist(),
                    **{k: np.asarray(curves[k]).round(4).tolist() for k in
-                      ("success", "return", "episodes", "entropy", "value_loss", "approx_kl",
-                       "nonfinite_steps")}},
+                      ("success", "return", "episodes", "episodes_seen", "entropy",
+                       "value_loss", "approx_kl", "nonfinite_steps")}},
         "final": success_summary(env, output.eval_success),
         "final_sampled": success_summary(env, output.eval_sampled_success),
+        "final_return": success_summary(env, output.eval_return),
+        "final_sampled_return": success_summary(env, output.eval_sampled_return),
     }
 
 
 def success_summary(env, success) -> dict:
-    """Per-split (mean, sd and per-seed means) and per-configuration success of a
-    (seeds, C) array in `evaluation_ids` order."""
+    """Per-split (mean, sd and per-seed means) and per-configuration values of a (seeds, C)
+    array in `evaluation_ids` order: success, or an episode return."""
     success = np.asarray(success)
     splits = [s for s in SPLITS for _ in env.split_ids(s)]
     per_split = {}

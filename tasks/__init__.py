@@ -4,16 +4,18 @@ A task is one module of this package that defines `TASKS`, a tuple of `TaskSpec`
 to make its env (a `tasks.base.Task`), its config dataclass, its column of the paper's
 PPO table and its GPU preset. `make(name, split=..., impl=..., max_envs=...)` builds one,
 `names()` lists them, and `spec(name)` gives the rest. A name may also be an import path
-`package.module:factory` of any Brax `Env` factory (called with no arguments): such an env
-trains on its train split alone, with the defaults of `tasks.base.adapt` for the extras
-it lacks. Nothing outside `tasks/` names a task. Importing the package changes nothing in the
+`package.module:factory` of any Brax `Env` factory (called with no arguments), or
+`gymnax:NAME` for a gymnax environment (`tasks.gymnax_env`): such an env trains on its
+train split alone, with the defaults of `tasks.base.adapt` for the extras it lacks. Nothing outside `tasks/` names a task. Importing the package changes nothing in the
 process: entry points call `tasks.runtime.prepare_process()` first.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
+import importlib.util
 import pkgutil
 from typing import Any, Callable, Mapping
 
@@ -75,11 +77,18 @@ def spec(name: str) -> TaskSpec:
     if name in _REGISTRY:
         return _REGISTRY[name]
     module_name, colon, attribute = name.partition(":")
-    if colon and module_name and attribute:
+    if colon and module_name == "gymnax" and attribute:
+        from tasks.gymnax_env import Gymnax
+
+        if importlib.util.find_spec("gymnax") is None:
+            raise ValueError(f"task {name!r} needs gymnax: pip install gymnax")
+        factory = functools.partial(Gymnax.make, attribute)
+    elif colon and module_name and attribute:
         try:
             factory = getattr(importlib.import_module(module_name), attribute)
         except (ImportError, AttributeError) as error:
             raise ValueError(f"cannot load task factory {name!r}: {error}") from None
+    if colon and module_name and attribute:
         return register(TaskSpec(name, make=lambda split="train", impl="jax", max_envs=1,
                                  **overrides: _foreign_env(name, factory, overrides)))
     raise ValueError(f"unknown task {name!r}; registered: {', '.join(names())}, or an import "
@@ -92,10 +101,14 @@ ENV_METHODS = ("reset", "step", "observation_size", "action_size")  # what makes
 def _foreign_env(name: str, factory: Callable, overrides: dict):
     """`factory(**overrides)`, or a one-line ValueError where it raises or returns
     something without an env's `ENV_METHODS`."""
+    from tasks.gymnax_env import Gymnax, is_gymnax
+
     try:
         env = factory(**overrides)
     except Exception as error:  # the factory is the user's code: say what it raised
         raise ValueError(f"task factory {name!r} raised {type(error).__name__}: {error}") from None
+    if is_gymnax(env):
+        env = Gymnax(*env) if isinstance(env, tuple) else Gymnax(env)
     missing = [attribute for attribute in ENV_METHODS if not hasattr(env, attribute)]
     if missing:
         raise ValueError(f"task factory {name!r} returned a {type(env).__name__}, not an env "

@@ -238,3 +238,19 @@ def test_an_env_with_episodes_longer_than_a_rollout_reports_its_latest_return(tm
     returns, episodes = np.array(curves["return"][0]), np.array(curves["episodes"][0])
     assert list(episodes) == [0, 0, 0, 0, 4, 0, 0, 0, 0, 4]
     assert np.all(returns[:4] == 0) and returns[4] < 0 and np.all(returns[5:9] == returns[4])
+
+
+def test_a_gymnax_env_trains_by_name_with_a_categorical_policy(tmp_path):
+    """gymnax's CartPole-v1 (two discrete actions, 500-step episodes) by its name: EE-Space
+    is a categorical over its actions, and the policy's mode keeps the pole up."""
+    pytest.importorskip("gymnax")
+    env = tasks.make("gymnax:CartPole-v1")
+    assert env.discrete_actions == 2 and env.episode_length == 500
+    args = ["--task", "gymnax:CartPole-v1", "--method", "ee-space", "--seeds", "1",
+            "--preset", "cpu", "--set", "num_envs=16", "--set", "num_steps=128",
+            "--set", "num_minibatches=4", "--set", "total_env_steps=100000",
+            "--set", "time_limit=bootstrap", "--set", "eval_episodes=4", "--out", str(tmp_path)]
+    assert cli(args) == 0
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert record["action_space"]["discrete_actions"] == 2 and record["has_success"] is False
+    assert record["final_return"]["per_split"]["train"]["mean"] >= 450, record["final_return"]

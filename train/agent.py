@@ -29,11 +29,15 @@ class Agent:
         if self.method != "ee-space" and n == 0:
             raise ConfigError(f"task {config.task!r} has no controllers: train it with method "
                               f"ee-space")
-        self.gaussian = self.method in ("ee-space", "3-priority")
+        # EE-Space acts in the env's own action space: a Gaussian, or for an env with
+        # `discrete_actions` (a gymnax one, say) a categorical over those actions.
+        self.discrete_actions = int(getattr(env, "discrete_actions", 0) or 0)
+        self.gaussian = (self.method == "3-priority"
+                         or (self.method == "ee-space" and not self.discrete_actions))
         self.combinations = (jnp.asarray(actions.valid_combinations(n))
                              if self.method == "3-combo" else None)
         if self.method == "ee-space":
-            self.num_outputs = env.action_size
+            self.num_outputs = self.discrete_actions or env.action_size
         elif self.method == "3-combo":
             self.num_outputs = int(self.combinations.shape[0])
         else:

@@ -291,6 +291,7 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "task_config": tasks.task_config(config.task, **config.task_settings),
         "has_success": env.has_success,
         "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
+                         "discrete_actions": agent.discrete_actions,
                          "policy_input_size": agent.input_size,
                          "policy_steps_per_env_step": config.policy_steps_per_env_step},
         "revision": code_revision(), "code": code_digest(),

@@ -335,20 +335,22 @@ def markdown(record: dict) -> str:
     rows = record["results"]
     by_key = {row_key(r): r for r in rows}
     fmt = lambda x: f"{x:.3g}" if isinstance(x, (int, float)) else "-"
+    gib = lambda x: f"{x / 2**30:.2f}" if isinstance(x, (int, float)) else "-"
     lines = [f"# make bench on {record['device']}", ""]
     for r in (r for r in rows if r["name"] == "compose"):
         lines += [f"compose: {fmt(r['selections_per_s'])} composed selections/s ({r['batch']} "
                   f"banks x {r['controllers']} controllers; {r.get('revision', '-')})", ""]
     lines += ["| task | impl | envs | raw mjx.step physics steps/s | env steps/s | env physics "
-              "steps/s | env / ceiling | compile step s | revision |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "steps/s | env / ceiling | compile step s | peak GiB | revision |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in sorted((r for r in rows if r["name"].endswith("-env")), key=row_key):
         task, impl = r["name"][:-4], r.get("impl", "jax")
         ceiling = by_key.get((f"{task}-ceiling", impl, r["batch"]), {})
         lines.append(f"| {task} | {impl} | {r['batch']} | "
                      f"{fmt(ceiling.get('physics_steps_per_s'))} | {fmt(r['env_steps_per_s'])} | "
                      f"{fmt(r['physics_steps_per_s'])} | {fmt(r.get('ceiling_ratio'))} | "
-                     f"{r['step_compile_s']} | {r.get('revision', '-')} |")
+                     f"{r['step_compile_s']} | {gib(r.get('peak_bytes_in_use'))} | "
+                     f"{r.get('revision', '-')} |")
     lines += ["", "| PPO program | impl | envs | env steps/s | PPO / env alone | acting share "
               "| compile s | run s: first / timed / half the updates | revision |",
               "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -437,6 +439,9 @@ def main() -> None:
         env_rate = {}
         for batch in batches:
             ceiling, r = bench_ceiling(task, batch, impl), bench_env(task, batch, impl)
+            # The process's peak so far: batches run in ascending order, so on a GPU this
+            # is the largest batch's own peak (None on a CPU, which keeps no such count).
+            r["peak_bytes_in_use"] = (device.memory_stats() or {}).get("peak_bytes_in_use")
             env_rate[batch] = r["env_steps_per_s"]
             r["ceiling_ratio"] = r["physics_steps_per_s"] / ceiling["physics_steps_per_s"]
             results += [ceiling, r]

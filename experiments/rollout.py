@@ -28,6 +28,7 @@ import numpy as np
 
 from objctrl.compose import NUM_SLOTS
 import tasks
+from tasks.base import has_hook
 
 NO_SELECTION = -1  # EE-Space steps select no controller
 
@@ -150,6 +151,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.run is None:
         env = tasks.make(args.task)
+        if not has_hook(env, "scripted_policy"):
+            print(f"error: task {args.task!r} has no scripted policy: pass --run DIR",
+                  file=sys.stderr)
+            return 2
         advance, policy = scripted_advance(env), "scripted"
     else:
         from train.run import load_policy
@@ -163,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{', '.join(env.config_names)}", file=sys.stderr)
         return 2
     config_id = env.config_names.index(name)
+    if args.frames and not (has_hook(env, "mj_model_for") and has_hook(env, "render_camera")):
+        print(f"error: task {args.task!r} has no MuJoCo model to render: pass --no-frames",
+              file=sys.stderr)
+        return 2
     episode = jax.jit(lambda key: record_episode(env, advance, key, config_id))(
         jax.random.PRNGKey(args.start))
     args.out.mkdir(parents=True, exist_ok=True)

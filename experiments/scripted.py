@@ -28,6 +28,7 @@ from mujoco import mjx
 
 import tasks
 from tasks import physics
+from tasks.base import has_hook
 from train.cli import parse_overrides
 from train.config import ConfigError, typed_overrides
 from train.run import code_revision
@@ -155,7 +156,10 @@ def main(argv: list[str] | None = None) -> None:
     make = lambda impl="jax", max_envs=1: tasks.make(args.task, args.split, impl, max_envs,
                                                    **overrides)
     rates, jax_env = {}, make()
-    if not hasattr(jax_env, "scripted_policy"):
+    if args.native and not jax_env.native_comparison:
+        parser.error(f"task {args.task!r} has no native MuJoCo comparison (--native): its "
+                     f"controls are not mapped to MuJoCo's own physics")
+    if not has_hook(jax_env, "scripted_policy"):
         parser.error(f"task {args.task!r} has no scripted policy")
     runs = [(impl, args.starts, lambda impl=impl: success_per_config(
         jax_env if impl == "jax" else make(impl, args.starts), args.starts, split=args.split))

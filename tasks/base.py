@@ -21,6 +21,7 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 from brax.envs.base import Env, State, Wrapper
 
@@ -61,6 +62,7 @@ class Task(Env, abc.ABC):
     controller_names: tuple[str, ...]
     episode_length: int
     has_success: bool = True  # whether metrics["success"] means anything
+    native_comparison: bool = False  # experiments.scripted --native can run it on MuJoCo's C
 
     @property
     def num_controllers(self) -> int:
@@ -81,6 +83,21 @@ class Task(Env, abc.ABC):
     @abc.abstractmethod
     def controller_features(self, state: State) -> jax.Array:
         """Appendix C.3 features of every controller of the bank, (N, 13)."""
+
+    # Hooks the experiments call (scripted runs, rollout pictures): a task without one
+    # refuses in one line.
+    def scripted_policy(self, state: State) -> jax.Array:
+        """A hand-written selection for `state`, proof the task is solvable with its
+        controllers."""
+        raise NotImplementedError(f"{type(self).__name__} has no scripted policy")
+
+    def mj_model_for(self, config_id: int) -> mujoco.MjModel:
+        """MuJoCo's own model of configuration `config_id` (rendering, native physics)."""
+        raise NotImplementedError(f"{type(self).__name__} has no MuJoCo model to render")
+
+    def render_camera(self, config_id: int) -> tuple:
+        """(lookat, distance, elevation, azimuth) of MuJoCo's camera for `config_id`."""
+        raise NotImplementedError(f"{type(self).__name__} has no camera to render with")
 
 
 class ControlledTask(Task):
@@ -235,6 +252,12 @@ class Adapted(Wrapper):
 
     def controller_features(self, state: State) -> jax.Array:
         raise ValueError("this env has no controllers: train it with method ee-space")
+
+
+def has_hook(env, name: str) -> bool:
+    """Whether `env` gives the experiments' hook `name` (a `Task` method it overrides)."""
+    own = getattr(type(env), name, None)
+    return own is not None and own is not getattr(Task, name, None)
 
 
 CONTRACT = ("split_ids", "reset_to", "config_names", "episode_length", "step_selection",

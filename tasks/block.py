@@ -159,6 +159,8 @@ class BlockEnv(ControlledTask):
     the most envs any one program steps together, which sizes Warp's contact room.
     """
 
+    native_comparison = True  # experiments.scripted --native runs it on MuJoCo's own physics
+
     def __init__(self, config: BlockConfig, impl: str = "jax", max_envs: int = 1):
         self.config = config
         self.impl = impl

@@ -180,6 +180,7 @@ class PandaTask(ControlledTask):
         (`tasks.physics.config_fields`), model `shown` is the one of pictures; then the
         arm's ids and impedance gains."""
         self.impl, self.splits = impl, tuple(splits)
+        self._mj_models = tuple(models)
         self._mj_model = m = models[shown]
         self._mjx_model, self._initial_data = physics.put(m, impl, max_envs,
                                                           self.config.contacts_per_world)
@@ -200,6 +201,16 @@ class PandaTask(ControlledTask):
     def split_ids(self, split: str) -> np.ndarray:
         check_split(split)
         return np.array([i for i, s in enumerate(self.splits) if s == split])
+
+    def mj_model_for(self, config_id: int) -> mujoco.MjModel:
+        """MuJoCo's own model of configuration `config_id`."""
+        return self._mj_models[int(config_id)]
+
+    def render_camera(self, config_id: int) -> tuple:
+        """A view of the whole scene (MuJoCo's own centre and extent of the model) from the
+        front left of the arm, a little above it."""
+        stat = self._mj_models[int(config_id)].stat
+        return np.asarray(stat.center), 1.2 * float(stat.extent), -20.0, 60.0
 
     def model_for(self, config_id: jax.Array) -> mjx.Model:
         """The MJX model of configuration `config_id`."""

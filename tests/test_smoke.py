@@ -43,3 +43,11 @@ def test_random_selections_report_the_exploration_baseline(capsys):
     assert main(["--task", "reach1d", "--envs", "4"]) == 0
     out = capsys.readouterr().out
     assert "reach1d: 4 episodes of" in out and "success in" in out
+
+
+def test_experiment_hooks_a_task_lacks_are_refused_in_one_line(capsys, tmp_path):
+    from experiments import rollout
+
+    assert rollout.main(["--task", "reach1d", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "has no scripted policy" in err

@@ -12,6 +12,7 @@ curves so far after the last finished segment, from which `run(..., resume=True)
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -121,6 +122,7 @@ def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) 
     """Train `config.seeds` seeds; write the run directory if `out_dir`. With
     `checkpoint_every` > 0 the run goes in segments, checkpointed to `out_dir/resume`, and
     `resume` continues from the checkpoint there if it was made by this config and code."""
+    code_revision(), code_digest()  # read now: records name the code this process runs
     env = make_train_env(config)
     mesh = train_mesh(config)  # each host hears the progress reports of its own devices
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
@@ -215,7 +217,8 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
     os.replace(temporary, checkpoint / f"{name}.curves.npz")
     write_json_atomic(checkpoint / "state.json", {
         "config": dataclasses.asdict(config), "revision": code_revision(),
-        "code": code_digest(), "next_update": next_update, "segments": len(curves), "train_s": train_s,
+        "code": code_digest(), "next_update": next_update, "segments": len(curves),
+        "train_s": train_s,
         "name": name})
     for old in checkpoint.glob("update_*"):
         if not old.name.startswith(f"{name}.") and old.name != name:
@@ -325,10 +328,11 @@ def success_summary(env, success) -> dict:
                            for j, i in enumerate(evaluation_ids(env))}}
 
 
+@functools.cache
 def code_revision() -> str:
-    """$OBJCTRL_REVISION where set (on a machine the tree travels to, whose .git, if any,
-    is not this tree's), else the git commit of the code (`+dirty` if tracked files
-    changed), else "unknown"."""
+    """The code revision of this process, read at its first call: $OBJCTRL_REVISION where
+    set (on a machine the tree travels to, whose .git, if any, is not this tree's), else
+    the git commit of the code (`+dirty` if tracked files changed), else "unknown"."""
     if os.environ.get("OBJCTRL_REVISION"):
         return os.environ["OBJCTRL_REVISION"]
     root = Path(__file__).resolve().parents[1]
@@ -344,9 +348,11 @@ def code_revision() -> str:
 CODE_PACKAGES = ("objctrl", "tasks", "train")  # what a run computes depends on these alone
 
 
+@functools.cache
 def code_digest() -> str:
-    """SHA-256 of the source and scene files of `CODE_PACKAGES`: equal wherever the code a
-    run executes is equal, whatever commit carries it."""
+    """SHA-256 of the source and scene files of `CODE_PACKAGES`, read at this process's
+    first call: equal wherever the code a run executes is equal, whatever commit carries
+    it."""
     root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for package in CODE_PACKAGES:

@@ -88,7 +88,11 @@ class HexScrewConfig(panda.PandaConfig):
     lock_offset: float = 0.0012  # m from the axis
     locked_friction: float = 50.0  # N m
     free_friction: float = 0.01  # N m
-    start_joint_noise: float = 0.1  # rad, joints 1-6 about panda.HOME
+    start_joint_noise: float = 0.1  # rad, joints 1-6 about the start posture
+    # 0: the paper's start at panda.HOME. > 0 (m): a declared easier start, the key's tip
+    # this far above the socket's top, centred on its axis and pointing down (a CPU-sized
+    # learning check; pair it with a small start_joint_noise).
+    start_above_socket: float = 0.0
     start_yaw_noise_deg: float = 3.0  # the key's turn off the socket's at a reset
     approach_weight: float = 400.0
     angle_weight: float = 10.0
@@ -98,6 +102,8 @@ class HexScrewConfig(panda.PandaConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        if self.start_above_socket < 0:
+            raise ValueError("start_above_socket must be 0 (the paper's start) or positive")
         if self.socket_clearance >= 2 / np.sqrt(3) - 1:
             raise ValueError("socket_clearance must stay below 0.155: a wider socket lets "
                              "the key's corners turn freely inside it")
@@ -158,6 +164,16 @@ def mj_model(config: HexScrewConfig, scale: float) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(*scene_xml(config, scale))
 
 
+def start_posture(model: mujoco.MjModel, socket_top: np.ndarray,
+                  config: HexScrewConfig) -> np.ndarray:
+    """panda.HOME, or with `start_above_socket` > 0 the joint angles that hold the key's
+    tip that far above `socket_top`, pointing down, its x along the world's (the flats)."""
+    if config.start_above_socket == 0.0:
+        return np.asarray(panda.HOME, float)
+    down = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+    return panda.solve_ik(model, socket_top + [0.0, 0.0, config.start_above_socket], down)
+
+
 class HexScrew(panda.PandaTask):
     """Franka Hex-Screw on the task contract.
 
@@ -183,6 +199,9 @@ class HexScrew(panda.PandaTask):
         self._socket_floor = jnp.array([*SCREW_XY, BASE_TOP + FLOOR], jnp.float32)  # every size
         depth = jnp.asarray(config.socket_depth * np.asarray(self.scales), jnp.float32)
         self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
+        self._start_postures = jnp.asarray(np.array([
+            start_posture(model, np.asarray(top), config)
+            for model, top in zip(self._mj_models, self._socket_top)]), jnp.float32)
 
     # ---- Brax Env interface -------------------------------------------------------------
     @property
@@ -194,12 +213,13 @@ class HexScrew(panda.PandaTask):
         return tuple(f"x{s:g}" for s in self.scales)
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
-        """The arm at panda.HOME with joints 1-6 moved by up to `start_joint_noise` and
-        joint 7 turning the key to within `start_yaw_noise_deg` of the socket's flats."""
+        """The arm at its start posture (`start_posture`) with joints 1-6 moved by up to
+        `start_joint_noise` and joint 7 turning the key to within `start_yaw_noise_deg` of
+        the socket's flats."""
         c = self.config
         joint_key, yaw_key = jax.random.split(rng)
         noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
-        arm = jnp.asarray(panda.HOME, jnp.float32) + c.start_joint_noise * noise.at[6].set(0.0)
+        arm = self._start_postures[config_id] + c.start_joint_noise * noise.at[6].set(0.0)
         model = self.model_for(config_id)
         data = self._initial_data.replace(
             qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm))

@@ -181,3 +181,20 @@ def test_random_selections_stay_finite(env, reset):
     force_rows = long_env.controller_index("force-down")
     assert float(jnp.max(jnp.abs(features[:, force_rows, 4:7]))) == pytest.approx(1.0)
     assert float(jnp.max(jnp.abs(features))) < 10.0  # every column near the unit axes' scale
+
+
+def test_the_declared_easier_start_holds_the_key_above_each_socket():
+    """start_above_socket = 5 mm: every size's start posture puts the tip 5 mm above its
+    socket's top, on the axis, the key pointing down (MuJoCo's own kinematics)."""
+    easy = tasks.make("hexscrew", start_above_socket=0.005, start_joint_noise=0.0)
+    for config_id in range(len(easy.config_names)):
+        model = easy.mj_model_for(config_id)
+        data = mujoco.MjData(model)
+        data.qpos[:panda.NUM_JOINTS] = np.asarray(easy._start_postures[config_id])
+        mujoco.mj_kinematics(model, data)
+        tip = model.site("tip").id
+        np.testing.assert_allclose(data.site_xpos[tip] - np.asarray(easy._socket_top[config_id]),
+                                   [0.0, 0.0, 0.005], atol=5e-5)
+        np.testing.assert_allclose(data.site_xmat[tip].reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-3)
+    with pytest.raises(ValueError, match="start_above_socket"):
+        hexscrew.HexScrewConfig(start_above_socket=-0.01)

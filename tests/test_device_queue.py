@@ -10,7 +10,7 @@ import pytest
 
 from experiments import device_queue as dq
 
-pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
+smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
 
 
 def write_queue(path, text):
@@ -18,6 +18,7 @@ def write_queue(path, text):
     return dq.load_queue(path)
 
 
+@smoke
 @pytest.mark.parametrize("queue", [dq.QUEUE_FILE, dq.CPU_QUEUE_FILE])
 def test_committed_queue_builds_every_config(queue):
     items = dq.load_queue(queue)
@@ -28,6 +29,7 @@ def test_committed_queue_builds_every_config(queue):
     assert all("impl=jax" in item["set"] for item in sweeps)  # the same config anywhere
 
 
+@smoke
 def test_malformed_queue_is_refused(tmp_path):
     with pytest.raises(dq.QueueError, match="missing"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\nwhy = "x"\n')
@@ -48,6 +50,7 @@ why = "test"
 '''
 
 
+@smoke
 def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
     items = write_queue(tmp_path / "q.toml", SCRIPTED.format(id="long", seconds=100)
                         + SCRIPTED.format(id="short", seconds=10).replace("train", "test-small"))
@@ -63,11 +66,13 @@ def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
     assert dq.item_state(items[1], results, runs).status == "done"
 
 
+@smoke
 def test_a_unit_past_its_time_is_cut_off():
     unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, False)
     assert dq.run_unit(unit, 1, io.StringIO()) == 124
 
 
+@smoke
 def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_path):
     device, here = tmp_path / "device", tmp_path / "here"
     results, runs = device / "experiments" / "results", device / "runs" / "sweep"

@@ -45,6 +45,7 @@ class TaskSpec:
 
 
 _REGISTRY: dict[str, TaskSpec] = {}
+_FOREIGN: dict[str, TaskSpec] = {}  # import-path envs asked for so far (not in `names()`)
 _MODULES_READ = []  # non-empty once this package's modules have been read for TASKS
 
 
@@ -89,8 +90,9 @@ def spec(name: str) -> TaskSpec:
         except (ImportError, AttributeError) as error:
             raise ValueError(f"cannot load task factory {name!r}: {error}") from None
     if colon and module_name and attribute:
-        return register(TaskSpec(name, make=lambda split="train", impl="jax", max_envs=1,
-                                 **overrides: _foreign_env(name, factory, overrides)))
+        return _FOREIGN.setdefault(name, TaskSpec(
+            name, make=lambda split="train", impl="jax", max_envs=1,
+            **overrides: _foreign_env(name, factory, overrides)))
     raise ValueError(f"unknown task {name!r}; registered: {', '.join(names())}, or an import "
                      f"path package.module:factory")
 

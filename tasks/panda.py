@@ -154,8 +154,9 @@ def tool_wrench(jacobian: jax.Array, joint_constraint_force: jax.Array, free: ja
 
     Every contact on the tool maps to the joints as J^T w, so w is exact while the arm
     touches the world only with its tool. A joint at its limit also carries the limit's
-    constraint force, so its equation is left out (with two or more joints there the
-    solve is the least-norm w of the rest)."""
+    constraint force, so its equation is left out: w then meets the other joints'
+    equations, the least-norm such w where they no longer fix it (near HOME, joints 1 and
+    3 share an axis)."""
     jacobian = jacobian * free[None, :]
     normal = jacobian @ jacobian.T + regularisation * jnp.eye(6)
     return jnp.linalg.solve(normal, jacobian @ (joint_constraint_force * free))

@@ -70,9 +70,10 @@ def test_tool_wrench_recovers_a_wrench_on_the_tip(env, reset):
     free = jnp.ones((BATCH, panda.NUM_JOINTS), bool)
     np.testing.assert_allclose(jax.vmap(panda.tool_wrench)(jacobian, torques, free), wrench,
                                atol=1e-3)
-    free = free.at[:, 3].set(False)  # a joint at its limit: the other six still determine w
-    np.testing.assert_allclose(jax.vmap(panda.tool_wrench)(jacobian, torques, free), wrench,
-                               atol=1e-3)
+    free = free.at[:, 3].set(False)  # joint 4 at its limit: w meets the other six joints'
+    dropped = jax.vmap(panda.tool_wrench)(jacobian, torques, free)  # equations (near HOME
+    np.testing.assert_allclose(  # joints 1 and 3 align, so they no longer fix w alone)
+        jnp.einsum("bij,bi->bj", jacobian, dropped)[:, free[0]], torques[:, free[0]], atol=0.02)
 
 
 def _vertical_quat(yaw):

@@ -62,22 +62,31 @@ def start_keys(config_ids, starts: int, seed: int = 0) -> jax.Array:
     return keys.reshape(len(config_ids), starts, *keys.shape[1:])
 
 
-def success_per_config(env, starts: int, seed: int = 0, split: str = "train"
+MAX_BATCH = 2048  # episodes of one program call: XLA's CPU backend stalled at 11 x 256
+
+
+def success_per_config(env, starts: int, seed: int = 0, split: str | None = "train"
                        ) -> dict[str, float]:
-    """Success rate of the task's scripted policy on each configuration of `split`;
-    an episode that ran out of contact room raises instead of counting. Each configuration
-    is one batch of `starts` episodes through one compiled program: on XLA's CPU backend a
-    single batch of every configuration's episodes (11 x 256 Block Push starts) stalled,
-    every thread idle, where batches of up to 2048 ran."""
+    """Success rate of the task's scripted policy on each configuration of `split` (every
+    configuration where None); an episode that ran out of contact room raises instead of
+    counting. The configurations' episodes run as one batch through one compiled program
+    where they number MAX_BATCH or fewer, else one configuration a batch: on XLA's CPU
+    backend a single batch of 11 x 256 Block Push starts stalled, every thread idle."""
     run = jax.jit(lambda k, c: rollout_success(env, env.scripted_policy, k, c))
+    config_ids = (np.arange(len(env.config_names)) if split is None
+                  else np.asarray(env.split_ids(split)))
+    keys = start_keys(config_ids, starts, seed)
+    groups = ([np.arange(len(config_ids))] if len(config_ids) * starts <= MAX_BATCH
+              else [np.array([i]) for i in range(len(config_ids))])
     rates = {}
-    config_ids = env.split_ids(split)
-    for config_id, keys in zip(config_ids, start_keys(config_ids, starts, seed)):
-        solved, overflowed = run(keys, jnp.full(starts, config_id))
+    for group in groups:
+        solved, overflowed = run(keys[group].reshape(-1, *keys.shape[2:]),
+                                 jnp.repeat(jnp.asarray(config_ids[group]), starts))
         if jnp.any(overflowed > 0):
             raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
                                f"room under impl={env.impl}; raise contacts_per_world")
-        rates[env.config_names[config_id]] = float(solved.mean())
+        for config_id, rate in zip(config_ids[group], np.asarray(solved).reshape(-1, starts)):
+            rates[env.config_names[config_id]] = float(rate.mean())
     return rates
 
 

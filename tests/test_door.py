@@ -115,9 +115,8 @@ def test_the_latch_holds_until_the_handle_is_turned(env, reset):
 def test_scripted_policy_opens_every_configuration(env):
     """The hand-written selection (tasks.door.Door.scripted_policy) opens the door in at
     least 90% of 8 random starts of every configuration, train and test."""
-    for split in ("train", "test-small", "test-large"):
-        rates = scripted.success_per_config(env, starts=8, split=split)
-        assert min(rates.values()) >= 0.9, (split, rates)
+    rates = scripted.success_per_config(env, starts=8, split=None)  # every split at once
+    assert min(rates.values()) >= 0.9, rates
 
 
 def test_ee_space_action_drives_the_gripper(env, reset):

@@ -163,9 +163,8 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
 def test_scripted_policy_solves_every_size(env):
     """The hand-written selection (tasks.hexscrew.HexScrew.scripted_policy) solves at
     least 90% of 8 random starts of every size, train and test, within SCRIPTED_STEPS."""
-    for split in ("train", "test-small", "test-large"):
-        rates = scripted.success_per_config(env, starts=8, split=split)
-        assert min(rates.values()) >= 0.9, (split, rates)
+    rates = scripted.success_per_config(env, starts=8, split=None)  # every split at once
+    assert min(rates.values()) >= 0.9, rates
 
 
 def test_random_selections_stay_finite(env, reset):

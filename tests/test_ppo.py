@@ -173,12 +173,11 @@ def envs():
     return {"reach1d": make_env("reach1d"), "blockfit": make_env("blockfit")}
 
 
-# Each method once. On Block Fit (MJX: 80-120 s of CPU compile a program) the three that
-# reach the env by each of its entry points: `step` (EE-Space), `step_selection` once per
-# env step (3-Priority) and, with `controller_features`, once per three Expanded-MDP policy
-# steps (3-Exp-Features); the other four, whose difference is the policy's alone, on
-# Reach1D (about 18 s each).
-ON_BLOCKFIT = ("ee-space", "3-priority", "exp-features")
+# Each method once. On Block Fit (MJX: 80-150 s of CPU compile a program) 3-Exp-Features,
+# which reaches the env through `step_selection` and `controller_features`; the other six,
+# whose difference is the policy's and the adapters' alone, on Reach1D (about 18 s each).
+# Block Fit's own `step` and `step_selection` programs are tests/test_block.py's.
+ON_BLOCKFIT = ("exp-features",)
 FULL_UPDATE_RUNS = [("blockfit" if method in ON_BLOCKFIT else "reach1d", method)
                     for method in METHODS]
 

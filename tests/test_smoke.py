@@ -14,15 +14,18 @@ from train.config import make_config
 pytestmark = pytest.mark.smoke
 
 
+BATCH = 8  # envs, as the task tests' batched programs (their resets compile once for both)
+
+
 @pytest.mark.parametrize("task", tasks.names())
 def test_every_task_takes_a_finite_step(task):
     env = tasks.make(task)
-    config_id = jnp.int32(env.split_ids("train")[0])
-    order = jnp.array([1, 0, 0], jnp.int32)  # one controller of the task's set, then nulls
-    step = jax.jit(lambda key: env.step_selection(env.reset_to(key, config_id), order))
-    state = step(jax.random.PRNGKey(0))
-    assert state.obs.shape == (env.observation_size,)
-    assert bool(jnp.all(jnp.isfinite(state.obs))) and bool(jnp.isfinite(state.reward))
+    states = jax.jit(jax.vmap(env.reset_to))(jax.random.split(jax.random.PRNGKey(0), BATCH),
+                                             jnp.arange(BATCH) % len(env.config_names))
+    orders = jnp.tile(jnp.array([1, 0, 0], jnp.int32), (BATCH, 1))  # a controller, then nulls
+    states = jax.jit(jax.vmap(env.step_selection))(states, orders)
+    assert states.obs.shape == (BATCH, env.observation_size)
+    assert bool(jnp.all(jnp.isfinite(states.obs))) and bool(jnp.all(jnp.isfinite(states.reward)))
 
 
 def test_one_ppo_update_trains():

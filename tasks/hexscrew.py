@@ -166,10 +166,8 @@ def mj_model(config: HexScrewConfig, scale: float) -> mujoco.MjModel:
 
 def start_posture(model: mujoco.MjModel, socket_top: np.ndarray,
                   config: HexScrewConfig) -> np.ndarray:
-    """panda.HOME, or with `start_above_socket` > 0 the joint angles that hold the key's
-    tip that far above `socket_top`, pointing down, its x along the world's (the flats)."""
-    if config.start_above_socket == 0.0:
-        return np.asarray(panda.HOME, float)
+    """The joint angles that hold the key's tip `start_above_socket` above `socket_top`,
+    pointing down, its x along the world's (the socket's flats)."""
     down = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
     return panda.solve_ik(model, socket_top + [0.0, 0.0, config.start_above_socket], down)
 
@@ -199,9 +197,9 @@ class HexScrew(panda.PandaTask):
         self._socket_floor = jnp.array([*SCREW_XY, BASE_TOP + FLOOR], jnp.float32)  # every size
         depth = jnp.asarray(config.socket_depth * np.asarray(self.scales), jnp.float32)
         self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
-        self._start_postures = jnp.asarray(np.array([
-            start_posture(model, np.asarray(top), config)
-            for model, top in zip(self._mj_models, self._socket_top)]), jnp.float32)
+        self._start_postures = None if config.start_above_socket == 0.0 else jnp.asarray(
+            np.array([start_posture(model, np.asarray(top), config)
+                      for model, top in zip(self._mj_models, self._socket_top)]), jnp.float32)
 
     # ---- Brax Env interface -------------------------------------------------------------
     @property
@@ -219,7 +217,9 @@ class HexScrew(panda.PandaTask):
         c = self.config
         joint_key, yaw_key = jax.random.split(rng)
         noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
-        arm = self._start_postures[config_id] + c.start_joint_noise * noise.at[6].set(0.0)
+        start = (jnp.asarray(panda.HOME, jnp.float32) if self._start_postures is None
+                 else self._start_postures[config_id])  # the paper's start, or the easier one
+        arm = start + c.start_joint_noise * noise.at[6].set(0.0)
         model = self.model_for(config_id)
         data = self._initial_data.replace(
             qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm))

@@ -111,12 +111,6 @@ def load_queue(path: Path = QUEUE_FILE) -> list[dict]:
     return items
 
 
-def _texts(pairs: list[str]) -> dict[str, str]:
-    from train.cli import parse_overrides
-
-    return parse_overrides(pairs)
-
-
 def has_warp() -> bool:
     return importlib.util.find_spec("warp") is not None
 
@@ -129,11 +123,12 @@ def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
 def sweep_state(item: dict, results: Path, runs: Path) -> State:
     """Which of a sweep item's methods have their records; units of `jobs` methods each."""
     from experiments.sweep import finished, plan, record_group, record_path, variant_settings
+    from train.cli import parse_overrides
     from train.config import ConfigError
 
     preset, variant = item.get("preset", "gpu"), item.get("variant")
     group = record_group(preset, variant)
-    overrides = {**variant_settings(item["task"], variant), **_texts(item.get("set", []))}
+    overrides = {**variant_settings(item["task"], variant), **parse_overrides(item.get("set", []))}
     configs = plan(item["task"], item["methods"], item.get("seeds", 8), preset, overrides)
     todo, notes = [], []
     for config in configs:

@@ -21,7 +21,7 @@ import numpy as np
 
 import tasks
 from train.cli import parse_overrides
-from train.config import ConfigError, typed_overrides
+from train.config import ConfigError, check_task_settings, typed_task_settings
 
 
 def random_episode(env, envs: int, key: jax.Array) -> tuple[dict, dict]:
@@ -52,9 +52,8 @@ def main(argv: list[str] | None = None) -> int:
                         metavar="KEY=VALUE", help="a key of the task's config")
     args = parser.parse_args(argv)
     try:
-        spec = tasks.spec(args.task)
-        settings = (typed_overrides(type(spec.config()), parse_overrides(args.overrides),
-                                    fixed=("task", "split")) if spec.config else {})
+        settings = typed_task_settings(args.task, parse_overrides(args.overrides))
+        check_task_settings(args.task, settings)
     except (ConfigError, ValueError) as error:
         parser.error(str(error))
     from train.compilation_cache import enable_compilation_cache

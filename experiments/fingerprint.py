@@ -1,9 +1,10 @@
 """python -m experiments.fingerprint [--out FILE]
 
 Trains a few methods of each block task for two updates at a fixed small config (two
-seeds, CPU-sized) and writes a SHA-256 of every output array (parameters, curves,
-evaluation) with the readable curves: two revisions that give the same file compute
-bit-identical runs. Used to show that a restructuring changed no number.
+seeds, CPU-sized), and runs a short episode of every built-in task's scripted policy and
+of EE-Space actions, and writes a SHA-256 of every output array (parameters, curves,
+evaluation; the rollouts' states) with the readable curves: two revisions that give the
+same file compute bit-identical runs. Used to show that a restructuring changed no number.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from pathlib import Path
 
 RUNS = {"blockfit": ("ee-space", "3-priority", "exp-single", "exp-features"),
         "blockpush": ("ee-space", "exp-multi")}
+ROLLOUTS = ("blockfit", "blockpush", "door", "hexscrew")  # tasks with a scripted policy
+ROLLOUT_STEPS = 3  # policy steps of each kind
 
 
 def fingerprint(task: str, method: str) -> dict:
@@ -35,14 +38,51 @@ def fingerprint(task: str, method: str) -> dict:
                          num_minibatches=2, total_env_steps=32, eval_episodes=1)
     output = jax.jit(jax.vmap(ppo.make_train(config, make_env(task))))(
         jax.random.split(jax.random.PRNGKey(0), 2))
-    leaves = jax.tree_util.tree_leaves_with_path(jax.device_get(output))
-    digest = {jax.tree_util.keystr(path): hashlib.sha256(np.ascontiguousarray(leaf).tobytes()
-                                                          ).hexdigest()[:16]
-              for path, leaf in leaves}
-    return {"sha256": digest,
+    return {"sha256": hashes(output),
             "success": np.asarray(output.curves["success"]).round(6).tolist(),
             "return": np.asarray(output.curves["return"]).round(6).tolist(),
             "eval_success": np.asarray(output.eval_success).round(6).tolist()}
+
+
+def hashes(tree) -> dict:
+    """SHA-256 (16 hex digits) of every array of `tree`, by its path."""
+    import jax
+    import numpy as np
+
+    leaves = jax.tree_util.tree_leaves_with_path(jax.device_get(tree))
+    return {jax.tree_util.keystr(path): hashlib.sha256(np.ascontiguousarray(leaf).tobytes()
+                                                       ).hexdigest()[:16]
+            for path, leaf in leaves}
+
+
+def rollout_fingerprint(task: str) -> dict:
+    """Hashes of the states of two envs (the first train and the first test-large
+    configuration) after a reset, `ROLLOUT_STEPS` scripted selections and as many fixed
+    EE-Space actions: resets, control loop, metrics, reward, observation and time limit."""
+    import jax
+    import jax.numpy as jnp
+
+    import tasks
+    from tasks.base import SPLITS
+
+    env = tasks.make(task)
+    ids = jnp.array([env.split_ids(SPLITS[0])[0], env.split_ids(SPLITS[-1])[0]])
+    actions = jnp.linspace(-1.0, 1.0, ROLLOUT_STEPS * env.action_size).reshape(
+        ROLLOUT_STEPS, 1, env.action_size) * jnp.array([[1.0], [-0.5]])
+
+    def run(keys):
+        state = jax.vmap(env.reset_to)(keys, ids)
+        states = [state]
+        for _ in range(ROLLOUT_STEPS):
+            state = jax.vmap(env.step_selection)(state, jax.vmap(env.scripted_policy)(state))
+            states.append(state)
+        for action in actions:
+            state = jax.vmap(env.step)(state, action)
+            states.append(state)
+        return [(s.obs, s.reward, s.done, s.metrics, s.info, s.pipeline_state.qpos,
+                 s.pipeline_state.qvel) for s in states]
+
+    return {"sha256": hashes(jax.jit(run)(jax.random.split(jax.random.PRNGKey(0), 2)))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     result = {f"{task}/{method}": fingerprint(task, method)
               for task, methods in RUNS.items() for method in methods}
+    result.update({f"{task}/rollout": rollout_fingerprint(task) for task in ROLLOUTS})
     text = json.dumps(result, indent=1, sort_keys=True)
     if args.out:
         args.out.write_text(text)

@@ -38,7 +38,7 @@ from objctrl.compose import compose
 import tasks
 from tasks import physics
 from train.compilation_cache import enable_compilation_cache
-from train.run import code_revision
+from train.record import code_revision
 
 RESULTS = Path(__file__).parent / "results" / "bench"
 
@@ -148,10 +148,8 @@ class TrainTiming(NamedTuple):
 
 def time_train(config, env) -> TrainTiming:
     """The timings of `config`'s whole training program. The timed run is the second: the
-    first also pays what happens once per process on a program's first launch. MuJoCo
-    Warp loads its kernels for every new batch shape then: a PPO program's evaluation
-    batch (every configuration's episodes) loaded two broadphase kernels of 0.67 s each on
-    an H100, which the first PPO program timed under Warp paid and the next found loaded."""
+    first also pays what happens once per process on a program's first launch (MuJoCo
+    Warp loads its kernels for every new batch shape then)."""
     from train.run import compile_train
 
     start = time.perf_counter()

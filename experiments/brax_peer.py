@@ -79,11 +79,10 @@ def with_numpy_arguments(update_episode_metrics):
 
 def steady_rate(epoch_rates: list[float]) -> float:
     """Env steps per second of Brax's training epochs once compiled: the median of the
-    epochs' `training/sps` after the first. Under this JAX the pmapped epoch compiles on
-    its first call and again on its second (same shapes and shardings; it retraces), so
-    the first two epochs' times include compiling (on Reach1D: 1.6k, 2.2k, 32k, 32k env
-    steps/s); from Brax's 4 epochs on (5 evaluations) the median leaves both out. The one
-    epoch's rate where there is only one; NaN where none."""
+    epochs' `training/sps` after the first. Brax's pmapped epoch compiles on its first
+    and its second call, so the first two epochs' rates include compiling; from 4 epochs
+    on (5 evaluations) the median leaves both out. The one epoch's rate where there is only
+    one; NaN where none."""
     steady = epoch_rates[1:] or epoch_rates
     return float(np.median(steady)) if steady else float("nan")
 

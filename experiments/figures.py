@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import tasks  # noqa: E402
+from tasks.base import has_hook  # noqa: E402
 
 OUT = Path(__file__).parent / "figures"
 
@@ -50,5 +51,5 @@ def draw(name: str, env) -> Path:
 if __name__ == "__main__":
     for name in tasks.names():
         env = tasks.make(name)
-        if hasattr(env, "plot_configuration"):
+        if has_hook(env, "plot_configuration"):
             print(draw(name, env))

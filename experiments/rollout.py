@@ -2,7 +2,7 @@
 [--start S] [--out DIR]
 
 One episode of a block task from a fixed start, by the hand-written policy
-(`Task.scripted_policy`) or, with `--run`, by a trained checkpoint (`train.run.load_policy`),
+(`Task.scripted_policy`) or, with `--run`, by a trained checkpoint (`train.record.load_policy`),
 jitted as one `lax.scan`. Draws the controller-selection picture of the paper's appendix
 (the trajectory over the walls, and which controller held each priority at each policy
 step) and, unless --no-frames, a strip of frames rendered by MuJoCo's renderer
@@ -95,7 +95,7 @@ def plot_selections(env, episode: dict, config_id: int, title: str, path: Path):
 
     end = episode_end(episode)
     selection = np.asarray(episode["selection"])[:end]
-    if hasattr(env, "plot_path"):
+    if has_hook(env, "plot_path"):
         figure, (scene, table) = plt.subplots(1, 2, figsize=(12, 4.5),
                                               gridspec_kw={"width_ratios": [1, 1.6]})
         env.plot_path(scene, np.asarray(episode["qpos"])[:end + 1], config_id)
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         advance, policy = scripted_advance(env), "scripted"
     else:
-        from train.run import load_policy
+        from train.record import load_policy
 
         agent, params, stats = load_policy(args.run, args.seed)
         env = agent.env  # the run's task, with the task settings it trained on

@@ -31,7 +31,7 @@ from tasks import physics
 from tasks.base import has_hook
 from train.cli import parse_overrides
 from train.config import ConfigError, typed_overrides
-from train.run import code_revision
+from train.record import code_revision
 
 
 def rollout_success(env, policy, keys: jax.Array, config_ids: jax.Array):
@@ -62,7 +62,7 @@ def start_keys(config_ids, starts: int, seed: int = 0) -> jax.Array:
     return keys.reshape(len(config_ids), starts, *keys.shape[1:])
 
 
-MAX_BATCH = 2048  # episodes of one program call: XLA's CPU backend stalled at 11 x 256
+MAX_BATCH = 2048  # episodes of one program call: larger batches stall XLA's CPU backend
 
 
 def success_per_config(env, starts: int, seed: int = 0, split: str | None = "train"
@@ -70,8 +70,7 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
     """Success rate of the task's scripted policy on each configuration of `split` (every
     configuration where None); an episode that ran out of contact room raises instead of
     counting. The configurations' episodes run as one batch through one compiled program
-    where they number MAX_BATCH or fewer, else one configuration a batch: on XLA's CPU
-    backend a single batch of 11 x 256 Block Push starts stalled, every thread idle."""
+    where they number MAX_BATCH or fewer, else one configuration a batch."""
     run = jax.jit(lambda k, c: rollout_success(env, env.scripted_policy, k, c))
     config_ids = (np.arange(len(env.config_names)) if split is None
                   else np.asarray(env.split_ids(split)))
@@ -102,8 +101,8 @@ def native_success_per_config(env, starts: int, native: int, seed: int = 0,
     act = jax.jit(lambda state, data: env.scripted_policy(state.replace(pipeline_state=data)))
     @jax.jit
     def finished(data, config_id):
-        metrics = env.metrics(data, config_id)
-        return metrics["success"] > 0, metrics.get("fell", jnp.float32(0.0)) > 0
+        metrics = env.metrics(data, config_id, env.end_effector(data))
+        return metrics["success"] > 0, metrics.get("failure", jnp.float32(0.0)) > 0
 
     @jax.jit
     def applied(data, config_id, order, slots):
@@ -118,12 +117,12 @@ def native_success_per_config(env, starts: int, native: int, seed: int = 0,
         slots = state.info["integrals"]
         for _ in range(env.episode_length):
             order = act(state, mjx.put_data(model, data))
-            for _ in range(env.config.control_steps):
+            for _ in range(env.settings.control_steps):
                 force, slots = applied(mjx.put_data(model, data), config_id, order, slots)
                 data.qfrc_applied[:] = np.asarray(force)
-                mujoco.mj_step(model, data, nstep=env.config.substeps)
-            success, fell = finished(mjx.put_data(model, data), config_id)
-            if success or fell:
+                mujoco.mj_step(model, data, nstep=env.settings.substeps)
+            success, failure = finished(mjx.put_data(model, data), config_id)
+            if success or failure:
                 return bool(success)
         return False
 
@@ -153,10 +152,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         task = tasks.spec(args.task)
-        if task.config is None:
-            raise ConfigError(f"task {args.task!r} has no config to run a scripted policy of")
-        overrides = typed_overrides(type(task.config()), parse_overrides(args.overrides),
-                                    fixed=("task", "split"))
+        if task.settings is None:
+            raise ConfigError(f"task {args.task!r} has no settings to run a scripted policy with")
+        overrides = typed_overrides(type(task.settings()), parse_overrides(args.overrides),
+                                    fixed=("split",))
     except (ConfigError, ValueError) as error:
         parser.error(str(error))
     from train.compilation_cache import enable_compilation_cache
@@ -191,7 +190,7 @@ def main(argv: list[str] | None = None) -> None:
                                         "starts": args.starts, "native_starts": args.native,
                                         "device": device.device_kind,
                                         "revision": code_revision(),
-                                        "task_config": dataclasses.asdict(jax_env.config),
+                                        "task_config": dataclasses.asdict(jax_env.settings),
                                         "success": rates},
                                        indent=1))
 

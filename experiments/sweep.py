@@ -35,7 +35,7 @@ from pathlib import Path
 
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
 from train.config import METHODS, ConfigError, TrainConfig, make_config, task_spec
-from tasks import task_config
+from tasks import task_settings
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
@@ -111,7 +111,7 @@ def finished(config: TrainConfig, path: Path) -> bool:
     changed = {k: (recorded.get(k), v) for k, v in dataclasses.asdict(config).items()
                if recorded.get(k) != v and k not in DISPLAY_ONLY_KEYS}
     changed.update({f"task's {k}": (record["task_config"].get(k), v)
-                    for k, v in task_config(config.task, **config.task_settings).items()
+                    for k, v in task_settings(config.task, **config.task_settings).items()
                     if record["task_config"].get(k) != v})
     if changed:
         details = ", ".join(f"{k} {old!r} there, {new!r} now" for k, (old, new) in changed.items())
@@ -213,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     from train.compilation_cache import enable_compilation_cache
-    from train.run import run, write_json_atomic
+    from train.record import write_json_atomic
+    from train.run import run
 
     enable_compilation_cache()
     if preset == "cpu":

@@ -1,8 +1,11 @@
 """The tasks of the paper (section 4, appendix B) behind one registry and one contract.
 
-A task is one module of this package that defines `TASKS`, a tuple of `TaskSpec`s: how
-to make its env (a `tasks.base.Task`), its config dataclass, its column of the paper's
-PPO table and its GPU preset. `make(name, split=..., impl=..., max_envs=...)` builds one,
+The package holds the framework (this registry, `base`: the task contract and the
+episode, `physics`, `runtime`, the foreign-env adapters `gymnax_env` and `base.adapt`, the
+test task `reach1d`) and one folder per robot family (`block/`, `franka/`), its scenes
+next to its code. A task is a module that defines `TASKS`, a tuple of `TaskSpec`s: how to
+make its env (a `tasks.base.Task`), its settings dataclass, its column of the paper's PPO
+table and its GPU preset. `make(name, split=..., impl=..., max_envs=...)` builds one,
 `names()` lists them, and `spec(name)` gives the rest. A name may also be an import path
 `package.module:factory` of any Brax `Env` factory (called with no arguments), or
 `gymnax:NAME` for a gymnax environment (`tasks.gymnax_env`): such an env trains on its
@@ -24,8 +27,8 @@ from typing import Any, Callable, Mapping
 class TaskSpec:
     """What the registry knows of a task.
 
-    `make(split, impl, max_envs, **overrides)` returns its env; `config(**overrides)` its
-    config dataclass (a run record keeps it); `paper_ppo` the task's column of the paper's
+    `make(split, impl, max_envs, **overrides)` returns its env; `settings(**overrides)` its
+    settings dataclass (a run record keeps it); `paper_ppo` the task's column of the paper's
     PPO table (appendix C.1, Table 5), `gpu_preset` and `cpu_preset` the task's sizes of a
     GPU and a CPU run where the generic presets do not suit it, all as
     `train.config.TrainConfig` keys; `gpu_preset_tuning` how the GPU preset was chosen, as
@@ -36,7 +39,7 @@ class TaskSpec:
 
     name: str
     make: Callable[..., Any]
-    config: Callable[..., Any] | None = None
+    settings: Callable[..., Any] | None = None
     paper_ppo: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     gpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     cpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
@@ -56,11 +59,11 @@ def register(task: TaskSpec) -> TaskSpec:
 
 
 def _discover() -> None:
-    """Register the `TASKS` of every module of this package, once."""
+    """Register the `TASKS` of every module of this package and its families, once."""
     if _MODULES_READ:
         return
-    for module in pkgutil.iter_modules(__path__):
-        for task in getattr(importlib.import_module(f"{__name__}.{module.name}"), "TASKS", ()):
+    for module in pkgutil.walk_packages(__path__, prefix=f"{__name__}."):
+        for task in getattr(importlib.import_module(module.name), "TASKS", ()):
             _REGISTRY.setdefault(task.name, task)
         _MODULES_READ.append(module.name)
 
@@ -120,16 +123,16 @@ def _foreign_env(name: str, factory: Callable, overrides: dict):
 
 def make(name: str, split: str = "train", impl: str = "jax", max_envs: int = 1, **overrides):
     """The env of task `name` on `split`, its physics under MJX implementation `impl` for
-    batches of up to `max_envs` envs, with config `overrides`; the contract's defaults
+    batches of up to `max_envs` envs, with settings `overrides`; the contract's defaults
     (`tasks.base.adapt`) filled in where a foreign env lacks them."""
     from tasks.base import adapt
 
     return adapt(spec(name).make(split=split, impl=impl, max_envs=max_envs, **overrides))
 
 
-def task_config(name: str, **overrides) -> dict:
+def task_settings(name: str, **overrides) -> dict:
     """The settings of task `name`'s env (physics, controllers, rewards) with `overrides`,
     as a run record keeps them beside its TrainConfig; empty for a task whose settings are
     its code."""
-    config = spec(name).config
-    return {} if config is None else dataclasses.asdict(config(**overrides))
+    settings = spec(name).settings
+    return {} if settings is None else dataclasses.asdict(settings(**overrides))

@@ -5,8 +5,10 @@ task (paper section 3 and section 4), and the control loop every robot task shar
 into the train / test-small / test-large splits, resets into a chosen configuration, a
 controller bank and a way to run a controller selection. `ControlledTask` adds the one
 control loop of section 3.1-3.2 (controller bank from the state -> `objctrl.compose` ->
-task-space impedance -> physics substeps, T times per policy step); a robot task supplies
-its scene, bank, end-effector state, torques and its reward, observation and success.
+task-space impedance -> physics substeps, T times per policy step) and the episode around
+it (`ControlSettings`: what every controlled task's settings hold); a robot task supplies
+its scene, bank, end-effector state, torques, initial state, metrics, reward and
+observation.
 
 `adapt(env)` lets any Brax `Env` train: the extras it lacks get defaults (train split
 only, one configuration, no controllers, no success metric, a time limit of
@@ -16,8 +18,9 @@ only, one configuration, no controllers, no success metric, a time limit of
 from __future__ import annotations
 
 import abc
+import dataclasses
 import functools
-from typing import Callable
+from typing import Callable, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +29,8 @@ import numpy as np
 from brax.envs.base import Env, State, Wrapper
 
 from objctrl import controllers as ctrl
-from objctrl.compose import compose
+from objctrl.compose import CAP_STAGES, compose, init_integrals
+from tasks import physics
 
 SPLITS = ("train", "test-small", "test-large")
 DEFAULT_EPISODE_LENGTH = 1000  # policy steps, for an env that gives none (Brax's default)
@@ -40,6 +44,61 @@ def evaluation_ids(env) -> np.ndarray:
 def check_split(split: str) -> None:
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+
+
+def end_policy_step(info: dict, episode_length: int, ended: jax.Array) -> tuple[jax.Array, dict]:
+    """(done, info) after a policy step: `info["steps"]` advanced, done where the episode
+    `ended` (1.0 at success or failure) or the step count reached `episode_length`, and
+    `info["truncation"]` 1.0 where only the time limit ended it."""
+    steps = info["steps"] + 1
+    truncated = (steps >= episode_length).astype(jnp.float32)
+    return (jnp.maximum(ended, truncated),
+            {**info, "steps": steps, "truncation": truncated * (1.0 - ended)})
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlSettings:
+    """What every controlled task's settings hold: its split, the physics step, the control
+    loop (T control steps of `substeps` physics steps per policy step, Table 4), the
+    episode's length, the solver, the impedance's stiffness (K_S, Table 4) and the
+    controllers' gains and caps (Table 3). The defaults are the paper's Franka values
+    (`tasks.franka.panda.PandaSettings` cites them); a family's settings subclass this,
+    redeclaring a field to change its default, and name in `positive_fields` their own
+    fields that must be positive.
+    """
+
+    positive_fields: ClassVar[tuple[str, ...]] = ()
+
+    split: str = "train"
+    timestep: float = 0.005  # s
+    substeps: int = 2  # physics steps per control step
+    control_steps: int = 10  # T (Table 4)
+    episode_length: int = 100  # policy steps
+    solver_iterations: int = 4
+    solver_ls_iterations: int = 8
+    stiffness: float = 1000.0  # K_S (Table 4), N/m
+    rotation_stiffness: float = 50.0  # N m/rad
+    position_cap: float = 0.03  # D_x (m)
+    force_cap: float = 1e-4  # D_f
+    rotation_cap_deg: float = 10.0  # D_R
+    position_gain: float = 1.0  # K_x
+    force_gain: float = 1.0  # K_f
+    force_integral_gain: float = 1e-4  # K_I
+    cap_stage: str = "error"  # where D_x and D_f apply (objctrl.compose)
+    contacts_per_world: int = 64  # Warp's contact room per env (tasks.physics)
+
+    def __post_init__(self):
+        check_split(self.split)
+        if self.cap_stage not in CAP_STAGES:
+            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
+        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
+                     "rotation_cap_deg", *self.positive_fields):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("substeps", "control_steps", "episode_length",
+                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
 
 
 class Task(Env, abc.ABC):
@@ -99,15 +158,28 @@ class Task(Env, abc.ABC):
         """(lookat, distance, elevation, azimuth) of MuJoCo's camera for `config_id`."""
         raise NotImplementedError(f"{type(self).__name__} has no camera to render with")
 
+    def plot_path(self, axes, qpos: np.ndarray, config_id: int) -> None:
+        """The task's own picture of an episode's qpos (T+1, nq) on matplotlib `axes`."""
+        raise NotImplementedError(f"{type(self).__name__} has no picture of a path")
+
+    def plot_configuration(self, axes, config_id: int) -> None:
+        """The task's own picture of configuration `config_id` on matplotlib `axes`."""
+        raise NotImplementedError(f"{type(self).__name__} has no picture of its configurations")
+
 
 class ControlledTask(Task):
-    """A task whose robot follows composed controllers through impedance control.
+    """A task whose robot follows composed controllers through impedance control, and the
+    episode around it: `reset_to` and the end of every policy step (step count, time
+    limit, done, `info`, metrics, reward, observation) are this class's.
 
-    The task supplies `config_ids` (its split's configurations, which `reset` draws
-    from), `controller_bank(data, config_id, ee)`, `end_effector(data)`,
-    `robot_torques(data, delta6)`, `apply_torques(data, tau)`, `model_for(config_id)`,
-    `finish(state, data, slots)` (reward, metrics, done, observation after a policy step)
-    and a config with `control_steps` (T), `substeps`, `cap_stage` and `episode_length`.
+    The task supplies `settings` (a `ControlSettings`), `impl` (its MJX implementation),
+    `config_ids` (its split's configurations, which `reset` draws from), the robot
+    (`end_effector(data)`, `robot_torques(data, delta6)`, `apply_torques(data, tau)`), the
+    scene (`model_for(config_id)`), `controller_bank(data, config_id, ee)` and the episode's
+    parts: `initial_data(rng, config_id)`, `metrics(data, config_id, ee)` (with "success"
+    and, where an episode can fail, "failure"), `reward(previous, metrics)` and
+    `observe(data, config_id, metrics, ee)`. The end-effector state `ee` is computed once
+    per state and handed to each.
     """
 
     @abc.abstractmethod
@@ -131,8 +203,53 @@ class ControlledTask(Task):
         """The MJX model of configuration `config_id`."""
 
     @abc.abstractmethod
+    def initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple:
+        """(physics data, the task's own `info` entries) of a fresh episode in
+        configuration `config_id`."""
+
+    @abc.abstractmethod
+    def metrics(self, data, config_id: jax.Array, ee: ctrl.EndEffectorState) -> dict:
+        """The task's metrics in `data`: its reward's progress terms, "success" and, where
+        an episode can fail, "failure" (1.0 ends the episode)."""
+
+    @abc.abstractmethod
+    def reward(self, previous: dict, metrics: dict) -> jax.Array:
+        """The reward of a policy step from the metrics before it to those after it."""
+
+    @abc.abstractmethod
+    def observe(self, data, config_id: jax.Array, metrics: dict,
+                ee: ctrl.EndEffectorState) -> jax.Array:
+        """The policy's observation of `data`."""
+
+    def episode_metrics(self, data, config_id: jax.Array, ee: ctrl.EndEffectorState) -> dict:
+        """The task's `metrics` and "overflow" (1.0 where the physics ran out of contact
+        room, `tasks.physics`)."""
+        return {**self.metrics(data, config_id, ee),
+                "overflow": physics.overflowed(data, self.impl)}
+
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        """A fresh episode of configuration `config_id` from `initial_data`."""
+        data, task_info = self.initial_data(rng, config_id)
+        ee = self.end_effector(data)
+        metrics = self.episode_metrics(data, config_id, ee)
+        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
+                "integrals": init_integrals(), "truncation": jnp.float32(0.0), **task_info}
+        return State(pipeline_state=data, obs=self.observe(data, config_id, metrics, ee),
+                     reward=jnp.float32(0.0), done=jnp.float32(0.0), metrics=metrics,
+                     info=info)
+
     def finish(self, state: State, data, slots) -> State:
-        """The state after a policy step that ended in `data`: reward, metrics, done, obs."""
+        """The state after a policy step that ended in `data` with force-integral `slots`:
+        metrics, reward, done (success, failure or the time limit), info, observation."""
+        config_id = state.info["config"]
+        ee = self.end_effector(data)
+        metrics = self.episode_metrics(data, config_id, ee)
+        ended = jnp.maximum(metrics["success"], metrics.get("failure", jnp.float32(0.0)))
+        done, info = end_policy_step({**state.info, "integrals": slots},
+                                     self.settings.episode_length, ended)
+        return state.replace(pipeline_state=data, obs=self.observe(data, config_id, metrics, ee),
+                             reward=self.reward(state.metrics, metrics), done=done,
+                             metrics=metrics, info=info)
 
     @functools.cached_property
     def observation_size(self) -> int:
@@ -144,10 +261,10 @@ class ControlledTask(Task):
 
     @property
     def episode_length(self) -> int:
-        return self.config.episode_length
+        return self.settings.episode_length
 
     def reset(self, rng: jax.Array) -> State:
-        """A random configuration of the config's split (`config_ids`) and a random start
+        """A random configuration of the settings' split (`config_ids`) and a random start
         in it (`reset_to`)."""
         config_key, rng = jax.random.split(rng)
         ids = jnp.asarray(self.config_ids)
@@ -156,7 +273,7 @@ class ControlledTask(Task):
     @property
     def physics_steps_per_step(self) -> int:
         """Physics steps per policy step: T control steps of `substeps` each."""
-        return self.config.control_steps * self.config.substeps
+        return self.settings.control_steps * self.settings.substeps
 
     def step_selection(self, state: State, order: jax.Array) -> State:
         """Run the controller selection `order` (N_c indices, highest priority first)."""
@@ -168,7 +285,7 @@ class ControlledTask(Task):
         """(composed delta pose, next slots) of selection `order` in `data` (eqs. 1-7)."""
         ee = self.end_effector(data)
         bank = self.controller_bank(data, config_id, ee)
-        delta6, slots, _ = compose(bank, order, ee, slots, cap_stage=self.config.cap_stage)
+        delta6, slots, _ = compose(bank, order, ee, slots, cap_stage=self.settings.cap_stage)
         return delta6, slots
 
     def control_model(self, model, data, config_id: jax.Array):
@@ -190,13 +307,13 @@ class ControlledTask(Task):
             delta6, slots = delta_fn(data, slots)
             data = self.apply_torques(data, self.robot_torques(data, delta6))
             step_model = self.control_model(model, data, config_id)
-            data = jax.lax.fori_loop(0, self.config.substeps,
+            data = jax.lax.fori_loop(0, self.settings.substeps,
                                      lambda _, d: mjx.step(step_model, d), data)
             return (data, slots), None
 
         start = (state.pipeline_state, state.info["integrals"])
         (data, slots), _ = jax.lax.scan(control_step, start, None,
-                                        length=self.config.control_steps)
+                                        length=self.settings.control_steps)
         return self.finish(state, data, slots)
 
 
@@ -234,12 +351,10 @@ class Adapted(Wrapper):
         inner = state.replace(metrics={k: v for k, v in state.metrics.items()
                                        if k in self._inner_metrics})
         next_state = self.env.step(inner, action)
-        steps = state.info["steps"] + 1
-        truncated = (steps >= self.episode_length) & (next_state.done == 0)
-        done = jnp.maximum(next_state.done, truncated.astype(jnp.float32))
+        done, info = end_policy_step({**next_state.info, "steps": state.info["steps"]},
+                                     self.episode_length, next_state.done)
         metrics = {"success": jnp.float32(0.0), "overflow": jnp.float32(0.0),
                    **next_state.metrics}
-        info = {**next_state.info, "steps": steps, "truncation": truncated.astype(jnp.float32)}
         return next_state.replace(done=done, metrics=metrics, info=info)
 
     @functools.cached_property

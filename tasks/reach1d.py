@@ -17,7 +17,7 @@ from brax.envs.base import State
 from objctrl import controllers as ctrl
 from objctrl.compose import compose, init_integrals
 from tasks import TaskSpec
-from tasks.base import SPLITS, Task, check_split
+from tasks.base import SPLITS, Task, check_split, end_policy_step
 
 GOAL_RANGES = np.array([[0.0, 0.5], [0.5, 0.7], [0.7, 0.9]], np.float32)
 STEP_CAP = 0.2  # D_x
@@ -95,10 +95,7 @@ class Reach1D(Task):
         metrics = self._metrics(position, goal)
         reward = (10.0 * (state.metrics["goal_distance"] - metrics["goal_distance"]) - 0.1
                   + 10.0 * metrics["success"])
-        steps = state.info["steps"] + 1
-        timed_out = (steps >= EPISODE_LENGTH).astype(jnp.float32)
-        done = jnp.maximum(metrics["success"], timed_out)
-        info = {**state.info, "steps": steps, "truncation": timed_out * (1 - metrics["success"])}
+        done, info = end_policy_step(state.info, EPISODE_LENGTH, metrics["success"])
         return state.replace(pipeline_state={"position": position, "goal": goal},
                              obs=jnp.stack([position, goal]), reward=reward, done=done,
                              metrics=metrics, info=info)

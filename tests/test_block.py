@@ -11,12 +11,13 @@ import pytest
 
 import tasks
 from experiments import scripted
-from tasks import block, block_policies, physics
-from tasks.block_layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+from tasks import physics
+from tasks.block.base import BlockSettings
+from tasks.block.fit import GOAL_WALL
+from tasks.block.layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
+from tasks.block.push import VERTICAL_WALL
 from train.config import ConfigError, typed_overrides
 from train.envs import where_done
-
-GOAL_WALL = block_policies.FIT_GOAL_WALL
 
 
 def cycling_configs(env, n):
@@ -92,8 +93,8 @@ def test_force_controller_holds_its_target_and_contact_force_points_out_of_the_w
     normal = np.array([0.0, 1.0])  # the goal wall of layout A faces +y
     held = force_on_block[-10:] @ normal
     assert np.all(held > 0), "contact force must point out of the wall"
-    assert abs(np.median(held) - fit.config.force_target) < 1.0, held
-    assert np.all((held > 0.3 * fit.config.force_target) & (held < 2 * fit.config.force_target)), held
+    assert abs(np.median(held) - fit.settings.force_target) < 1.0, held
+    assert np.all((held > 0.3 * fit.settings.force_target) & (held < 2 * fit.settings.force_target)), held
     assert np.all(np.abs(force_on_block[-10:, 0]) < 0.3 * held)  # along the normal
 
 
@@ -161,6 +162,14 @@ def test_one_program_serves_every_configuration(fit):
     assert not np.allclose(state.obs[0, 5:], state.obs[1, 5:])
 
 
+def test_reset_draws_configurations_of_its_split_only():
+    """Brax's `reset` (a random configuration of the env's split, then `reset_to`)."""
+    env = tasks.make("blockfit", split="test-large")
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 16))
+    drawn = set(np.asarray(states.info["config"]).tolist())
+    assert drawn <= set(env.split_ids("test-large").tolist()) and len(drawn) > 1
+
+
 def test_blockpush_runs_finite_with_appendix_rewards():
     env = tasks.make("blockpush")
     n = 8
@@ -193,7 +202,7 @@ def test_push_walls_stop_the_pushed_block_and_the_robot_under_the_largest_delta(
     data = state.pipeline_state
     poses = jnp.array([[0.55, 0.0, 0.0, 0.25, 0.0, 0.0]])  # robot, then pushed block
     state = state.replace(pipeline_state=data.replace(qpos=poses, qvel=jnp.zeros_like(data.qvel)))
-    order = jnp.array([[env.controller_index("pos-normal", block_policies.PUSH_VERTICAL_WALL), 0, 0]])
+    order = jnp.array([[env.controller_index("pos-normal", VERTICAL_WALL), 0, 0]])
     select = jax.jit(jax.vmap(env.step_selection))
     qpos = []
     for _ in range(8):
@@ -216,11 +225,11 @@ def test_bad_config_is_rejected_before_compiling():
     with pytest.raises(ValueError, match="unknown task 'blockjump'; registered: blockfit"):
         tasks.make("blockjump")
     texts = {"solver_iterations": "8", "friction": "0.3"}  # experiments.scripted's --set
-    assert typed_overrides(block.BlockConfig, texts) == {"solver_iterations": 8, "friction": 0.3}
+    assert typed_overrides(BlockSettings, texts) == {"solver_iterations": 8, "friction": 0.3}
     with pytest.raises(ConfigError, match="unknown key 'iterations'"):
-        typed_overrides(block.BlockConfig, {"iterations": "8"})
+        typed_overrides(BlockSettings, {"iterations": "8"})
     with pytest.raises(ConfigError, match="solver_iterations='many' is not a valid int"):
-        typed_overrides(block.BlockConfig, {"solver_iterations": "many"})
+        typed_overrides(BlockSettings, {"solver_iterations": "many"})
 
 
 def test_impl_warp_needs_warp_lang():

@@ -14,7 +14,7 @@ import tasks
 from experiments.bench import bench_env
 from objctrl import controllers as ctrl
 from objctrl.compose import compose, init_integrals
-from tasks.base import Task, evaluation_ids
+from tasks.base import Task, end_policy_step, evaluation_ids
 from train import ppo
 from train.cli import main as cli
 from train.config import METHODS, ConfigError, make_config
@@ -254,3 +254,36 @@ def test_a_gymnax_env_trains_by_name_with_a_categorical_policy(tmp_path):
     record = json.loads((tmp_path / "results.json").read_text())
     assert record["action_space"]["discrete_actions"] == 2 and record["has_success"] is False
     assert record["final_return"]["per_split"]["train"]["mean"] >= 450, record["final_return"]
+
+
+@pytest.mark.smoke
+@pytest.mark.parametrize("steps, ended, done, truncation", [
+    (3, 0.0, 0.0, 0.0),  # mid-episode
+    (3, 1.0, 1.0, 0.0),  # success or failure before the limit
+    (4, 0.0, 1.0, 1.0),  # the time limit alone: truncated
+    (4, 1.0, 1.0, 0.0),  # success on the last step is no truncation
+])
+def test_the_episode_ends_at_success_failure_or_the_time_limit(steps, ended, done, truncation):
+    """`tasks.base.end_policy_step`, the one episode bookkeeping of every task: the step
+    count advances, done at an ended episode or the limit, truncation only at the limit."""
+    info = {"steps": jnp.int32(steps), "config": jnp.int32(2)}
+    got_done, got_info = end_policy_step(info, 5, jnp.float32(ended))
+    assert (float(got_done), float(got_info["truncation"])) == (done, truncation)
+    assert int(got_info["steps"]) == steps + 1 and int(got_info["config"]) == 2
+
+
+def test_task_settings_are_checked_before_anything_compiles():
+    """A task's settings reject bad values at construction, in one validator
+    (`tasks.base.ControlSettings`) that every family's settings extend."""
+    from tasks.block.base import BlockSettings
+    from tasks.franka.door import DoorSettings
+
+    for settings in (BlockSettings, DoorSettings):
+        with pytest.raises(ValueError, match="substeps must be a positive integer"):
+            settings(substeps=0)
+        with pytest.raises(ValueError, match="cap_stage"):
+            settings(cap_stage="nowhere")
+        with pytest.raises(ValueError, match="unknown split"):
+            settings(split="validation")
+    with pytest.raises(ValueError, match="robot_mass must be positive"):
+        BlockSettings(robot_mass=0.0)

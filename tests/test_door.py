@@ -13,7 +13,7 @@ from mujoco import mjx
 
 import tasks
 from experiments import scripted
-from tasks import door
+from tasks.franka import door
 from tests import rollouts
 
 BATCH = 8  # envs of every batched program here (one compiled reset)
@@ -33,7 +33,7 @@ def reset(env):
 def test_start_postures_put_the_tip_in_front_of_each_handle():
     """The solved start posture of every configuration places the tip start_distance in
     front of the grasp point, its frame the handle's (MuJoCo's own kinematics)."""
-    config = door.DoorConfig()
+    config = door.DoorSettings()
     for position in (p for split in tasks.base.SPLITS for p in door.HANDLE_POSITIONS[split]):
         model = door.mj_model(config, position)
         data = mujoco.MjData(model)
@@ -106,14 +106,14 @@ def test_the_latch_holds_until_the_handle_is_turned(env, reset):
             assert panel[k].max() > 30.0, k
         elif mode == NEVER_TURN:
             assert panel[k].max() < 1.0 and handle[k].max() < 10.0, k
-            assert (force[k] > 0.9 * env.config.pull_force).sum() >= 20, k  # pulled, 20 steps
+            assert (force[k] > 0.9 * env.settings.pull_force).sum() >= 20, k  # pulled, 20 steps
         else:
             assert handle[k, 5:].max() < 3.0, k  # within half a second
             assert panel[k].max() < 1.0, k
 
 
 def test_scripted_policy_opens_every_configuration(env):
-    """The hand-written selection (tasks.door.Door.scripted_policy) opens the door in at
+    """The hand-written selection (tasks.franka.door.Door.scripted_policy) opens the door in at
     least 90% of 8 random starts of every configuration, train and test."""
     rates = scripted.success_per_config(env, starts=8, split=None)  # every split at once
     assert min(rates.values()) >= 0.9, rates
@@ -165,4 +165,4 @@ def test_start_postures_keep_a_margin_from_the_joint_limits(env):
     joint_range = env._mj_model.jnt_range[:7]
     starts = np.asarray(env._start_postures)
     gap = np.minimum(starts - joint_range[:, 0], joint_range[:, 1] - starts)
-    assert gap.min() - env.config.start_joint_noise >= door.START_LIMIT_MARGIN, gap.min()
+    assert gap.min() - env.settings.start_joint_noise >= door.START_LIMIT_MARGIN, gap.min()

@@ -13,7 +13,7 @@ import pytest
 import tasks
 from experiments import scripted
 from objctrl import geometry
-from tasks import hexscrew, panda
+from tasks.franka import hexscrew, panda
 from tests import rollouts
 
 # Modified DH (Craig) of the Panda from shared/reference/panda_facts.md: a, d, alpha.
@@ -48,7 +48,7 @@ def reset(env):
 
 
 def test_forward_kinematics_match_the_dh_table():
-    model = hexscrew.mj_model(hexscrew.HexScrewConfig(), 1.0)
+    model = hexscrew.mj_model(hexscrew.HexScrewSettings(), 1.0)
     data = mujoco.MjData(model)
     bodies = [model.body(f"link{i}").id for i in range(1, 8)] + [model.body("flange").id]
     rng = np.random.default_rng(0)
@@ -125,7 +125,7 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
     offsets = jnp.tile(jnp.array([0.0, 0.0, 0.003, 0.0]), 2)  # m along x from the axis
     press = jnp.tile(jnp.array([30.0, 8.0, 30.0, -4.0]), 2)  # N into the floor; < 0: mm above
     floor, top = env._socket_floor, env._socket_top[config]
-    k = env.config.stiffness
+    k = env.settings.stiffness
 
     def delta(data, offset, press):
         tip = data.site_xpos[env._tip_site]
@@ -161,7 +161,7 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
 
 
 def test_scripted_policy_solves_every_size(env):
-    """The hand-written selection (tasks.hexscrew.HexScrew.scripted_policy) solves at
+    """The hand-written selection (tasks.franka.hexscrew.HexScrew.scripted_policy) solves at
     least 90% of 8 random starts of every size, train and test, within SCRIPTED_STEPS."""
     rates = scripted.success_per_config(env, starts=8, split=None)  # every split at once
     assert min(rates.values()) >= 0.9, rates
@@ -197,4 +197,4 @@ def test_the_declared_easier_start_holds_the_key_above_each_socket():
                                    [0.0, 0.0, 0.005], atol=5e-5)
         np.testing.assert_allclose(data.site_xmat[tip].reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-3)
     with pytest.raises(ValueError, match="start_above_socket"):
-        hexscrew.HexScrewConfig(start_above_socket=-0.01)
+        hexscrew.HexScrewSettings(start_above_socket=-0.01)

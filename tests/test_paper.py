@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from experiments.paper import PER_SPLIT, PER_TEST_CONFIG
-from tasks.hexscrew import SPLIT_SCALES
+from tasks.franka.hexscrew import SPLIT_SCALES
 
 pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
 

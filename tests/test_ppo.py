@@ -16,7 +16,7 @@ from train import run as train_run
 from train.cli import main as cli
 from train.config import METHODS, ConfigError, make_config
 from train.envs import make_env, make_train_env
-from train.run import load_policy
+from train.record import load_policy
 
 
 def numpy_gae(rewards, values, dones, last_value, gamma, lam):
@@ -127,7 +127,7 @@ def test_task_settings_change_the_env_a_run_trains_on():
                          {"task.control_steps": "80", "task.episode_length": "15"})
     assert config.task_settings == {"control_steps": 80, "episode_length": 15}
     env = make_train_env(config)
-    assert (env.config.control_steps, env.config.episode_length) == (80, 15)
+    assert (env.settings.control_steps, env.settings.episode_length) == (80, 15)
     for texts, message in (({"task.steps": "3"}, "unknown key 'steps'"),
                            ({"task.split": "test"}, "unknown key 'split'"),
                            ({"task.episode_length": "long"}, "not a valid int"),

@@ -15,7 +15,7 @@ import pytest
 import tasks
 from experiments.sweep import VARIANTS, finished, plan, variant_settings
 from experiments.sweep import main as sweep
-from tasks import task_config
+from tasks import task_settings
 from train.config import METHODS, ConfigError, make_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,7 +92,7 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
     Push made at 8 solver iterations does not pass for one at the task's 12."""
     config = make_config("blockpush", "ee-space", "cpu", seeds=2)
     record = tmp_path / "ee-space.json"
-    physics = task_config("blockpush")
+    physics = task_settings("blockpush")
     assert physics["solver_iterations"] == 12
     record.write_text(json.dumps({"config": dataclasses.asdict(config),
                                   "task_config": {**physics, "solver_iterations": 8},
@@ -112,7 +112,7 @@ def test_every_generalisation_variant_is_a_valid_block_fit_config_for_every_meth
     """Both generalisation variants run 1200 control steps an episode (appendix E.1's
     T x T_MDP) on the GPU preset, one episode per rollout, for all seven methods."""
     for config in plan("blockfit", list(METHODS), 8, "gpu", VARIANTS[variant]):
-        settings = task_config("blockfit", **config.task_settings)
+        settings = task_settings("blockfit", **config.task_settings)
         assert settings["control_steps"] * settings["episode_length"] == 1200
         assert config.num_steps == settings["episode_length"]
 

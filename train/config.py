@@ -21,7 +21,7 @@ CLIP_DECAY_STEPS = ("epoch", "update")  # what "every epoch" of appendix C.1 cou
 VALUE_CLIPS = ("policy", "off")
 TIME_LIMITS = ("terminal", "bootstrap")  # how GAE treats an episode ended by its time limit
 TASK_PREFIX = "task."  # `--set task.episode_length=15`: a key of the task's own config
-TASK_FIXED_KEYS = ("split", "task")  # task config keys a run does not choose
+TASK_FIXED_KEYS = ("split",)  # task settings a run does not choose (the split is the evaluation's)
 
 # Per-device sizes (our choice: the paper does not give its number of envs); a task's own
 # presets (tasks.TaskSpec.gpu_preset, cpu_preset) refine them.
@@ -67,7 +67,7 @@ class TrainConfig:
     observation or reward is not finite ends that env's episode, as with reward 0
     (`train.ppo.end_nonfinite_steps`); a seed with more than `nonfinite_limit` of them stops
     the run. `task_settings` are the
-    values of the task's own config (`tasks.TaskSpec.config`: physics, controllers,
+    values of the task's own settings (`tasks.TaskSpec.settings`: physics, controllers,
     rewards, episode length) that this run changes from the task's defaults, e.g.
     {"control_steps": 80, "episode_length": 15} for appendix E.1's T = 80 ablation.
     """
@@ -167,14 +167,14 @@ def check_task_settings(task: str, settings: dict) -> None:
     spec = task_spec(task)
     if not settings:
         return
-    if spec.config is None:
+    if spec.settings is None:
         raise ConfigError(f"task {task!r} has no config to change (task settings "
                           f"{', '.join(settings)})")
     for key in TASK_FIXED_KEYS:
         if key in settings:
             raise ConfigError(f"task setting {key!r} is not a run's to choose")
     try:
-        spec.config(**settings)
+        spec.settings(**settings)
     except (TypeError, ValueError) as error:
         raise ConfigError(f"task settings {settings} for {task!r}: {error}") from None
 
@@ -204,9 +204,9 @@ def typed_task_settings(task: str, texts: dict[str, str]) -> dict:
     """`task_settings` from the CLI's `--set task.key=value` texts (prefix stripped), each
     read as the type of its field of the task's config."""
     spec = task_spec(task)
-    if spec.config is None:
+    if spec.settings is None:
         return dict(texts)  # check_task_settings names the problem
-    return typed_overrides(type(spec.config()), texts, fixed=TASK_FIXED_KEYS)
+    return typed_overrides(type(spec.settings()), texts, fixed=TASK_FIXED_KEYS)
 
 
 def make_config(task: str, method: str, preset: str | None = None,

@@ -1,23 +1,18 @@
 """Host side of a training run: compile and time the one program that trains every seed,
-spread over the visible devices, then write what came out.
+spread over the visible devices, then write what came out (`train.record`).
 
 A run directory holds `results.json` (config, per-seed curves, final success per
 configuration and per split, wall-clock, env steps per second, device), `tensorboard/seed_K`
 scalars and `checkpoints/seed_K` (orbax: each seed's final parameters and observation
-statistics, which `load_policy` turns back into a policy). A run with `checkpoint_every` >
+statistics, which `train.record.load_policy` turns back into a policy). A run with `checkpoint_every` >
 0 trains in segments and keeps `resume/` while it runs: the learner of every seed and the
 curves so far after the last finished segment, from which `run(..., resume=True)` goes on.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import hashlib
-import json
 import os
 import shutil
-import subprocess
 import time
 from pathlib import Path
 
@@ -26,12 +21,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-import tasks
-from tasks.base import SPLITS, evaluation_ids
-from train.agent import Agent
+from train.checkpoint import RESUME_DIR, restore_segment, save_segment
 from train.config import TrainConfig
-from train.envs import make_env, make_train_env
-from train.ppo import ENV_AXIS, RunningStats, make_segments, make_train
+from train.envs import make_train_env
+from train.ppo import ENV_AXIS, make_segments, make_train
+from train.record import code_digest, code_revision, summarize, write_run
 
 
 class Progress:
@@ -148,9 +142,6 @@ def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) 
     return results
 
 
-RESUME_DIR = "resume"
-
-
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
                  resume: bool):
     """(output, compile seconds, train seconds) of `config`'s run in segments of
@@ -199,54 +190,6 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     return evaluation._replace(curves=curves), compile_s, train_s
 
 
-def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
-                 next_update: int, train_s: float) -> None:
-    """Checkpoint `learner` (orbax) and `curves` (one dict per segment, numpy) at
-    `next_update` under `checkpoint`: both are written under new names, then `state.json`
-    names them (atomically), then older ones go, so a process killed at any point leaves
-    the last complete checkpoint."""
-    import orbax.checkpoint as ocp
-
-    name = f"update_{next_update}"
-    checkpointer = ocp.StandardCheckpointer()
-    checkpointer.save((checkpoint / name).resolve(), learner, force=True)
-    checkpointer.wait_until_finished()
-    parts = {f"{i}/{key}": value for i, part in enumerate(curves) for key, value in part.items()}
-    temporary = checkpoint / f".{name}.curves.npz"
-    np.savez(temporary, **parts)
-    os.replace(temporary, checkpoint / f"{name}.curves.npz")
-    write_json_atomic(checkpoint / "state.json", {
-        "config": dataclasses.asdict(config), "revision": code_revision(),
-        "code": code_digest(), "next_update": next_update, "segments": len(curves),
-        "train_s": train_s,
-        "name": name})
-    for old in checkpoint.glob("update_*"):
-        if not old.name.startswith(f"{name}.") and old.name != name:
-            shutil.rmtree(old) if old.is_dir() else old.unlink()
-
-
-def restore_segment(checkpoint: Path, config: TrainConfig, learner):
-    """(learner, curves, next update, train seconds) from `checkpoint`, the learner restored
-    onto the shardings of `learner`; None, saying why, where there is none or it was made
-    by another config or other code (`code_digest`: a commit that changes no code, results
-    only, keeps a checkpoint valid)."""
-    import orbax.checkpoint as ocp
-
-    state_file = checkpoint / "state.json"
-    if not state_file.exists():
-        return None
-    state = json.loads(state_file.read_text())
-    if state["config"] != dataclasses.asdict(config) or state.get("code") != code_digest():
-        print(f"{checkpoint} was made by another config or other code (revision "
-              f"{state['revision']}): starting the run afresh", flush=True)
-        return None
-    restored = ocp.StandardCheckpointer().restore((checkpoint / state["name"]).resolve(), learner)
-    with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
-        curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files
-                   if key.startswith(f"{i}/")} for i in range(state["segments"])]
-    return restored, curves, state["next_update"], state["train_s"]
-
-
 def check_nonfinite_steps(curves: dict, config: TrainConfig) -> None:
     """Stop the run, naming the seed, once more of a seed's env steps than
     `config.nonfinite_limit` returned a non-finite observation or reward (`train.ppo.
@@ -281,128 +224,3 @@ def check_capacity(output, config: TrainConfig) -> None:
                            f"with --set impl=jax")
 
 
-def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float,
-              num_devices: int = 1) -> dict:
-    """The run record: config, code revision, devices, per-seed curves, final success by
-    configuration and split."""
-    curves = output.curves
-    env_steps = int(config.num_updates * config.env_steps_per_update)
-    device = jax.devices()[0]
-    agent = Agent(config, env)
-    return {
-        "config": dataclasses.asdict(config),
-        "task_config": tasks.task_config(config.task, **config.task_settings),
-        "has_success": env.has_success,
-        "action_space": {"policy_outputs": agent.num_outputs, "controllers": env.num_controllers,
-                         "discrete_actions": agent.discrete_actions,
-                         "policy_input_size": agent.input_size,
-                         "policy_steps_per_env_step": config.policy_steps_per_env_step},
-        "revision": code_revision(), "code": code_digest(),
-        "device": device.device_kind, "platform": device.platform, "num_devices": num_devices,
-        "compile_s": round(compile_s, 2), "train_s": round(train_s, 2),
-        "env_steps_per_seed": env_steps,
-        "env_steps_per_s": round(config.seeds * env_steps / train_s, 1),
-        "curves": {"env_steps": np.asarray(curves["env_steps"][0]).tolist(),
-                   **{k: np.asarray(curves[k]).round(4).tolist() for k in
-                      ("success", "return", "episodes", "episodes_seen", "entropy",
-                       "value_loss", "approx_kl", "nonfinite_steps")}},
-        "final": success_summary(env, output.eval_success),
-        "final_sampled": success_summary(env, output.eval_sampled_success),
-        "final_return": success_summary(env, output.eval_return),
-        "final_sampled_return": success_summary(env, output.eval_sampled_return),
-    }
-
-
-def success_summary(env, success) -> dict:
-    """Per-split (mean, sd and per-seed means) and per-configuration values of a (seeds, C)
-    array in `evaluation_ids` order: success, or an episode return."""
-    success = np.asarray(success)
-    splits = [s for s in SPLITS for _ in env.split_ids(s)]
-    per_split = {}
-    for split in (s for s in SPLITS if len(env.split_ids(s))):
-        seed_means = success[:, [i for i, s in enumerate(splits) if s == split]].mean(1)
-        per_split[split] = {"mean": float(seed_means.mean()), "std": float(seed_means.std()),
-                            "per_seed": seed_means.round(4).tolist()}
-    return {"per_split": per_split,
-            "per_config": {f"{splits[j]}/{env.config_names[i]}": success[:, j].round(4).tolist()
-                           for j, i in enumerate(evaluation_ids(env))}}
-
-
-@functools.cache
-def code_revision() -> str:
-    """The code revision of this process, read at its first call: $OBJCTRL_REVISION where
-    set (on a machine the tree travels to, whose .git, if any, is not this tree's), else
-    the git commit of the code (`+dirty` if tracked files changed), else "unknown"."""
-    if os.environ.get("OBJCTRL_REVISION"):
-        return os.environ["OBJCTRL_REVISION"]
-    root = Path(__file__).resolve().parents[1]
-    try:
-        git = lambda *args: subprocess.run(["git", *args], cwd=root, capture_output=True,
-                                           text=True, check=True).stdout.strip()
-        dirty = git("status", "--porcelain", "--untracked-files=no")
-        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-CODE_PACKAGES = ("objctrl", "tasks", "train")  # what a run computes depends on these alone
-
-
-@functools.cache
-def code_digest() -> str:
-    """SHA-256 of the source and scene files of `CODE_PACKAGES`, read at this process's
-    first call: equal wherever the code a run executes is equal, whatever commit carries
-    it."""
-    root = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256()
-    for package in CODE_PACKAGES:
-        for path in sorted((root / package).rglob("*")):
-            if path.suffix in (".py", ".xml", ".json") and "__pycache__" not in path.parts:
-                digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
-
-
-def write_json_atomic(path: Path, record: dict) -> None:
-    """Write `record` to `path` through a temporary file and a rename: whenever the
-    process is killed, `path` is absent or complete, never half-written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    temporary.write_text(json.dumps(record, indent=1))
-    os.replace(temporary, path)
-
-
-def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None:
-    """results.json, then tensorboard scalars and orbax checkpoints of each seed. Every host
-    of a multi-host run calls it (orbax's save is collective); the first host writes."""
-    import orbax.checkpoint as ocp
-    from tensorboardX import SummaryWriter
-
-    first_host = jax.process_index() == 0
-    if first_host:
-        write_json_atomic(out_dir / "results.json", results)
-    steps = results["curves"]["env_steps"]
-    checkpointer = ocp.StandardCheckpointer()
-    for seed in range(config.seeds):
-        if first_host:
-            with SummaryWriter(str(out_dir / "tensorboard" / f"seed_{seed}")) as writer:
-                for name in ("success", "return", "entropy", "value_loss", "approx_kl"):
-                    for step, value in zip(steps, results["curves"][name][seed]):
-                        writer.add_scalar(f"train/{name}", value, step)
-                for split, summary in results["final"]["per_split"].items():
-                    writer.add_scalar(f"eval/{split}", summary["per_seed"][seed], steps[-1])
-        state = jax.tree.map(lambda x: np.asarray(x[seed]),
-                             {"params": output.params, "obs_stats": output.obs_stats._asdict()})
-        checkpointer.save((out_dir / "checkpoints" / f"seed_{seed}").resolve(), state, force=True)
-    checkpointer.wait_until_finished()
-
-
-def load_policy(run_dir: Path, seed: int = 0):
-    """(agent, params, obs_stats) of one seed of a finished run, for `ppo.policy_step`."""
-    import orbax.checkpoint as ocp
-
-    record = json.loads((Path(run_dir) / "results.json").read_text())
-    config = TrainConfig(**{k: v for k, v in record["config"].items()})
-    agent = Agent(config, make_env(config.task, **config.task_settings))
-    state = ocp.StandardCheckpointer().restore((Path(run_dir) / "checkpoints" /
-                                                f"seed_{seed}").resolve())
-    return agent, state["params"], RunningStats(**state["obs_stats"])

@@ -6,8 +6,7 @@ base on a pedestal. The key must go into the socket and turn the screw 70 deg cl
 seen from above (`screw_target_deg`) while pressing down and staying vertical.
 
 The screw is held (its hinge's dry friction is `locked_friction`, four times what the wrist
-can twist) unless all of the original experiments' conditions hold
-(shared/reference/original_setup.md): the key pushes on the screw along its axis harder
+can twist) unless all of the original experiments' conditions hold: the key pushes on the screw along its axis harder
 than `lock_force`, its tip is within `lock_depth` of the socket floor and within
 `lock_offset` of the screw's axis sideways. Then the friction drops to `free_friction` and
 the key's contact with the socket walls turns the screw against the hinge's damping. The
@@ -28,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from string import Template
 from typing import ClassVar
 
 import jax
@@ -40,31 +38,26 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry
-from objctrl.compose import init_integrals
-from tasks import TaskSpec, panda, physics
+from tasks import TaskSpec
 from tasks.base import SPLITS
+from tasks.franka import panda
 
-SCENE = Template((Path(__file__).parent / "assets" / "hexscrew.xml").read_text())
+XMLS = Path(__file__).parent / "xmls"
 SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2),
                 "test-large": (0.7, 1.4, 1.5)}
 CONTROLLERS = ("null", "pos-vertical", "pos-error", "no-vertical-move", "force-down",
                "keep-vertical", "rotate-ccw", "rotate-cw")
-SCREW_XY = (0.55, 0.0)  # the screw's axis in the world (the arm's base is the origin)
-BASE_TOP = 0.34  # height of the base's top face (m)
 FLOOR = 0.003  # thickness of the socket's floor (m)
 KEY_TOP = 0.09  # where the key leaves the hand, along the hand's z (m)
-# The gripper's fingers closed on the key, for pictures (no contact, no joints); they come
-# first in the hand, as the key's contacts depend on the geoms' numbering.
-HOLDING_FINGERS = ('<geom type="box" size="0.01 0.01 0.025" pos="0 0.02 0.085"/>\n'
-                   '<geom type="box" size="0.01 0.01 0.025" pos="0 -0.02 0.085"/>')
+
 
 
 @dataclasses.dataclass(frozen=True)
-class HexScrewConfig(panda.PandaConfig):
-    """Hex-Screw's scene, controllers and rewards on the arm's `panda.PandaConfig`.
+class HexScrewSettings(panda.PandaSettings):
+    """Hex-Screw's scene, controllers and rewards on the arm's `panda.PandaSettings`.
 
-    The lock's conditions and the 250-step episode are the original experiments'
-    (shared/reference/original_setup.md). The original's interpolation of the delta over
+    The lock's conditions and the 250-step episode are the original experiments'. The
+    original's interpolation of the delta over
     the control steps is left out: the delta here is composed afresh at every control
     step, and a ramp on it only scaled the push down (experiments/results/NOTES.md).
     """
@@ -128,48 +121,53 @@ def hexagon_boxes(across_flats: float, half_height: float, z: float,
     return boxes
 
 
-def _geoms(name: str, boxes: list[tuple], attributes: str) -> str:
-    text = lambda v: " ".join(f"{float(x):.9g}" for x in v)
-    return "\n".join(
-        f'<geom name="{name}{i}" type="box" size="{text(size)}" pos="{text(pos)}" '
-        f'euler="0 0 {yaw:.9g}" {attributes}/>' for i, (size, pos, yaw) in enumerate(boxes))
-
-
-def scene_xml(config: HexScrewConfig, scale: float) -> tuple[str, dict[str, bytes]]:
-    """The MJCF of the scene at size multiplier `scale` and the files it includes (the arm
-    with its key)."""
-    c = config
-    key_half = c.key_length / 2
-    key = _geoms("key", hexagon_boxes(c.key_width * scale, key_half, KEY_TOP + key_half),
-                 'contype="2" conaffinity="0" rgba="0.2 0.2 0.25 1"')
-    tool = (f'{HOLDING_FINGERS}\n{key}\n'
-            f'<site name="tip" pos="0 0 {KEY_TOP + c.key_length:.9g}" size="0.002"/>')
+def scene_spec(settings: HexScrewSettings, scale: float) -> mujoco.MjSpec:
+    """The scene at size multiplier `scale` (tasks/franka/xmls/hexscrew.xml, its socket
+    resized) with `settings`'s solver, lock friction and key, which the hand holds between
+    fixed fingers (pictures only; the fingers come first in the hand, as the key's contacts
+    depend on the geoms' numbering)."""
+    c = settings
+    spec = mujoco.MjSpec.from_file(str(XMLS / "hexscrew.xml"))
+    spec.option.timestep = c.timestep
+    spec.option.iterations = c.solver_iterations
+    spec.option.ls_iterations = c.solver_ls_iterations
+    spec.joint("screw").frictionloss = c.locked_friction
     depth = c.socket_depth * scale
     socket_width = c.key_width * scale * (1 + c.socket_clearance)
-    walls = _geoms("wall", hexagon_boxes(socket_width, depth / 2, FLOOR + depth / 2,
-                                         radius_out=c.wall_thickness * scale),
-                   'contype="0" conaffinity="2" rgba="0.7 0.6 0.2 1"')
     floor_half = socket_width / 2 + c.wall_thickness * scale
-    return SCENE.substitute(
-        timestep=c.timestep, iterations=c.solver_iterations,
-        ls_iterations=c.solver_ls_iterations, x=SCREW_XY[0], y=SCREW_XY[1],
-        base_z=BASE_TOP - 0.01, base_top=BASE_TOP, pedestal_half=(BASE_TOP - 0.01) / 2,
-        floor_half=f"{floor_half:.9g} {floor_half:.9g} {FLOOR / 2:.9g}",
-        floor_z=FLOOR / 2, walls=walls, locked_friction=c.locked_friction), {
-        "panda.xml": panda.robot_xml(tool).encode()}
+    spec.geom("socket_floor").size = [floor_half, floor_half, FLOOR / 2]
+    walls = hexagon_boxes(socket_width, depth / 2, FLOOR + depth / 2,
+                          radius_out=c.wall_thickness * scale)
+    for i, (size, pos, yaw) in enumerate(walls):
+        wall = spec.geom(f"wall{i}")
+        wall.size, wall.pos, wall.alt.euler = size, pos, [0.0, 0.0, yaw]
+    hand, arm_class = spec.body("hand"), spec.find_default("panda")
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    for side in (1.0, -1.0):
+        hand.add_geom(default=arm_class, type=box, size=[0.01, 0.01, 0.025],
+                      pos=[0.0, 0.02 * side, 0.085])
+    key_half = c.key_length / 2
+    for i, (size, pos, yaw) in enumerate(hexagon_boxes(c.key_width * scale, key_half,
+                                                       KEY_TOP + key_half)):
+        hand.add_geom(default=arm_class, name=f"key{i}", type=box, size=size, pos=pos,
+                      quat=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)], contype=2,
+                      conaffinity=0, rgba=[0.2, 0.2, 0.25, 1.0])
+    hand.add_site(default=arm_class, name="tip", pos=[0.0, 0.0, KEY_TOP + c.key_length],
+                  size=[0.002, 0.005, 0.005])
+    return spec
 
 
-def mj_model(config: HexScrewConfig, scale: float) -> mujoco.MjModel:
+def mj_model(settings: HexScrewSettings, scale: float) -> mujoco.MjModel:
     """MuJoCo's model of the scene at size `scale` (for MJX, pictures and native physics)."""
-    return mujoco.MjModel.from_xml_string(*scene_xml(config, scale))
+    return scene_spec(settings, scale).compile()
 
 
 def start_posture(model: mujoco.MjModel, socket_top: np.ndarray,
-                  config: HexScrewConfig) -> np.ndarray:
+                  settings: HexScrewSettings) -> np.ndarray:
     """The joint angles that hold the key's tip `start_above_socket` above `socket_top`,
     pointing down, its x along the world's (the socket's flats)."""
     down = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
-    return panda.solve_ik(model, socket_top + [0.0, 0.0, config.start_above_socket], down)
+    return panda.solve_ik(model, socket_top + [0.0, 0.0, settings.start_above_socket], down)
 
 
 class HexScrew(panda.PandaTask):
@@ -184,21 +182,22 @@ class HexScrew(panda.PandaTask):
 
     controller_names = CONTROLLERS
 
-    def __init__(self, config: HexScrewConfig, impl: str = "jax", max_envs: int = 1):
-        self.config = config
+    def __init__(self, settings: HexScrewSettings, impl: str = "jax", max_envs: int = 1):
+        self.settings = settings
         self.scales = tuple(s for split in SPLITS for s in SPLIT_SCALES[split])
-        self._init_robot([mj_model(config, s) for s in self.scales],
+        self._init_robot([mj_model(settings, s) for s in self.scales],
                          [split for split in SPLITS for _ in SPLIT_SCALES[split]], impl,
                          max_envs, shown=self.scales.index(1.0))
         m = self._mj_model
         screw_joint = m.joint("screw").id
         self._screw_dof = int(m.jnt_dofadr[screw_joint])
         self._screw_qpos = int(m.jnt_qposadr[screw_joint])
-        self._socket_floor = jnp.array([*SCREW_XY, BASE_TOP + FLOOR], jnp.float32)  # every size
-        depth = jnp.asarray(config.socket_depth * np.asarray(self.scales), jnp.float32)
+        # the screw's body sits on the base's top face; the floor is at one height for every size
+        self._socket_floor = jnp.asarray(m.body("screw").pos + [0.0, 0.0, FLOOR], jnp.float32)
+        depth = jnp.asarray(settings.socket_depth * np.asarray(self.scales), jnp.float32)
         self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
-        self._start_postures = None if config.start_above_socket == 0.0 else jnp.asarray(
-            np.array([start_posture(model, np.asarray(top), config)
+        self._start_postures = None if settings.start_above_socket == 0.0 else jnp.asarray(
+            np.array([start_posture(model, np.asarray(top), settings)
                       for model, top in zip(self._mj_models, self._socket_top)]), jnp.float32)
 
     # ---- Brax Env interface -------------------------------------------------------------
@@ -210,11 +209,11 @@ class HexScrew(panda.PandaTask):
     def config_names(self) -> tuple[str, ...]:
         return tuple(f"x{s:g}" for s in self.scales)
 
-    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+    def initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple[mjx.Data, dict]:
         """The arm at its start posture (`start_posture`) with joints 1-6 moved by up to
         `start_joint_noise` and joint 7 turning the key to within `start_yaw_noise_deg` of
         the socket's flats."""
-        c = self.config
+        c = self.settings
         joint_key, yaw_key = jax.random.split(rng)
         noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
         start = (jnp.asarray(panda.HOME, jnp.float32) if self._start_postures is None
@@ -229,12 +228,7 @@ class HexScrew(panda.PandaTask):
             yaw_key, (), minval=-1.0, maxval=1.0)
         joint7_up = data.xaxis[self._joint_ids[6], 2]  # near -1: the key points down
         arm = arm.at[6].add((wanted - yaw) / joint7_up)
-        data = mjx.forward(model, data.replace(qpos=data.qpos.at[self._arm_qpos].set(arm)))
-        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
-                "integrals": init_integrals(), "truncation": jnp.float32(0.0)}
-        state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
-                      done=jnp.float32(0.0), metrics=self.metrics(data, config_id), info=info)
-        return state.replace(obs=self._observe(state))
+        return mjx.forward(model, data.replace(qpos=data.qpos.at[self._arm_qpos].set(arm))), {}
 
     def step(self, state: State, action: jax.Array) -> State:
         """EE-Space step: aim at the tip's pose + action * (D_x, D_R) for T control steps."""
@@ -246,7 +240,7 @@ class HexScrew(panda.PandaTask):
     def controller_bank(self, data: mjx.Data, config_id: jax.Array,
                         ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
         """The appendix A.1 controllers in `CONTROLLERS` order (z up: the paper's y)."""
-        c = self.config
+        c = self.settings
         up = e_z = jnp.array([0.0, 0.0, 1.0])
         e_x = jnp.array([1.0, 0.0, 0.0])
         x_g = self._socket_top[config_id] + c.approach_height * up
@@ -266,7 +260,7 @@ class HexScrew(panda.PandaTask):
     def controller_features(self, state: State) -> jax.Array:
         ee = self.end_effector(state.pipeline_state)
         return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
-                             ee, self.config.force_target)
+                             ee, self.settings.force_target)
 
     def controller_index(self, name: str) -> int:
         return CONTROLLERS.index(name)
@@ -300,7 +294,7 @@ class HexScrew(panda.PandaTask):
         """(axial push > lock_force, tip within lock_depth of the floor, tip within
         lock_offset of the axis): all three free the screw. The floor is at one height for
         every size (the socket's depth grows upward)."""
-        c = self.config
+        c = self.settings
         ee = self.end_effector(data) if ee is None else ee
         floor = self._socket_floor
         tip = ee.position
@@ -311,7 +305,7 @@ class HexScrew(panda.PandaTask):
     def control_model(self, model: mjx.Model, data: mjx.Data, config_id: jax.Array
                       ) -> mjx.Model:
         """`model` with the screw held or free, as the lock's conditions in `data` say."""
-        c = self.config
+        c = self.settings
         free = self.lock_conditions(data).all()
         friction = jnp.where(free, c.free_friction, c.locked_friction)
         return model.replace(dof_frictionloss=model.dof_frictionloss.at[self._screw_dof].set(
@@ -322,55 +316,45 @@ class HexScrew(panda.PandaTask):
         return data.qpos[self._screw_qpos]
 
     def screw_angle_error(self, data: mjx.Data) -> jax.Array:
-        return jnp.abs(self.screw_angle(data) - np.radians(self.config.screw_target_deg))
+        return jnp.abs(self.screw_angle(data) - np.radians(self.settings.screw_target_deg))
 
     def key_yaw(self, data: mjx.Data) -> jax.Array:
         """The angle about +z of the tip frame's x axis."""
         x_axis = data.site_xmat[self._tip_site].reshape(3, 3)[:, 0]
         return geometry.safe_atan2(x_axis[1], x_axis[0], geometry.safe_norm(x_axis[:2]) > 0)
 
-    def metrics(self, data: mjx.Data, config_id) -> dict:
+    def metrics(self, data: mjx.Data, config_id, ee: ctrl.EndEffectorState) -> dict:
         """Appendix B.3's progress terms (phi_d: tip to socket floor; phi_theta), the key's
-        tilt rho, success, the lock's state and contact overflow."""
-        c = self.config
+        tilt rho, the screw's angle and success."""
+        c = self.settings
         tip = data.site_xpos[self._tip_site]
         tilt = jnp.arccos(jnp.clip(-data.site_xmat[self._tip_site].reshape(3, 3)[2, 2], -1.0, 1.0))
         angle_error = self.screw_angle_error(data)
         return {"approach_distance": jnp.linalg.norm(tip - self._socket_floor),
                 "screw_angle_error": angle_error, "tilt": tilt,
                 "screw_angle": self.screw_angle(data),
-                "success": (angle_error < np.radians(c.success_angle_deg)).astype(jnp.float32),
-                "overflow": physics.overflowed(data, self.impl)}
+                "success": (angle_error < np.radians(c.success_angle_deg)).astype(jnp.float32)}
 
-    def finish(self, state: State, data: mjx.Data, slots) -> State:
-        """Appendix B.3's reward, success and the time limit after a policy step."""
-        c, previous = self.config, state.metrics
-        metrics = self.metrics(data, state.info["config"])
-        reward = (c.approach_weight * (previous["approach_distance"] - metrics["approach_distance"])
-                  + c.angle_weight * (previous["screw_angle_error"] - metrics["screw_angle_error"])
-                  - metrics["tilt"] - c.alive_penalty + c.success_bonus * metrics["success"])
-        steps = state.info["steps"] + 1
-        truncated = (steps >= c.episode_length).astype(jnp.float32)
-        done = jnp.maximum(metrics["success"], truncated)
-        info = {**state.info, "steps": steps, "integrals": slots,
-                "truncation": truncated * (1.0 - metrics["success"])}
-        state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
-                              info=info)
-        return state.replace(obs=self._observe(state))
+    def reward(self, previous: dict, metrics: dict) -> jax.Array:
+        """Appendix B.3: progress toward the floor and the target angle, the tilt and alive
+        penalties and the success bonus."""
+        c = self.settings
+        return (c.approach_weight * (previous["approach_distance"] - metrics["approach_distance"])
+                + c.angle_weight * (previous["screw_angle_error"] - metrics["screw_angle_error"])
+                - metrics["tilt"] - c.alive_penalty + c.success_bonus * metrics["success"])
 
-    def _observe(self, state: State) -> jax.Array:
+    def observe(self, data: mjx.Data, config_id, metrics: dict,
+                ee: ctrl.EndEffectorState) -> jax.Array:
         """Appendix B.3: joint angles, the tip's position and quaternion, the contact force
         on the tool (in units of f_d) and the screw's position, all in the base's frame (the
         world's). The Hex-Screw robot holds its key fixed, so no gripper width."""
-        data, config_id = state.pipeline_state, state.info["config"]
-        ee = self.end_effector(data)
         return jnp.concatenate([self.arm_qpos(data), ee.position, data.xquat[self._hand],
-                                ee.force / self.config.force_target,
+                                ee.force / self.settings.force_target,
                                 self._socket_top[config_id]])
 
 
 def _make(split="train", impl="jax", max_envs=1, **overrides) -> HexScrew:
-    return HexScrew(HexScrewConfig(split=split, **overrides), impl, max_envs)
+    return HexScrew(HexScrewSettings(split=split, **overrides), impl, max_envs)
 
 
 # Table 5's Hex-Screw column; the original's repeat rule (a -0.1 penalty). The presets'
@@ -379,7 +363,7 @@ def _make(split="train", impl="jax", max_envs=1, **overrides) -> HexScrew:
 # preset takes Door's learning settings (value loss unclipped, clip decayed per update) and
 # a budget one H100 trains in about 15 minutes under JAX physics (35k env steps/s).
 TASKS = (
-    TaskSpec("hexscrew", make=_make, config=HexScrewConfig,
+    TaskSpec("hexscrew", make=_make, settings=HexScrewSettings,
              paper_ppo=dict(num_steps=450, vf_coef=0.5, num_minibatches=30,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.1),
              gpu_preset=dict(num_envs=512, num_steps=100, num_minibatches=64,

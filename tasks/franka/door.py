@@ -1,6 +1,6 @@
 """Franka Door-Opening in MJX (paper section 4, appendices A.1 and B.4).
 
-The Panda with a two-finger gripper faces a door (tasks/assets/door.xml): a panel on a
+The Panda with a two-finger gripper faces a door (tasks/franka/xmls/door.xml): a panel on a
 hinge at a pole, opening toward the robot, with a lever handle on an axle near its free
 edge. The robot must grasp the lever, turn it down to its stop (90 deg,
 `handle_target_deg`) and pull the panel open 35 deg (`panel_target_deg`, success within
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from string import Template
 from typing import ClassVar
 
 import jax
@@ -38,11 +37,11 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from objctrl import controllers as ctrl
-from objctrl.compose import init_integrals
-from tasks import TaskSpec, panda, physics
+from tasks import TaskSpec
 from tasks.base import SPLITS
+from tasks.franka import panda
 
-SCENE = Template((Path(__file__).parent / "assets" / "door.xml").read_text())
+XMLS = Path(__file__).parent / "xmls"
 # (axle's distance from the panel's free edge, axle height), m; test A, B, C as the paper's tab:door_open_gen_result.
 HANDLE_POSITIONS = {"train": ((0.05, 0.62), (0.09, 0.62), (0.05, 0.74), (0.09, 0.74)),
                     "test-small": ((0.07, 0.68), (0.05, 0.68)),
@@ -51,42 +50,20 @@ START_LIMIT_MARGIN = 0.02  # rad every start keeps inside the arm's joint range,
 CONFIG_NAMES = ("train-1", "train-2", "train-3", "train-4", "A", "B", "C")
 CONTROLLERS = ("null", "pos-grasp", "curl", "pull", "align-x", "align-y", "align-z",
                "close", "open")
-DOOR_X = 0.70  # the closed panel's front face, m in front of the arm's base
-FREE_EDGE_Y = -0.15  # the panel's free edge (its hinge is a panel width toward +y)
-PANEL = (0.035, 0.435, 0.91)  # thickness, width, height (m)
-PANEL_BOTTOM = 0.15
-STRIKE_Z = (0.55, 0.87)  # the strike's extent in height: beside every configuration's bolt
-LEVER = (0.12, 0.02, 0.03)  # along r_x, r_y, r_z (m)
-LEVER_DEPTH = 0.06  # the lever's centre in front of the panel's face
+LEVER_LENGTH = 0.12  # along r_x (m): door.xml's lever
+STRIKE_GAP = 0.002  # door.xml's gap between the free edge and the strike (m)
 FINGER_TRAVEL = 0.04  # each finger's opening (m)
 TIP_Z = 0.10  # the tip site (the pads' grasp centre) along the hand's z
-FINGER = Template("""
-<body name="finger_$side">
-  <inertial pos="0 ${sign}0.01 0.09" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>
-  <joint name="finger_$side" type="slide" axis="0 ${sign}1 0" range="0 $travel" damping="100"
-         armature="0.5"/>
-  <geom name="pad_$side" type="box" size="0.01 0.005 0.03" pos="0 ${sign}0.005 0.09" contype="2"
-        friction="1 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
-  <geom name="lip_$side" type="box" size="0.01 0.009 0.005" pos="0 ${sign}0.001 0.125" contype="2"/>
-</body>""")
-
-
-def gripper_xml() -> str:
-    """The gripper's two fingers (slide joints opening along the hand's +-y) and the tip
-    site between their pads, for `panda.robot_xml`."""
-    fingers = [FINGER.substitute(side=side, sign=sign, travel=FINGER_TRAVEL)
-               for side, sign in (("left", ""), ("right", "-"))]
-    return "\n".join(fingers + [f'<site name="tip" pos="0 0 {TIP_Z}" size="0.004"/>'])
 
 
 @dataclasses.dataclass(frozen=True)
-class DoorConfig(panda.PandaConfig):
+class DoorSettings(panda.PandaSettings):
     """Door-Opening's scene, gripper, controllers and rewards on the arm's
-    `panda.PandaConfig`.
+    `panda.PandaSettings`.
 
     The pull force is appendix A.1's; the 70-step episode, the handle's and panel's
-    targets and the reward weights are the original experiments' and appendix B.4's
-    (shared/reference/original_setup.md). The door's masses, springs and latch are ours.
+    targets and the reward weights are the original experiments' and appendix B.4's. The
+    door's masses, springs and latch are ours.
     """
 
     positive_fields: ClassVar[tuple[str, ...]] = (
@@ -120,68 +97,64 @@ class DoorConfig(panda.PandaConfig):
         if not 0 < self.latch_release_deg < 90:
             raise ValueError("latch_release_deg must lie between 0 and the handle's stop "
                              f"(90), got {self.latch_release_deg}")
-        if not 0 < self.grasp_offset < LEVER[0]:
-            raise ValueError(f"grasp_offset must lie on the lever (0 to {LEVER[0]} m)")
+        if not 0 < self.grasp_offset < LEVER_LENGTH:
+            raise ValueError(f"grasp_offset must lie on the lever (0 to {LEVER_LENGTH} m)")
 
 
-def _vector(*values) -> str:
-    return " ".join(f"{float(v):.9g}" for v in values)
-
-
-def scene_xml(config: DoorConfig, position: tuple[float, float]) -> tuple[str, dict[str, bytes]]:
-    """The MJCF of the door with the handle's axle `position` (distance from the free edge,
-    height) and the files it includes (the arm with its gripper)."""
-    c = config
-    thickness, width, height = PANEL
+def scene_spec(settings: DoorSettings, position: tuple[float, float]) -> mujoco.MjSpec:
+    """The door (tasks/franka/xmls/door.xml) with the handle's axle at `position` (distance
+    from the panel's free edge, height), `settings`'s door and solver settings, and the
+    gripper (gripper.xml) in the hand with the tip site between its pads."""
+    c = settings
+    spec = mujoco.MjSpec.from_file(str(XMLS / "door.xml"))
+    spec.option.timestep = c.timestep
+    spec.option.iterations = c.solver_iterations
+    spec.option.ls_iterations = c.solver_ls_iterations
+    thickness, width, height = 2 * np.asarray(spec.geom("panel").size)
+    panel = spec.body("panel")
+    panel.mass = c.panel_mass
+    panel.inertia = c.panel_mass / 12 * np.array(
+        [width ** 2 + height ** 2, thickness ** 2 + height ** 2, width ** 2 + thickness ** 2])
+    spec.joint("panel").damping = [c.panel_damping, 0.0, 0.0]  # MuJoCo: polynomial coefficients
+    spec.joint("panel").frictionloss = c.panel_friction
     edge_distance, axle_z = position
-    strike_gap = 0.002  # between the free edge and the strike, and the bolt and the strike
-    bolt_half = (0.006, 0.015, 0.008)
-    strike_back = DOOR_X + thickness / 2 - bolt_half[0] - 0.001
-    strike_y = (FREE_EDGE_Y - 0.04, FREE_EDGE_Y - strike_gap)
-    pole_half = (0.0425, 0.0175, 0.46)
-    return SCENE.substitute(
-        timestep=c.timestep, iterations=c.solver_iterations, ls_iterations=c.solver_ls_iterations,
-        pole_size=_vector(*pole_half),
-        pole_pos=_vector(DOOR_X + thickness / 2, FREE_EDGE_Y + width + pole_half[1] + 0.002,
-                         PANEL_BOTTOM + pole_half[2]),
-        strike_size=_vector(0.015, (strike_y[1] - strike_y[0]) / 2, (STRIKE_Z[1] - STRIKE_Z[0]) / 2),
-        strike_pos=_vector(strike_back - 0.015, sum(strike_y) / 2, sum(STRIKE_Z) / 2),
-        hinge_pos=_vector(DOOR_X + thickness / 2, FREE_EDGE_Y + width, 0.0),
-        panel_centre=_vector(0.0, -width / 2, PANEL_BOTTOM + height / 2),
-        panel_size=_vector(thickness / 2, width / 2, height / 2),
-        panel_mass=c.panel_mass,
-        panel_inertia=_vector(*(c.panel_mass / 12 * np.array(
-            [width ** 2 + height ** 2, thickness ** 2 + height ** 2, width ** 2 + thickness ** 2]))),
-        panel_damping=c.panel_damping, panel_friction=c.panel_friction,
-        handle_pos=_vector(-thickness / 2 - LEVER_DEPTH, -width + edge_distance, axle_z),
-        handle_stiffness=c.handle_stiffness,
-        handle_springref=-np.radians(c.handle_preload_deg),
-        axle_half=LEVER_DEPTH / 2,
-        lever_half=_vector(*(np.array(LEVER) / 2)),
-        lever_pos=_vector(LEVER[0] / 2 - 0.01, 0.0, 0.0),
-        grasp_pos=_vector(c.grasp_offset, 0.0, 0.0),
-        bolt_pos=_vector(0.0, -width, axle_z),
-        bolt_half=_vector(*bolt_half),
-        bolt_geom_pos=_vector(0.0, bolt_half[1] - c.bolt_throw, 0.0),
-        bolt_travel=1.5 * c.bolt_throw,
-        bolt_per_rad=(c.bolt_throw - strike_gap) / np.radians(c.latch_release_deg),
-        grip_force=c.grip_force), {
-        "panda.xml": panda.robot_xml(gripper_xml()).encode()}
+    handle = spec.body("handle")
+    handle.pos = [handle.pos[0], -width + edge_distance, axle_z]
+    spec.joint("handle").stiffness = [c.handle_stiffness, 0.0, 0.0]  # linear
+    spec.joint("handle").springref = -np.radians(c.handle_preload_deg)
+    spec.site("grasp").pos = [c.grasp_offset, 0.0, 0.0]
+    spec.body("bolt").pos = [0.0, -width, axle_z]
+    bolt = spec.geom("bolt")
+    bolt.pos = [0.0, bolt.size[1] - c.bolt_throw, 0.0]
+    spec.joint("bolt").range = [0.0, 1.5 * c.bolt_throw]
+    spindle = spec.equality("spindle")  # bolt = polycoef[1] x handle angle
+    polycoef = np.array(spindle.data)
+    polycoef[1] = (c.bolt_throw - STRIKE_GAP) / np.radians(c.latch_release_deg)
+    spindle.data = polycoef
+    gripper = mujoco.MjSpec.from_file(str(XMLS / "gripper.xml"))
+    for joint in gripper.joints:
+        joint.range = [0.0, FINGER_TRAVEL]
+    for motor in gripper.actuators:
+        motor.ctrlrange = [-c.grip_force, c.grip_force]
+    hand = spec.body("hand")
+    spec.attach(gripper, frame=hand.add_frame(), prefix="finger_")
+    hand.add_site(name="tip", pos=[0.0, 0.0, TIP_Z], size=[0.004, 0.005, 0.005])
+    return spec
 
 
-def mj_model(config: DoorConfig, position: tuple[float, float]) -> mujoco.MjModel:
+def mj_model(settings: DoorSettings, position: tuple[float, float]) -> mujoco.MjModel:
     """MuJoCo's model of the door with the handle at `position` (for MJX and pictures)."""
-    return mujoco.MjModel.from_xml_string(*scene_xml(config, position))
+    return scene_spec(settings, position).compile()
 
 
-def start_posture(model: mujoco.MjModel, config: DoorConfig) -> np.ndarray:
+def start_posture(model: mujoco.MjModel, settings: DoorSettings) -> np.ndarray:
     """The arm's joint angles at which the tip stands `start_distance` in front of the
     closed door's grasp point with the handle's frame (section docstring)."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     grasp = data.site_xpos[model.site("grasp").id]
     frame = data.xmat[model.body("handle").id].reshape(3, 3)
-    return panda.solve_ik(model, grasp - config.start_distance * frame[:, 2], frame,
+    return panda.solve_ik(model, grasp - settings.start_distance * frame[:, 2], frame,
                           start=panda.FORWARD)
 
 
@@ -206,14 +179,14 @@ class Door(panda.PandaTask):
 
     controller_names = CONTROLLERS
 
-    def __init__(self, config: DoorConfig, impl: str = "jax", max_envs: int = 1):
-        self.config = config
+    def __init__(self, settings: DoorSettings, impl: str = "jax", max_envs: int = 1):
+        self.settings = settings
         self.positions = tuple(p for split in SPLITS for p in HANDLE_POSITIONS[split])
         splits = [split for split in SPLITS for _ in HANDLE_POSITIONS[split]]
-        models = [mj_model(config, p) for p in self.positions]
-        starts = np.array([start_posture(m, config) for m in models])
+        models = [mj_model(settings, p) for p in self.positions]
+        starts = np.array([start_posture(m, settings) for m in models])
         check_start_margin(starts, models[0].jnt_range[:panda.NUM_JOINTS],
-                           config.start_joint_noise)
+                           settings.start_joint_noise)
         self._start_postures = jnp.asarray(starts, jnp.float32)
         self.home = starts[[s == "train" for s in splits]].mean(axis=0)
         self._init_robot(models, splits, impl, max_envs)
@@ -236,22 +209,16 @@ class Door(panda.PandaTask):
     def config_names(self) -> tuple[str, ...]:
         return CONFIG_NAMES
 
-    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
-        """The door shut, the gripper open, the arm at the configuration's start posture
-        with every joint moved by up to `start_joint_noise`."""
+    def initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple[mjx.Data, dict]:
+        """The door shut, the gripper open (commanded so: `info["gripper"]` 0), the arm at
+        the configuration's start posture with every joint moved by up to
+        `start_joint_noise`."""
         noise = jax.random.uniform(rng, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
-        arm = self._start_postures[config_id] + self.config.start_joint_noise * noise
+        arm = self._start_postures[config_id] + self.settings.start_joint_noise * noise
         qpos = (self._initial_data.qpos.at[self._arm_qpos].set(arm)
                 .at[self._finger_qpos].set(FINGER_TRAVEL))
         data = mjx.forward(self.model_for(config_id), self._initial_data.replace(qpos=qpos))
-        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
-                "integrals": init_integrals(), "truncation": jnp.float32(0.0),
-                "gripper": jnp.float32(0.0)}
-        ee = self.end_effector(data)
-        state = State(pipeline_state=self.with_gripper(data, jnp.float32(0.0)),
-                      obs=jnp.zeros(1), reward=jnp.float32(0.0), done=jnp.float32(0.0),
-                      metrics=self.metrics(data, ee), info=info)
-        return state.replace(obs=self._observe(state, ee))
+        return self.with_gripper(data, jnp.float32(0.0)), {"gripper": jnp.float32(0.0)}
 
     def step(self, state: State, action: jax.Array) -> State:
         """EE-Space step: aim at the tip's pose + action[:6] * (D_x, D_R) for T control
@@ -279,7 +246,7 @@ class Door(panda.PandaTask):
 
     def with_gripper(self, data: mjx.Data, closed: jax.Array) -> mjx.Data:
         """`data` with the fingers' motors pushing closed (closed = 1) or open."""
-        force = jnp.where(closed > 0, -self.config.grip_force, self.config.grip_force)
+        force = jnp.where(closed > 0, -self.settings.grip_force, self.settings.grip_force)
         return data.replace(ctrl=data.ctrl.at[self._finger_actuators].set(force))
 
     def command_gripper(self, state: State, closed: jax.Array) -> State:
@@ -299,7 +266,7 @@ class Door(panda.PandaTask):
                         ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
         """The appendix A.1 controllers in `CONTROLLERS` order; the gripper's rows are null
         rows (their effect is `gripper_command`'s)."""
-        c = self.config
+        c = self.settings
         r = self.handle_frame(data)
         r_x, r_y, r_z = r[:, 0], r[:, 1], r[:, 2]
         x_g, x_h = data.site_xpos[self._grasp_site], data.xpos[self._handle_body]
@@ -323,7 +290,7 @@ class Door(panda.PandaTask):
         data = state.pipeline_state
         ee = self.end_effector(data)
         features = ctrl.features(self.controller_bank(data, state.info["config"], ee), ee,
-                                 self.config.pull_force)
+                                 self.settings.pull_force)
         width = self.gripper_width(data)
         rows = jnp.array([CONTROLLERS.index("close"), CONTROLLERS.index("open")])
         targets = jnp.array([0.0, 2 * FINGER_TRAVEL])
@@ -345,7 +312,7 @@ class Door(panda.PandaTask):
         closed = state.info["gripper"] > 0
         at_grasp = metrics["approach_distance"] < 0.006
         holding = closed & (metrics["approach_distance"] < 0.03)
-        unlatched = metrics["handle_angle"] > np.radians(self.config.latch_release_deg + 2.0)
+        unlatched = metrics["handle_angle"] > np.radians(self.settings.latch_release_deg + 2.0)
         opening = metrics["panel_angle"] > np.radians(1.0)
         reach = jnp.array([i("pos-grasp"), i("align-z"), i("align-y")])
         reopen = jnp.array([i("open"), i("pos-grasp"), i("align-z")])
@@ -356,11 +323,11 @@ class Door(panda.PandaTask):
                          jnp.where(closed, reopen, jnp.where(at_grasp, grasp, reach)))
 
     # ---- rewards and observations ------------------------------------------------------
-    def metrics(self, data: mjx.Data, ee: ctrl.EndEffectorState) -> dict:
+    def metrics(self, data: mjx.Data, config_id, ee: ctrl.EndEffectorState) -> dict:
         """Appendix B.4's progress terms (phi_d: tip to grasp point; phi_theta, phi_rho:
         the handle's and panel's distance to their targets), the contact force on the
-        gripper (`ee`, the end-effector in `data`), success and contact overflow."""
-        c = self.config
+        gripper (`ee`, the end-effector in `data`) and success."""
+        c = self.settings
         handle = data.qpos[self._handle_qpos]
         panel = -data.qpos[self._panel_qpos]  # opening toward the robot is negative
         panel_error = jnp.abs(panel - np.radians(c.panel_target_deg))
@@ -370,52 +337,42 @@ class Door(panda.PandaTask):
                 "handle_error": jnp.abs(handle - np.radians(c.handle_target_deg)),
                 "panel_error": panel_error,
                 "contact_force": jnp.linalg.norm(ee.force),
-                "success": (panel_error < np.radians(c.success_angle_deg)).astype(jnp.float32),
-                "overflow": physics.overflowed(data, self.impl)}
+                "success": (panel_error < np.radians(c.success_angle_deg)).astype(jnp.float32)}
 
-    def finish(self, state: State, data: mjx.Data, slots) -> State:
-        """Appendix B.4's reward, success and the time limit after a policy step."""
-        c, previous = self.config, state.metrics
-        ee = self.end_effector(data)
-        metrics = self.metrics(data, ee)
+    def reward(self, previous: dict, metrics: dict) -> jax.Array:
+        """Appendix B.4: progress toward the grasp point and the handle's and panel's
+        targets, the alive and contact-force penalties and the success bonus."""
+        c = self.settings
         progress = lambda name: previous[name] - metrics[name]
-        reward = (c.approach_weight * progress("approach_distance")
-                  + c.handle_weight * progress("handle_error")
-                  + c.panel_weight * progress("panel_error")
-                  - c.alive_penalty - c.force_penalty * metrics["contact_force"]
-                  + c.success_bonus * metrics["success"])
-        steps = state.info["steps"] + 1
-        truncated = (steps >= c.episode_length).astype(jnp.float32)
-        done = jnp.maximum(metrics["success"], truncated)
-        info = {**state.info, "steps": steps, "integrals": slots,
-                "truncation": truncated * (1.0 - metrics["success"])}
-        state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
-                              info=info)
-        return state.replace(obs=self._observe(state, ee))
+        return (c.approach_weight * progress("approach_distance")
+                + c.handle_weight * progress("handle_error")
+                + c.panel_weight * progress("panel_error")
+                - c.alive_penalty - c.force_penalty * metrics["contact_force"]
+                + c.success_bonus * metrics["success"])
 
-    def _observe(self, state: State, ee: ctrl.EndEffectorState) -> jax.Array:
+    def observe(self, data: mjx.Data, config_id, metrics: dict,
+                ee: ctrl.EndEffectorState) -> jax.Array:
         """Appendix B.4: joint angles, the gripper's width, the tip's position and
         quaternion, the contact force on the gripper (in units of the pull force), the
-        panel's opening and the grasp point's position, in the base's frame (the world's);
-        `ee` is the end-effector in the state's data."""
-        data = state.pipeline_state
+        panel's opening and the grasp point's position, in the base's frame (the world's)."""
         return jnp.concatenate([self.arm_qpos(data), self.gripper_width(data)[None],
                                 ee.position, data.xquat[self._hand],
-                                ee.force / self.config.pull_force,
-                                state.metrics["panel_angle"][None],
+                                ee.force / self.settings.pull_force,
+                                metrics["panel_angle"][None],
                                 data.site_xpos[self._grasp_site]])
 
 
 def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
-    return Door(DoorConfig(split=split, **overrides), impl, max_envs)
+    return Door(DoorSettings(split=split, **overrides), impl, max_envs)
 
 
 # Table 5's Door column; the original's repeat rule, whose penalty is 0 on Door. The
 # presets are ours, the CPU preset a smoke run as Hex-Screw's. The GPU preset's value loss
-# is unclipped and its clip range decays once per update (PPO2's schedule): Table 5's
-# clipping in reward units with a per-epoch decay stalled Block Push's learning.
+# is unclipped and its clip range decays once per update (PPO2's schedule), the settings
+# that learn where Table 5's value clipping and per-epoch decay do not
+# (experiments/results/NOTES.md).
 TASKS = (
-    TaskSpec("door", make=_make, config=DoorConfig,
+    TaskSpec("door", make=_make, settings=DoorSettings,
              paper_ppo=dict(num_steps=480, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
              gpu_preset=dict(num_envs=512, num_steps=70, num_minibatches=64,

@@ -6,8 +6,9 @@
      its principal moments meet the triangle inequality, so none is changed.
      Geoms of the links are capsules for pictures only (contype 0): the tasks need no
      arm-to-world contact, and a contact-free arm keeps MJX fast. Torque actuators clip at
-     the Panda's limits. `$tool` is the task's tool in the hand's frame (a key held by
-     fixed fingers, or the gripper's jointed fingers). -->
+     the Panda's limits. A task adds its tool to the hand (tasks/franka: Hex-Screw's key
+     held by fixed fingers, Door's gripper.xml). The keyframe `home` is the arm's reset
+     posture (tasks.franka.panda.HOME): the tool points straight down. -->
 <mujoco>
   <default>
     <default class="panda">
@@ -58,7 +59,6 @@
                       <body name="hand" quat="0.923879533 0 0 -0.382683432">
                         <inertial pos="-0.01 0 0.03" mass="0.73" diaginertia="0.001 0.0025 0.0017"/>
                         <geom type="box" size="0.02 0.1 0.03" pos="0 0 0.03"/>
-                        $tool
                       </body>
                     </body>
                   </body>
@@ -79,4 +79,7 @@
     <motor class="panda" name="joint6" joint="joint6" ctrlrange="-12 12"/>
     <motor class="panda" name="joint7" joint="joint7" ctrlrange="-12 12"/>
   </actuator>
+  <keyframe>
+    <key name="home" qpos="0 0 0 -1.5707963267948966 0 1.5707963267948966 0.7853981633974483"/>
+  </keyframe>
 </mujoco>

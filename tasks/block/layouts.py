@@ -2,8 +2,8 @@
 
 A layout is a corner-connected chain of walls c_0 -> c_1 -> ... -> c_W. Each wall's normal v
 is the left-hand normal of its direction, which the chains are drawn so that it points to
-the free side. Layouts are written in a layout frame (tasks/layouts/*.json, parameters
-only) and turned here into world-frame arrays indexed by configuration, so that one
+the free side. Layouts are written in a layout frame (tasks/block/configurations/*.json,
+parameters only) and turned here into world-frame arrays indexed by configuration, so that one
 compiled program steps every configuration of a split.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 
 from tasks.base import SPLITS
 
-LAYOUT_DIR = Path(__file__).parent / "layouts"
+LAYOUT_DIR = Path(__file__).parent / "configurations"
 WALL_HALF_THICKNESS = 0.05
 ROBOT_HALF_SIZE = 0.15  # the paper's Fit threshold 0.16 m is "about half the block width"
 PUSHED_HALF_SIZE = 0.05  # Push threshold 0.05 m is "about half the target block width"
@@ -92,7 +92,7 @@ def _push(p: dict):
 
 
 def load(task: str) -> Layouts:
-    """All configurations of "blockfit" or "blockpush" from tasks/layouts/<task>.json."""
+    """All configurations of "blockfit" or "blockpush" (tasks/block/configurations/)."""
     builders = {"blockfit": _fit, "blockpush": _push}
     if task not in builders:
         raise ValueError(f"unknown block task {task!r}; expected one of {sorted(builders)}")

@@ -1,4 +1,4 @@
-"""Block Fit and Block Push in MJX (paper section 4, appendices A.1, B.1-B.2).
+"""What Block Fit and Block Push share in MJX (paper section 4, appendices A.1, B.1-B.2).
 
 The world is a table seen from above (z up). The robot is a square block on joints
 (slide x, slide y, hinge z) driven by task-space impedance (objctrl.impedance) toward the
@@ -23,8 +23,8 @@ from __future__ import annotations
 import abc
 import dataclasses
 from pathlib import Path
-from string import Template
-from typing import Callable
+from typing import Callable, ClassVar
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -34,24 +34,20 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
-from objctrl.compose import CAP_STAGES, init_integrals
-from tasks import TaskSpec, block_layouts, physics
-from tasks.base import ControlledTask, check_split
-from tasks.block_layouts import (PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS,
-                                 square_angle_error, wrap_angle)
-from tasks.block_policies import POLICIES
+from tasks import physics
+from tasks.base import ControlledTask, ControlSettings, check_split
+from tasks.block import layouts as block_layouts
+from tasks.block.layouts import WALL_HALF_THICKNESS, ROBOT_HALF_SIZE, wrap_angle
 
 FIT_CONTROLLERS = ("pos-normal", "pos-error", "force-normal", "rot-x-normal", "rot-y-normal")
-PUSH_CONTROLLERS = FIT_CONTROLLERS + ("pos-side", "curl-corner")
-SCENE = Template((Path(__file__).parent / "layouts" / "block_scene.xml").read_text())
-PUSHED = Template((Path(__file__).parent / "layouts" / "block_pushed.xml").read_text())
+XMLS = Path(__file__).parent / "xmls"
 # Model fields of a configuration's walls (geoms 0..W-1) and their `_wall_geometry` keys.
 WALL_GEOM_FIELDS = {"geom_pos": "mid", "geom_quat": "quat", "geom_size": "size",
                     "geom_rbound": "rbound"}
 
 
 @dataclasses.dataclass(frozen=True)
-class BlockConfig:
+class BlockSettings(ControlSettings):
     """A block task's physics, controllers and rewards; defaults are Block Fit's.
 
     Controller gains and caps are the paper's Table 3, K_S and T its Table 4, except the
@@ -66,89 +62,53 @@ class BlockConfig:
     controllers matter. Push 60 (12 s) covers the scripted policy's five phases.
     """
 
-    task: str = "blockfit"
-    split: str = "train"
+    positive_fields: ClassVar[tuple[str, ...]] = ("robot_mass",)
+
     timestep: float = 0.01
-    substeps: int = 2  # physics steps per control step
-    control_steps: int = 10  # T (Table 4)
-    episode_length: int = 12  # policy steps
+    episode_length: int = 12
     solver_iterations: int = 8  # 4 let a block pushed at D_x into a slot wall escape
-    solver_ls_iterations: int = 8
-    robot_mass: float = 10.0
-    stiffness: float = 1000.0  # K_S (Table 4), N/m; K_D is critical for the mass
     rotation_stiffness: float = 200.0  # N m/rad: enough torque to turn against wall contact
-    friction: float = 0.2  # sliding friction of every contact
     position_cap: float = 1.0  # D_x (m)
     force_cap: float = 0.5  # D_f
     rotation_cap_deg: float = 90.0  # D_R
-    position_gain: float = 1.0  # K_x
     force_gain: float = 2e-4  # K_f (see above)
-    force_integral_gain: float = 1e-4  # K_I
+    contacts_per_world: int = 24  # 8 per touching box pair
+    robot_mass: float = 10.0  # K_D is critical for the mass
+    friction: float = 0.2  # sliding friction of every contact
     force_target: float = 10.0  # f_d (appendix A.1)
-    cap_stage: str = "error"  # where D_x and D_f apply (objctrl.compose)
-    pushed_mass: float = 1.0
-    pushed_friction: float = 5.0  # table friction on the pushed block (N, N m)
     success_distance: float = 0.16
     success_angle_deg: float = 5.0
     success_bonus: float = 1000.0
     alive_penalty: float = 0.1
-    contacts_per_world: int = 24  # Warp's contact room per env: 8 per touching box pair
-
-    def __post_init__(self):
-        if self.task not in ("blockfit", "blockpush"):
-            raise ValueError(f"unknown block task {self.task!r}")
-        if self.cap_stage not in CAP_STAGES:
-            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
-        for name in ("timestep", "robot_mass", "stiffness", "rotation_stiffness",
-                     "position_cap", "force_cap", "rotation_cap_deg", "pushed_mass"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("substeps", "control_steps", "episode_length", "solver_iterations",
-                     "solver_ls_iterations", "contacts_per_world"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
 
 
-def blockfit_config(**overrides) -> BlockConfig:
-    return BlockConfig(**overrides)
-
-
-def blockpush_config(**overrides) -> BlockConfig:
-    """Block Push: Table 3's D_x = 0.5, D_f = 0.1, D_R = 120 deg; appendix B.2 rewards."""
-    defaults = dict(task="blockpush", episode_length=60, position_cap=0.5, force_cap=0.1,
-                    rotation_cap_deg=120.0, success_distance=0.05, success_bonus=200.0,
-                    contacts_per_world=48, solver_iterations=12)
-    # At 8 solver iterations MJX's JAX solver (and MuJoCo's own, at those settings) stops
-    # short of converging on a few contact states that decide a push: the scripted policy
-    # solved 700 of 704 starts (64 per train configuration) under JAX, 704 under Warp,
-    # 703 under JAX at 10, and 704 under JAX at 12 and at 20 (`python -m experiments.scripted
-    # --task blockpush --set solver_iterations=N`). At 12, over 256 starts per configuration,
-    # JAX solved 2815 of 2816 and Warp 2811 (experiments/results/scripted/).
-    return BlockConfig(**{**defaults, **overrides})
-
-
-def scene_xml(config: BlockConfig, walls: int, boxes: tuple | None = None,
-              bodies: str = "") -> str:
-    """MJCF of the robot block, `walls` wall boxes and further `bodies` (MJCF text) from
-    tasks/layouts/block_scene.xml. The walls are placed per env in the MJX model
-    (`BlockEnv.model_for`); `boxes`, one configuration's (centres, quaternions, half
-    sizes), builds them in place for MuJoCo's own model."""
-    template = ([(0, 0, 0)] * walls, [(1, 0, 0, 0)] * walls,
-                [(1, WALL_HALF_THICKNESS, 0.1)] * walls)
-    text = lambda v: " ".join(f"{float(x):.9g}" for x in v)
-    wall_geoms = "\n".join(
-        f'<geom name="wall{i}" type="box" size="{text(size)}" pos="{text(mid)}" '
-        f'quat="{text(quat)}" rgba="0.5 0.5 0.5 1"/>'
-        for i, (mid, quat, size) in enumerate(zip(*(boxes or template))))
-    return SCENE.substitute(
-        model=config.task, timestep=config.timestep, iterations=config.solver_iterations,
-        ls_iterations=config.solver_ls_iterations, friction=config.friction, walls=wall_geoms,
-        half=ROBOT_HALF_SIZE, mass=config.robot_mass, bodies=bodies)
+def scene_spec(name: str, settings: BlockSettings, walls: int, boxes: tuple | None = None
+               ) -> mujoco.MjSpec:
+    """Task `name`'s scene (tasks/block/xmls/<name>.xml) with `settings`'s timestep, solver,
+    friction and robot mass, and `walls` wall boxes as the world body's first geoms. The
+    walls are placed per env in the MJX model (`BlockEnv.model_for`); `boxes`, one
+    configuration's (centres, quaternions, half sizes), builds them in place for MuJoCo's
+    own model."""
+    spec = mujoco.MjSpec.from_file(str(XMLS / f"{name}.xml"))
+    spec.option.timestep = settings.timestep
+    spec.option.iterations = settings.solver_iterations
+    spec.option.ls_iterations = settings.solver_ls_iterations
+    robot = spec.geom("robot")
+    robot.size, robot.mass = [ROBOT_HALF_SIZE, ROBOT_HALF_SIZE, 0.1], settings.robot_mass
+    placeholder = ([(0, 0, 0)] * walls, [(1, 0, 0, 0)] * walls,
+                   [(1, WALL_HALF_THICKNESS, 0.1)] * walls)
+    for i, (mid, quat, size) in enumerate(zip(*(boxes or placeholder))):
+        spec.worldbody.add_geom(name=f"wall{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size,
+                                pos=mid, quat=quat, rgba=[0.5, 0.5, 0.5, 1.0])
+    for geom in spec.geoms:
+        geom.friction = [settings.friction, 0.005, 0.0001]
+    return spec
 
 
 class BlockEnv(ControlledTask):
     """What Block Fit and Block Push share: the task contract over a block among walls;
-    `BlockFit` and `BlockPush` supply their goal, reward and extra bodies and controllers.
+    `BlockFit` and `BlockPush` supply their goal, metrics, reward's progress terms, scripted
+    policy and extra bodies and controllers.
 
     `step(state, action)` is EE-Space: action in [-1, 1]^3 is a delta pose (x, y, yaw)
     scaled by D_x and D_R. `step_selection(state, order)` runs the controllers `order`
@@ -156,28 +116,30 @@ class BlockEnv(ControlledTask):
     `controller_names`: index 0 is the null controller, then one block of W per kind.
 
     `impl` picks MJX's physics implementation (`tasks.physics`); under "warp", `max_envs` is
-    the most envs any one program steps together, which sizes Warp's contact room.
+    the most envs any one program steps together, which sizes Warp's contact room. A
+    subclass names its configurations' file (`LAYOUTS`, tasks/block/configurations/).
     """
+
+    LAYOUTS: ClassVar[str]
 
     native_comparison = True  # experiments.scripted --native runs it on MuJoCo's own physics
 
-    def __init__(self, config: BlockConfig, impl: str = "jax", max_envs: int = 1):
-        self.config = config
+    def __init__(self, settings: BlockSettings, impl: str = "jax", max_envs: int = 1):
+        self.settings = settings
         self.impl = impl
-        self.layouts = block_layouts.load(config.task)  # every split: one program serves all
-        self.config_ids = self.split_ids(config.split)
+        self.layouts = block_layouts.load(self.LAYOUTS)  # every split: one program serves all
+        self.config_ids = self.split_ids(settings.split)
         self.num_walls = self.layouts.walls
-        self._mj_model = mujoco.MjModel.from_xml_string(
-            scene_xml(config, self.num_walls, bodies=self.extra_bodies()))
+        self._mj_model = self.scene(self.num_walls).compile()
         self._mjx_model, self._initial_data = physics.put(self._mj_model, impl, max_envs,
-                                                          config.contacts_per_world)
+                                                          settings.contacts_per_world)
         self._robot_dofs = slice(0, 3)
         self.controller_names = ("null",) + tuple(
             f"{k}[{w}]" for k in self.WALL_CONTROLLERS for w in range(self.num_walls)
         ) + self.OTHER_CONTROLLERS
         inertia = self._mj_model.body_inertia[self._mj_model.body("robot").id, 2]
         self._gains = impedance.critically_damped_gains(
-            config.stiffness, config.rotation_stiffness, config.robot_mass, inertia)
+            settings.stiffness, settings.rotation_stiffness, settings.robot_mass, inertia)
         self._walls = self._wall_geometry()
         self._jacobian = impedance.planar_jacobian()
 
@@ -195,25 +157,20 @@ class BlockEnv(ControlledTask):
         check_split(split)
         return np.array([i for i, s in enumerate(self.layouts.splits) if s == split])
 
-    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
-        """Reset into configuration `config_id` (an index into `layouts`, any split)."""
+    def initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple[mjx.Data, dict]:
+        """The robot (and any other body) at a random pose of configuration `config_id`'s
+        start region (an index into `layouts`, any split)."""
         robot_key, other_key = jax.random.split(rng)
         angle = jnp.asarray(self.layouts.rotation)[config_id]
         robot = self._sample_pose(robot_key, self.layouts.robot_start, config_id, angle)
         qpos = jnp.concatenate([robot, self.other_start(other_key, config_id, angle)])
-        data = mjx.forward(self.model_for(config_id), self._place_walls(
-            self._initial_data.replace(qpos=qpos), config_id))
-        info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
-                "integrals": init_integrals(), "truncation": jnp.float32(0.0)}
-        state = State(pipeline_state=data, obs=jnp.zeros(1), reward=jnp.float32(0.0),
-                      done=jnp.float32(0.0), metrics=self.metrics(data, config_id),
-                      info=info)
-        return state.replace(obs=self._observe(state))
+        return mjx.forward(self.model_for(config_id), self._place_walls(
+            self._initial_data.replace(qpos=qpos), config_id)), {}
 
     def step(self, state: State, action: jax.Array) -> State:
         """EE-Space step: aim at current pose + action * (D_x, D_x, D_R) for T control steps."""
         action = jnp.clip(action, -1.0, 1.0)
-        scale = jnp.array([self.config.position_cap] * 2 + [np.radians(self.config.rotation_cap_deg)])
+        scale = jnp.array([self.settings.position_cap] * 2 + [np.radians(self.settings.rotation_cap_deg)])
         target = state.pipeline_state.qpos[self._robot_dofs] + action * scale
 
         def delta(data, slots):
@@ -244,7 +201,7 @@ class BlockEnv(ControlledTask):
                         ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
         """The appendix A.1 controllers of every wall, then the task's others, in
         `controller_names` order."""
-        c = self.config
+        c = self.settings
         mids, normals = self._walls["mid"][config_id], self._walls["normal"][config_id]
         x_c = ee.position
         e_x, e_y = jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])
@@ -264,7 +221,7 @@ class BlockEnv(ControlledTask):
         """Appendix C.3 features of every controller of the bank, (N, 13)."""
         ee = self.end_effector(state.pipeline_state)
         return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
-                             ee, self.config.force_target)
+                             ee, self.settings.force_target)
 
     def plot_path(self, axes, qpos: np.ndarray, config_id: int) -> None:
         """The walls, the goal and the path of each body of an episode's qpos (T+1, nq) on
@@ -304,11 +261,6 @@ class BlockEnv(ControlledTask):
         `config_id`, for MuJoCo's renderer."""
         return (*self.layouts.corners[config_id].mean(0), 0.0), 3.2, -90.0, 90.0
 
-    def scripted_policy(self, state: State) -> jax.Array:
-        """The hand-written selection of `state` (tasks.block_policies): proof that the task
-        is solvable with its controllers."""
-        return POLICIES[self.config.task](self, state)
-
     def controller_index(self, kind: str, wall: int | None = None) -> int:
         """Bank index of controller `kind` (a name of `controller_names`) of `wall`."""
         return self.controller_names.index(kind if wall is None else f"{kind}[{wall}]")
@@ -335,8 +287,7 @@ class BlockEnv(ControlledTask):
         """MuJoCo's own model with configuration `config_id`'s walls built in (MuJoCo fixes
         the world body's geom poses when it compiles), for rendering and native physics."""
         boxes = tuple(np.asarray(self._walls[key][config_id]) for key in ("mid", "quat", "size"))
-        return mujoco.MjModel.from_xml_string(scene_xml(self.config, self.num_walls, boxes,
-                                                        self.extra_bodies()))
+        return self.scene(self.num_walls, boxes).compile()
 
     # ---- internals ------------------------------------------------------------------------
     def _wall_geometry(self) -> dict:
@@ -360,33 +311,18 @@ class BlockEnv(ControlledTask):
         local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
         return jnp.append(block_layouts.rotate(local[:2], angle), local[2] + angle)
 
-    def finish(self, state: State, data: mjx.Data, slots) -> State:
-        """Appendix B.1-B.2 reward (progress, alive penalty, success bonus), success, falling
-        and the time limit after a policy step that ended in `data`."""
-        config_id = state.info["config"]
-        previous, metrics = state.metrics, self.metrics(data, config_id)
-        c = self.config
-        reward = self.progress(previous, metrics) - c.alive_penalty + c.success_bonus * metrics["success"]
-        steps = state.info["steps"] + 1
-        truncated = (steps >= c.episode_length).astype(jnp.float32)
-        done = jnp.maximum(jnp.maximum(metrics["success"], metrics["fell"]), truncated)
-        info = {**state.info, "steps": steps, "integrals": slots,
-                "truncation": truncated * (1.0 - jnp.maximum(metrics["success"], metrics["fell"]))}
-        state = state.replace(pipeline_state=data, reward=reward, done=done, metrics=metrics,
-                              info=info)
-        return state.replace(obs=self._observe(state))
+    def reward(self, previous: dict, metrics: dict) -> jax.Array:
+        """Appendix B.1-B.2: the progress terms, the alive penalty and the success bonus."""
+        c = self.settings
+        return (self.progress(previous, metrics) - c.alive_penalty
+                + c.success_bonus * metrics["success"])
 
-    def metrics(self, data: mjx.Data, config_id) -> dict:
-        """Progress terms of appendix B (phi), success, falling and contact overflow."""
-        return {**self.goal_metrics(data, config_id),
-                "overflow": physics.overflowed(data, self.impl)}
-
-    def _observe(self, state: State) -> jax.Array:
+    def observe(self, data: mjx.Data, config_id, metrics: dict,
+                ee: ctrl.EndEffectorState) -> jax.Array:
         """Appendix B: robot pose, contact force on it, wall corners and centres, then the
         task's own terms (`other_observations`)."""
-        data, config_id = state.pipeline_state, state.info["config"]
         robot = data.qpos[:3].at[2].set(wrap_angle(data.qpos[2]))
-        force = data.qfrc_constraint[:2] / self.config.force_target
+        force = data.qfrc_constraint[:2] / self.settings.force_target
         parts = [robot, force, jnp.asarray(self.layouts.corners)[config_id].ravel(),
                  self._walls["mid"][config_id][:, :2].ravel()]
         return jnp.concatenate(parts + self.other_observations(data))
@@ -395,9 +331,9 @@ class BlockEnv(ControlledTask):
     WALL_CONTROLLERS: tuple[str, ...] = FIT_CONTROLLERS  # one of each per wall
     OTHER_CONTROLLERS: tuple[str, ...] = ()  # after the walls' blocks
 
-    def extra_bodies(self) -> str:
-        """MJCF of the scene's bodies besides the robot and the walls."""
-        return ""
+    def scene(self, walls: int, boxes: tuple | None = None) -> mujoco.MjSpec:
+        """The task's scene (`scene_spec`) with its own bodies' settings applied."""
+        return scene_spec(self.LAYOUTS, self.settings, walls, boxes)
 
     def other_start(self, rng, config_id, angle) -> jax.Array:
         """qpos of those bodies at a reset."""
@@ -411,117 +347,11 @@ class BlockEnv(ControlledTask):
         return []
 
     @abc.abstractmethod
-    def goal_metrics(self, data, config_id) -> dict:
-        """goal_distance, goal_angle, success and fell (appendix B)."""
-
-    @abc.abstractmethod
     def progress(self, previous: dict, metrics: dict) -> jax.Array:
         """The reward's progress terms between two steps' metrics (appendix B)."""
 
 
-class BlockFit(BlockEnv):
-    """Block Fit (appendix B.1): fit the robot block into the slot at the goal angle."""
-
-    def plot_configuration(self, axes, config_id: int) -> None:
-        super().plot_configuration(axes, config_id)
-        goal_wall = self.layouts.corners[config_id][2:4]  # the slot's floor (orange)
-        axes.plot(goal_wall[:, 0], goal_wall[:, 1], color="orange", lw=4)
-
-    def goal_metrics(self, data, config_id) -> dict:
-        goal, robot, c = jnp.asarray(self.layouts.goal)[config_id], data.qpos[:3], self.config
-        distance = jnp.linalg.norm(robot[:2] - goal[:2])
-        angle = square_angle_error(robot[2], goal[2])
-        success = (distance < c.success_distance) & (angle < np.radians(c.success_angle_deg))
-        return {"goal_distance": distance, "goal_angle": angle,
-                "success": success.astype(jnp.float32), "fell": jnp.float32(0.0)}
-
-    def progress(self, previous: dict, metrics: dict) -> jax.Array:
-        return (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
-                + 5.0 * (previous["goal_angle"] - metrics["goal_angle"]))
-
-
-class BlockPush(BlockEnv):
-    """Block Push (appendix B.2): push the smaller block into the stop-wall corner without
-    either block passing the ledge."""
-
-    WALL_CONTROLLERS = PUSH_CONTROLLERS
-    OTHER_CONTROLLERS = ("pos-toward-pushed",)
-
-    def extra_bodies(self) -> str:
-        c = self.config
-        return "\n" + PUSHED.substitute(friction=c.pushed_friction,
-                                        yaw_friction=c.pushed_friction * PUSHED_HALF_SIZE,
-                                        half=PUSHED_HALF_SIZE, mass=c.pushed_mass).rstrip()
-
-    def other_start(self, rng, config_id, angle) -> jax.Array:
-        return self._sample_pose(rng, self.layouts.pushed_start, config_id, angle)
-
-    def other_start_regions(self, config_id: int) -> list:
-        return [(self.layouts.pushed_start[config_id], "red", "pushed start")]
-
-    def other_controllers(self, data, config_id, ee) -> list:
-        c = self.config
-        corners, directions = self._walls["corner"][config_id], self._walls["direction"][config_id]
-        side = -directions  # along the wall toward its first corner (appendix A.1)
-        return [
-            ctrl.position_along_axis(corners, side, c.position_gain, c.position_cap),
-            ctrl.curl(corners, jnp.array([0.0, 0.0, 1.0]), side, ee.position, c.position_gain,
-                      c.position_cap),
-            ctrl.position_along_error(self.pushed_pose(data)[None, :3].at[:, 2].set(0.0),
-                                      ee.position, c.position_gain, c.position_cap),
-        ]
-
-    def other_observations(self, data) -> list:
-        pushed = self.pushed_pose(data)
-        return [pushed.at[2].set(wrap_angle(pushed[2]))]
-
-    def pushed_pose(self, data: mjx.Data) -> jax.Array:
-        return data.qpos[3:6]
-
-    def goal_metrics(self, data, config_id) -> dict:
-        goal, robot, c = jnp.asarray(self.layouts.goal)[config_id], data.qpos[:3], self.config
-        pushed = self.pushed_pose(data)
-        distance = jnp.linalg.norm(pushed[:2] - goal[:2])
-        ledge = jnp.asarray(self.layouts.ledge)[config_id]
-        fell = ((self.to_layout_frame(pushed, config_id)[0] > ledge)
-                | (self.to_layout_frame(robot, config_id)[0] > ledge))
-        return {"goal_distance": distance, "goal_angle": jnp.float32(0.0),
-                "success": (distance < c.success_distance).astype(jnp.float32),
-                "fell": fell.astype(jnp.float32),
-                "robot_to_pushed": jnp.linalg.norm(robot[:2] - pushed[:2])}
-
-    def progress(self, previous: dict, metrics: dict) -> jax.Array:
-        return (10.0 * (previous["goal_distance"] - metrics["goal_distance"])
-                + 10.0 * (previous["robot_to_pushed"] - metrics["robot_to_pushed"]))
-
-
-def _maker(task: type, config: Callable[..., BlockConfig]) -> Callable[..., BlockEnv]:
-    """make(split, impl, max_envs, **overrides) of block task class `task` with `config`."""
+def maker(task: type, settings: Callable[..., BlockSettings]) -> Callable[..., BlockEnv]:
+    """make(split, impl, max_envs, **overrides) of block task class `task` with `settings`."""
     return lambda split="train", impl="jax", max_envs=1, **overrides: task(
-        config(split=split, **overrides), impl, max_envs)
-
-
-# Table 5's columns, and our GPU presets: the paper gives no number of envs. On a GPU
-# `num_steps` is shortened from the paper's to one episode so that a thousand envs per seed
-# still give many updates. Block Push's preset was tuned on 3-Exp-Multi alone (and is used
-# for every method): at the paper's 30 minibatches and per-epoch clip decay its policy
-# barely left uniform in 1.2M env steps (experiments/results/train/); minibatches of 384
-# transitions (8x the gradient steps per sample), PPO2's per-update clip schedule and an
-# unclipped value loss reached 0.985 train success in 4M
-# (experiments/results/blockpush/gpu_8_solver_iterations/exp-multi.json).
-TASKS = (
-    TaskSpec("blockfit", make=_maker(BlockFit, blockfit_config), config=blockfit_config,
-             paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50,
-                            time_limit="terminal"),
-             gpu_preset=dict(num_steps=24, total_env_steps=1_000_000),
-             variants={"budget": dict(seeds="3", num_envs="64", num_steps="24",
-                                      num_minibatches="8", total_env_steps="245760",
-                                      eval_episodes="16", checkpoint_every="40")}),
-    TaskSpec("blockpush", make=_maker(BlockPush, blockpush_config), config=blockpush_config,
-             paper_ppo=dict(num_steps=240, vf_coef=0.1, num_minibatches=30,
-                            time_limit="terminal"),
-             gpu_preset=dict(num_envs=512, num_steps=60, num_minibatches=240,
-                             total_env_steps=4_000_000, clip_decay_every="update",
-                             value_clip="off", checkpoint_every=26),
-             gpu_preset_tuning="tuned on 3-Exp-Multi alone, then used for every method"),
-)
+        settings(split=split, **overrides), impl, max_envs)

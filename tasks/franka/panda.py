@@ -1,8 +1,8 @@
 """The Franka Emika Panda of the Franka tasks (paper section 4, appendix A.3; Table 4).
 
-`robot_xml(tool)` is our MJCF of the arm (tasks/assets/panda.xml) with a task's tool in the
-hand. `PandaTask` is the robot half of a Franka task on the task contract: the
-end-effector is a site at the tool's tip, driven by task-space impedance
+tasks/franka/xmls/panda.xml is our MJCF of the arm, which each task's scene includes and
+whose hand it gives a tool. `PandaTask` is the robot half of a Franka task on the task
+contract: the end-effector is a site at the tool's tip, driven by task-space impedance
 (`objctrl.impedance`) through the arm's torque actuators, and the contact wrench on the
 tool is read from the simulation's constraint forces on the arm's joints, which both MJX
 implementations expose (`tool_wrench`). A Franka task adds its scene, controllers,
@@ -12,9 +12,6 @@ rewards and resets.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
-from string import Template
-from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -24,11 +21,9 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
-from objctrl.compose import CAP_STAGES
 from tasks import physics
-from tasks.base import ControlledTask, check_split
+from tasks.base import ControlledTask, ControlSettings, check_split
 
-ROBOT = Template((Path(__file__).parent / "assets" / "panda.xml").read_text())
 NUM_JOINTS = 7
 # The arm's reset posture: the tool points straight down, the flange 0.55 m in front of
 # the base at 0.62 m height.
@@ -39,60 +34,21 @@ TORQUE_LIMITS = np.array([87.0] * 4 + [12.0] * 3)
 
 
 @dataclasses.dataclass(frozen=True)
-class PandaConfig:
-    """What every Franka task's config holds: the physics step, the control loop, the arm's
-    impedance and the controllers' gains and caps.
+class PandaSettings(ControlSettings):
+    """What every Franka task's settings hold: `ControlSettings` (whose defaults are the
+    Franka's) and the arm's impedance.
 
     Gains and caps are the paper's Table 3 (D_x 0.03 m, D_f 1e-4 m, D_R 10 deg, K_x = K_f
     = 1, K_I = 1e-4), K_S and T its Table 4; the translational damping and the control
-    timestep (0.01 s in 2 physics steps) the original experiments'
-    (shared/reference/original_setup.md). Rotational stiffness is ours: at D_R = 10 deg it
-    asks 8.7 N m, within the wrist's 12 N m. A task's config adds its scene, rewards and
-    episode, and names in `positive_fields` its own fields that must be positive.
+    timestep (0.01 s in 2 physics steps) the original experiments'. Rotational stiffness is
+    ours: at D_R = 10 deg it asks 8.7 N m, within the wrist's 12 N m. A task's settings add
+    its scene, rewards and episode.
     """
 
-    positive_fields: ClassVar[tuple[str, ...]] = ()
-
-    split: str = "train"
-    timestep: float = 0.005
-    substeps: int = 2
-    control_steps: int = 10  # T (Table 4)
-    episode_length: int = 100
-    solver_iterations: int = 4
-    solver_ls_iterations: int = 8
-    stiffness: float = 1000.0  # K_S, N/m
     damping: float = 250.0  # N s/m
-    rotation_stiffness: float = 50.0  # N m/rad
     rotation_damping: float = 5.0  # N m s/rad
     posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
     posture_damping: float = 2.0
-    position_cap: float = 0.03  # D_x (m)
-    force_cap: float = 1e-4  # D_f (m)
-    rotation_cap_deg: float = 10.0  # D_R
-    position_gain: float = 1.0  # K_x
-    force_gain: float = 1.0  # K_f
-    force_integral_gain: float = 1e-4  # K_I
-    cap_stage: str = "error"
-    contacts_per_world: int = 64
-
-    def __post_init__(self):
-        check_split(self.split)
-        if self.cap_stage not in CAP_STAGES:
-            raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
-        for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
-                     "rotation_cap_deg", *self.positive_fields):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("substeps", "control_steps", "episode_length",
-                     "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
-
-
-def robot_xml(tool: str = "") -> str:
-    """The arm's MJCF (an `<include>`-able `<mujoco>`), with `tool` (MJCF geoms and sites)
-    fixed in the hand's frame, whose z axis points out of the flange."""
-    return ROBOT.substitute(tool=tool)
 
 
 def solve_ik(model: mujoco.MjModel, position: np.ndarray, rotation: np.ndarray,
@@ -163,11 +119,11 @@ def tool_wrench(jacobian: jax.Array, joint_constraint_force: jax.Array, free: ja
 
 
 class PandaTask(ControlledTask):
-    """A Franka task's robot: the arm of `robot_xml` with the task's tool, whose tip site
+    """A Franka task's robot: the arm of panda.xml with the task's tool, whose tip site
     `tip` is the end-effector of section 3.1 (x_c, R_c; R_c's z axis points along the
     tool), the force f_c it exerts on the world, and impedance torques toward a 6D delta.
 
-    The subclass sets `self.config` (a `PandaConfig`) and calls `_init_robot` with its
+    The subclass sets `self.settings` (a `PandaSettings`) and calls `_init_robot` with its
     configurations' MuJoCo models; it may set `home`, the posture the nullspace spring
     pulls toward.
     """
@@ -184,9 +140,9 @@ class PandaTask(ControlledTask):
         self._mj_models = tuple(models)
         self._mj_model = m = models[shown]
         self._mjx_model, self._initial_data = physics.put(m, impl, max_envs,
-                                                          self.config.contacts_per_world)
+                                                          self.settings.contacts_per_world)
         self._config_fields = physics.config_fields(models, self._mjx_model)
-        self.config_ids = self.split_ids(self.config.split)
+        self.config_ids = self.split_ids(self.settings.split)
         self._tip_site = m.site("tip").id
         self._hand = m.body("hand").id
         self._joint_ids = np.array([m.joint(f"joint{i + 1}").id for i in range(NUM_JOINTS)])
@@ -194,7 +150,7 @@ class PandaTask(ControlledTask):
         self._arm_qpos = np.asarray(m.jnt_qposadr[self._joint_ids])
         self._arm_range = jnp.asarray(m.jnt_range[self._joint_ids], jnp.float32)
         self._actuators = np.array([m.actuator(f"joint{i + 1}").id for i in range(NUM_JOINTS)])
-        c = self.config
+        c = self.settings
         self._gains = impedance.ImpedanceGains(
             stiffness=jnp.array([c.stiffness] * 3 + [c.rotation_stiffness] * 3, jnp.float32),
             damping=jnp.array([c.damping] * 3 + [c.rotation_damping] * 3, jnp.float32))
@@ -238,7 +194,7 @@ class PandaTask(ControlledTask):
         """tau = J^T (K_S Delta - K_D J qdot) + bias, plus a posture spring toward HOME in
         the Jacobian's nullspace (the arm's seventh degree of freedom), clipped to the
         Panda's torque limits."""
-        c = self.config
+        c = self.settings
         jacobian = self.tip_jacobian(data)
         qvel, bias = data.qvel[self._arm_dofs], data.qfrc_bias[self._arm_dofs]
         posture = (c.posture_stiffness * (jnp.asarray(self.home, jnp.float32) - self.arm_qpos(data))
@@ -253,7 +209,7 @@ class PandaTask(ControlledTask):
     def ee_space_target(self, data: mjx.Data, action: jax.Array) -> tuple[jax.Array, jax.Array]:
         """EE-Space's target pose (position, quaternion) for `action` in [-1, 1]^6: the
         tip's pose moved by action[:3] D_x and turned by the world axis-angle action[3:] D_R."""
-        c = self.config
+        c = self.settings
         position = data.site_xpos[self._tip_site] + c.position_cap * action[:3]
         turn = np.radians(c.rotation_cap_deg) * action[3:]
         return position, geometry.quat_mul(geometry.axis_angle_to_quat(turn),

@@ -213,6 +213,8 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
                          num_minibatches=2, total_env_steps=320, eval_episodes=2,
                          checkpoint_every=2)
     whole = train_run.run(config, tmp_path / "whole")
+    seen = np.array(whole["curves"]["episodes_seen"][0])  # counted across the segments
+    assert np.all(np.diff(seen) > 0) and seen[-1] == np.sum(whole["curves"]["episodes"][0])
     save = train_run.save_segment
 
     def save_then_die(*args, **kwargs):
@@ -237,3 +239,14 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
     assert not (tmp_path / "resumed" / "resume").exists()
     assert cli(["--task", "reach1d", "--method", "exp-single", "--preset", "cpu",
                 "--resume"]) == 2
+
+
+@pytest.mark.smoke
+def test_explained_variance_scores_the_critic_against_the_returns():
+    """1 for a critic that predicts every return, 0 for one that predicts their mean, below
+    0 for one worse than the mean; finite for constant returns."""
+    returns = jnp.array([1.0, -2.0, 3.0, 0.5])
+    assert float(ppo.explained_variance(returns, returns)) == pytest.approx(1.0)
+    assert float(ppo.explained_variance(jnp.full(4, returns.mean()), returns)) == pytest.approx(0.0)
+    assert float(ppo.explained_variance(-returns, returns)) < 0.0
+    assert np.isfinite(float(ppo.explained_variance(jnp.zeros(4), jnp.ones(4))))

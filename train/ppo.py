@@ -99,6 +99,16 @@ def generalized_advantages(rewards, values, dones, last_value, gamma: float, lam
     return advantages, advantages + values
 
 
+def explained_variance(values, returns, env_axis=None) -> jax.Array:
+    """1 - Var(returns - values) / Var(returns) over a rollout (every env shard's): the share
+    of the GAE returns' variance that the value function predicted before the update (1 a
+    perfect critic, 0 no better than the returns' mean, below 0 worse)."""
+    def variance(x):
+        mean = across_envs(jax.lax.pmean, x.mean(), env_axis)
+        return across_envs(jax.lax.pmean, jnp.mean((x - mean) ** 2), env_axis)
+    return 1.0 - variance(returns - values) / jnp.maximum(variance(returns), 1e-12)
+
+
 def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages, returns,
                   clip, vf_coef: float, ent_coef: float, env_axis: str | None = None,
                   clip_value: bool = True):
@@ -227,6 +237,7 @@ class Learner(NamedTuple):
     obs_stats: RunningStats
     key: jax.Array  # the rollouts' and minibatches' key, split at every env step and epoch
     reset_key: jax.Array  # each segment's envs are reset from it (`Segments.run`)
+    episodes: jax.Array  # (latest ended episodes' mean return, episodes seen) so far
 
 
 class TrainOutput(NamedTuple):
@@ -304,8 +315,9 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
             shard = jax.lax.axis_index(env_axis)
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
         params = agent.init(init_key, env.reset(jax.random.split(reset_key, num_envs)[0]))
+        no_episode_yet = jnp.zeros(2)  # (return, episodes seen)
         return Learner(params, optimizer.init(params), init_stats(env.observation_size), key,
-                       reset_key)
+                       reset_key, no_episode_yet)
 
     def env_step(carry, _):
         params, opt_state, stats, states, episode_return, key = carry
@@ -375,6 +387,7 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
                  "episodes_seen": seen,
                  "overflowed_episodes": overflows,
                  "nonfinite_steps": nonfinite,
+                 "explained_variance": explained_variance(transitions.value, returns, env_axis),
                  **jax.tree.map(jnp.mean, metrics),
                  "finite": jnp.all(jnp.array([jnp.all(jnp.isfinite(leaf)) for leaf in
                                               jax.tree.leaves((metrics, params))]))}
@@ -393,11 +406,12 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
         runner = (learner.params, learner.opt_state, learner.obs_stats, states,
                   jnp.zeros(num_envs), learner.key)
-        no_episode_yet = (jnp.float32(0.0), jnp.float32(0.0))  # (return, episodes seen)
-        (runner, _), curves = jax.lax.scan(update, (runner, no_episode_yet),
-                                           first_update + jnp.arange(segment_updates))
+        (runner, (last_return, seen)), curves = jax.lax.scan(
+            update, (runner, (learner.episodes[0], learner.episodes[1])),
+            first_update + jnp.arange(segment_updates))
         params, opt_state, stats, _, _, key = runner
-        return Learner(params, opt_state, stats, key, learner.reset_key), curves
+        return Learner(params, opt_state, stats, key, learner.reset_key,
+                       jnp.stack([last_return, seen])), curves
 
     def finish(learner: Learner) -> TrainOutput:
         params, stats, key = learner.params, learner.obs_stats, learner.key

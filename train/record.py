@@ -49,7 +49,7 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "curves": {"env_steps": np.asarray(curves["env_steps"][0]).tolist(),
                    **{k: np.asarray(curves[k]).round(4).tolist() for k in
                       ("success", "return", "episodes", "episodes_seen", "entropy",
-                       "value_loss", "approx_kl", "nonfinite_steps")}},
+                       "value_loss", "explained_variance", "approx_kl", "nonfinite_steps")}},
         "final": success_summary(env, output.eval_success),
         "final_sampled": success_summary(env, output.eval_sampled_success),
         "final_return": success_summary(env, output.eval_return),
@@ -129,7 +129,8 @@ def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None
     for seed in range(config.seeds):
         if first_host:
             with SummaryWriter(str(out_dir / "tensorboard" / f"seed_{seed}")) as writer:
-                for name in ("success", "return", "entropy", "value_loss", "approx_kl"):
+                for name in ("success", "return", "entropy", "value_loss", "explained_variance",
+                             "approx_kl"):
                     for step, value in zip(steps, results["curves"][name][seed]):
                         writer.add_scalar(f"train/{name}", value, step)
                 for split, summary in results["final"]["per_split"].items():

@@ -196,5 +196,6 @@ def test_the_declared_easier_start_holds_the_key_above_each_socket():
         np.testing.assert_allclose(data.site_xpos[tip] - np.asarray(easy._socket_top[config_id]),
                                    [0.0, 0.0, 0.005], atol=5e-5)
         np.testing.assert_allclose(data.site_xmat[tip].reshape(3, 3)[:, 2], [0, 0, -1], atol=1e-3)
-    with pytest.raises(ValueError, match="start_above_socket"):
-        hexscrew.HexScrewSettings(start_above_socket=-0.01)
+    hexscrew.HexScrewSettings(start_above_socket=-0.006)  # in the socket, above the lock
+    with pytest.raises(ValueError, match="above the lock's depth in the shallowest socket"):
+        hexscrew.HexScrewSettings(start_above_socket=-0.0065)

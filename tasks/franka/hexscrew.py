@@ -82,8 +82,9 @@ class HexScrewSettings(panda.PandaSettings):
     locked_friction: float = 50.0  # N m
     free_friction: float = 0.01  # N m
     start_joint_noise: float = 0.1  # rad, joints 1-6 about the start posture
-    # 0: the paper's start at panda.HOME. > 0 (m): a declared easier start, the key's tip
-    # this far above the socket's top, centred on its axis and pointing down (a CPU-sized
+    # 0: the paper's start at panda.HOME. Otherwise (m): a declared easier start, the key's
+    # tip this far above the socket's top (below it where negative: in the socket, above the
+    # lock's depth at every size), centred on its axis and pointing down (a CPU-sized
     # learning check; pair it with a small start_joint_noise).
     start_above_socket: float = 0.0
     start_yaw_noise_deg: float = 3.0  # the key's turn off the socket's at a reset
@@ -95,8 +96,10 @@ class HexScrewSettings(panda.PandaSettings):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.start_above_socket < 0:
-            raise ValueError("start_above_socket must be 0 (the paper's start) or positive")
+        deepest = min(min(scales) for scales in SPLIT_SCALES.values()) * self.socket_depth
+        if self.start_above_socket <= self.lock_depth - deepest:
+            raise ValueError(f"start_above_socket must keep the tip above the lock's depth in "
+                             f"the shallowest socket (above {self.lock_depth - deepest:.4g} m)")
         if self.socket_clearance >= 2 / np.sqrt(3) - 1:
             raise ValueError("socket_clearance must stay below 0.155: a wider socket lets "
                              "the key's corners turn freely inside it")

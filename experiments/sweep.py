@@ -217,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     from train.run import run
 
     enable_compilation_cache()
-    if preset == "cpu":
+    if preset == "cpu" and args.variant is None:
         print(f"cpu preset: a small smoke version of the sweep ({configs[0].num_envs} envs x "
               f"{configs[0].num_updates * configs[0].env_steps_per_update:,} env steps per seed),"
               f" not the paper's training budget", flush=True)

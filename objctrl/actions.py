@@ -3,7 +3,7 @@ policy output to an ordered selection of N_c controllers, highest priority first
 
 Convention shared with every task: index 0 of a controller bank is the null controller.
 A null controller may be selected any number of times; any other controller at most once
-per selection (reference/original_setup.md).
+per selection (the original experiments' rule).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ position and force rows above it and delta^i = delta_x (position) or delta_f (fo
     cap_stage "error": Delta_x^i = N_i clip(K delta^i, D) + N_i K_I integral^i
     cap_stage "term":  Delta_x^i = clip(N_i K delta^i, D) + N_i K_I integral^i.
 "error" caps each controller's own error before projection, as the original
-implementation (shared/reference/original_setup.md) and our default; "term" caps the
+experiments' implementation did and our default; "term" caps the
 projected term, appendix A.3 as written. In both the force integral is bounded by its own
 clip instead of D_f, which on the Franka tasks (D_f = 1e-4 m) would silence it.
 Rotation (eqs. 5-7): only the two highest-priority rotation rows act. With a0 = R_c u^0,

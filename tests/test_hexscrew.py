@@ -16,7 +16,7 @@ from objctrl import geometry
 from tasks.franka import hexscrew, panda
 from tests import rollouts
 
-# Modified DH (Craig) of the Panda from shared/reference/panda_facts.md: a, d, alpha.
+# The Panda's published kinematics, modified DH (Craig convention): a, d, alpha.
 DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
       (0.0825, 0.0, np.pi / 2), (-0.0825, 0.384, -np.pi / 2), (0.0, 0.0, np.pi / 2),
       (0.088, 0.0, np.pi / 2), (0.0, 0.107, 0.0))

@@ -48,8 +48,8 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
 def restore_segment(checkpoint: Path, config: TrainConfig, learner):
     """(learner, curves, next update, train seconds) from `checkpoint`, the learner restored
     onto the shardings of `learner`; None, saying why, where there is none or it was made
-    by another config or other code (`code_digest`: a commit that changes no code, results
-    only, keeps a checkpoint valid)."""
+    by another config or other code (`code_digest`: a commit that changes only results,
+    comments or docstrings keeps a checkpoint valid)."""
     import orbax.checkpoint as ocp
 
     state_file = checkpoint / "state.json"

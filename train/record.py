@@ -6,12 +6,15 @@ policy (`load_policy`).
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import functools
 import hashlib
+import io
 import json
 import os
 import subprocess
+import tokenize
 from pathlib import Path
 
 import jax
@@ -92,17 +95,41 @@ def code_revision() -> str:
 CODE_PACKAGES = ("objctrl", "tasks", "train")  # what a run computes depends on these alone
 
 
+def executed_source(source: str) -> str:
+    """Python `source` without its comments, docstrings and blank lines, trailing spaces
+    stripped: the text a run's computation depends on."""
+    docstrings = set()
+    for node in ast.walk(ast.parse(source)):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
+            docstrings.add((body[0].lineno, body[0].col_offset))
+    lines = source.splitlines(keepends=True)
+    for token in reversed(list(tokenize.generate_tokens(io.StringIO(source).readline))):
+        if token.type == tokenize.COMMENT or (token.type == tokenize.STRING
+                                              and token.start in docstrings):
+            (first, start), (last, end) = token.start, token.end
+            lines[first - 1] = lines[first - 1][:start] + lines[last - 1][end:]
+            del lines[first:last]
+    return "\n".join(line.rstrip() for line in "".join(lines).splitlines() if line.strip())
+
+
 @functools.cache
 def code_digest() -> str:
-    """SHA-256 of the source and scene files of `CODE_PACKAGES`, read at this process's
-    first call: equal wherever the code a run executes is equal, whatever commit carries
-    it."""
+    """SHA-256 of the executed source (`executed_source`) and the scene files of
+    `CODE_PACKAGES`, read at this process's first call: equal wherever the code a run
+    executes is equal, whatever commit carries it and whatever its comments and docstrings
+    say."""
     root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for package in CODE_PACKAGES:
         for path in sorted((root / package).rglob("*")):
             if path.suffix in (".py", ".xml", ".json") and "__pycache__" not in path.parts:
-                digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+                text = path.read_bytes()
+                if path.suffix == ".py":
+                    text = executed_source(text.decode()).encode()
+                digest.update(str(path.relative_to(root)).encode() + b"\0" + text)
     return digest.hexdigest()
 
 

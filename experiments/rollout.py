@@ -42,14 +42,16 @@ def scripted_advance(env) -> Callable:
     return advance
 
 
-def trained_advance(agent, params, stats) -> Callable:
-    """`advance(state, key) -> (next state, selection)` of a trained policy, deterministic
-    (the mode of its distribution), through the training program's own `policy_step`."""
+def trained_advance(agent, params, stats, deterministic: bool = True) -> Callable:
+    """`advance(state, key) -> (next state, selection)` of a trained policy, the mode of its
+    distribution (or, not `deterministic`, a sample of it), through the training program's
+    own `policy_step`."""
     from train.ppo import policy_step
 
     def advance(state, key):
         batch = jax.tree.map(lambda x: x[None], state)
-        next_states, transitions, _ = policy_step(agent, params, stats, batch, key, True)
+        next_states, transitions, _ = policy_step(agent, params, stats, batch, key,
+                                                  deterministic)
         action = transitions.action[:, 0]  # (policy sub-steps, ...) of the one env
         if agent.expanded:
             order = action

@@ -1,5 +1,6 @@
-"""experiments/notebooks/block_rollouts.ipynb runs top to bottom on CPU (nbclient), with a
-tiny CPU-trained checkpoint (no run at OBJCTRL_NOTEBOOK_RUN), and draws both rollouts."""
+"""The notebooks of experiments/notebooks/ run top to bottom on CPU (nbclient) and draw
+their rollouts: block_rollouts.ipynb with a tiny CPU-trained checkpoint (no run at
+OBJCTRL_NOTEBOOK_RUN), franka_rollouts.ipynb with the committed CPU-trained Door policy."""
 
 import os
 from pathlib import Path
@@ -10,16 +11,32 @@ from nbclient import NotebookClient
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_rollout_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
-    monkeypatch.setenv("OBJCTRL_NOTEBOOK_RUN", str(tmp_path / "run"))
-    monkeypatch.setenv("OBJCTRL_NOTEBOOK_OUT", str(tmp_path / "out"))
+def executed_outputs(name: str, out: Path, monkeypatch) -> str:
+    """The printed text of notebook `name` run top to bottom, its pictures under `out`."""
+    monkeypatch.setenv("OBJCTRL_NOTEBOOK_OUT", str(out))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    notebook = nbformat.read(ROOT / "experiments" / "notebooks" / "block_rollouts.ipynb", 4)
+    notebook = nbformat.read(ROOT / "experiments" / "notebooks" / name, 4)
     NotebookClient(notebook, timeout=900, kernel_name="python3",
                    resources={"metadata": {"path": str(ROOT)}}).execute()
-    outputs = "".join(o.get("text", "") for cell in notebook.cells if cell.cell_type == "code"
-                      for o in cell.outputs)
+    return "".join(o.get("text", "") for cell in notebook.cells if cell.cell_type == "code"
+                   for o in cell.outputs)
+
+
+def test_rollout_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
+    monkeypatch.setenv("OBJCTRL_NOTEBOOK_RUN", str(tmp_path / "run"))
+    outputs = executed_outputs("block_rollouts.ipynb", tmp_path / "out", monkeypatch)
     assert "solved: True" in outputs  # the hand-written sequence solves configuration A
     assert "exp-single solved:" in outputs
     for name in ("scripted.png", "trained.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 1000
+
+
+def test_franka_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
+    """Both Franka tasks' hand-written sequences solve their test-large configuration, and
+    the committed CPU-trained policy runs, each one jitted rollout with its picture."""
+    outputs = executed_outputs("franka_rollouts.ipynb", tmp_path / "out", monkeypatch)
+    assert "Door C, hand-written solved: True" in outputs
+    assert "Hex-Screw x1.5, hand-written solved: True" in outputs
+    assert "exp-single (CPU-trained, sampled) solved:" in outputs and "samples: train" in outputs
+    for name in ("door_scripted.png", "hexscrew_scripted.png", "franka_trained.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000

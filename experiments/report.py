@@ -206,10 +206,11 @@ def leader(results: dict[str, float]) -> str:
     return f"{paper.METHOD_NAMES[best]} ({results[best]:.3f})"
 
 
-def orderings(task: str, methods: dict) -> list[str]:
-    """The paper's orderings against ours: which method leads each split, and each
-    method's drop in success from train to test-large, ours beside the paper's."""
-    ours = {split: {m: r["final"]["per_split"][split]["mean"] for m, r in methods.items()}
+def orderings(task: str, methods: dict, evaluation: str = "final") -> list[str]:
+    """The paper's orderings against ours (`evaluation`, a key of EVALUATIONS): which
+    method leads each split, and each method's drop in success from train to test-large,
+    ours beside the paper's."""
+    ours = {split: {m: r[evaluation]["per_split"][split]["mean"] for m, r in methods.items()}
             for split in SPLITS}
     theirs = {split: {m: cell[0] for m, cell in paper.PER_SPLIT.get(task, {}).get(split, {}).items()
                       if m in methods} for split in SPLITS}
@@ -240,7 +241,9 @@ def budget_tables(results_dir: Path) -> list[str]:
         for evaluation, name in EVALUATIONS.items():
             lines += [f"Success of {name}:", "", *split_table({task: methods}, (task,), evaluation),
                       ""]
-        lines += ["Orderings (the policy's mode):", "", *orderings(task, methods), ""]
+        for evaluation, name in EVALUATIONS.items():  # at a small budget they can differ
+            if all(evaluation in record for record in methods.values()):
+                lines += [f"Orderings ({name}):", "", *orderings(task, methods, evaluation), ""]
     return lines
 
 

@@ -117,11 +117,17 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
     for method, (train, large) in {"ee-space": (0.9, 0.3), "exp-single": (0.95, 0.9)}.items():
         path = results / "blockfit" / "cpu_budget" / f"{method}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(record("blockfit", method, {
-            "train": (train, 0.05), "test-small": (train, 0.05), "test-large": (large, 0.1)})))
+        made = record("blockfit", method, {
+            "train": (train, 0.05), "test-small": (train, 0.05), "test-large": (large, 0.1)})
+        sampled = {"train": 0.5, "test-small": 0.5, "test-large": 0.2 if method == "ee-space" else 0.1}
+        made["final_sampled"] = {"per_split": {s: {"mean": m, "std": 0.0, "per_seed": [m] * 3}
+                                               for s, m in sampled.items()}, "per_config": {}}
+        path.write_text(json.dumps(made))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "report.md").read_text()
     section = text.split("## CPU budget: Block Fit", 1)[1]
+    by_samples = section.split("Orderings (the policy's samples):", 1)[1]
+    assert "- test-large: ours led by EE-Space (0.200)" in by_samples
     assert "seeds=3" in section.split("\n", 1)[0] and "2 of 7 methods" in section
     assert "- test-large: ours led by 3-Exp-Single (0.900), the paper's by 3-Exp-Single (0.974)" \
         in section

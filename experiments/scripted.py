@@ -28,7 +28,7 @@ from mujoco import mjx
 
 import tasks
 from tasks import physics
-from tasks.base import has_hook
+from tasks.base import episode_ended, has_hook
 from train.cli import parse_overrides
 from train.config import ConfigError, typed_overrides
 from train.record import code_revision
@@ -102,7 +102,7 @@ def native_success_per_config(env, starts: int, native: int, seed: int = 0,
     @jax.jit
     def finished(data, config_id):
         metrics = env.metrics(data, config_id, env.end_effector(data))
-        return metrics["success"] > 0, metrics.get("failure", jnp.float32(0.0)) > 0
+        return metrics["success"] > 0, episode_ended(metrics) > 0
 
     @jax.jit
     def applied(data, config_id, order, slots):
@@ -121,8 +121,8 @@ def native_success_per_config(env, starts: int, native: int, seed: int = 0,
                 force, slots = applied(mjx.put_data(model, data), config_id, order, slots)
                 data.qfrc_applied[:] = np.asarray(force)
                 mujoco.mj_step(model, data, nstep=env.settings.substeps)
-            success, failure = finished(mjx.put_data(model, data), config_id)
-            if success or failure:
+            success, ended = finished(mjx.put_data(model, data), config_id)
+            if ended:
                 return bool(success)
         return False
 

@@ -101,6 +101,22 @@ class ControlSettings:
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
 
 
+def load_scene(path, settings: ControlSettings) -> mujoco.MjSpec:
+    """The MJCF scene at `path` as a `mujoco.MjSpec`, with `settings`' physics timestep and
+    solver iterations."""
+    spec = mujoco.MjSpec.from_file(str(path))
+    spec.option.timestep = settings.timestep
+    spec.option.iterations = settings.solver_iterations
+    spec.option.ls_iterations = settings.solver_ls_iterations
+    return spec
+
+
+def episode_ended(metrics: dict) -> jax.Array:
+    """1.0 where `metrics` say the episode is over before its time limit: at success or, for
+    a task whose episodes can fail, at failure."""
+    return jnp.maximum(metrics["success"], metrics.get("failure", jnp.float32(0.0)))
+
+
 class Task(Env, abc.ABC):
     """Brax's `Env` with the paper's configurations and controllers.
 
@@ -244,9 +260,8 @@ class ControlledTask(Task):
         config_id = state.info["config"]
         ee = self.end_effector(data)
         metrics = self.episode_metrics(data, config_id, ee)
-        ended = jnp.maximum(metrics["success"], metrics.get("failure", jnp.float32(0.0)))
         done, info = end_policy_step({**state.info, "integrals": slots},
-                                     self.settings.episode_length, ended)
+                                     self.settings.episode_length, episode_ended(metrics))
         return state.replace(pipeline_state=data, obs=self.observe(data, config_id, metrics, ee),
                              reward=self.reward(state.metrics, metrics), done=done,
                              metrics=metrics, info=info)

@@ -99,14 +99,18 @@ def generalized_advantages(rewards, values, dones, last_value, gamma: float, lam
     return advantages, advantages + values
 
 
+def moments(x: jax.Array, env_axis: str | None = None) -> tuple[jax.Array, jax.Array]:
+    """(mean, variance) of every element of `x`, over every env shard's equal-sized part."""
+    mean = across_envs(jax.lax.pmean, x.mean(), env_axis)
+    return mean, across_envs(jax.lax.pmean, jnp.mean((x - mean) ** 2), env_axis)
+
+
 def explained_variance(values, returns, env_axis=None) -> jax.Array:
     """1 - Var(returns - values) / Var(returns) over a rollout (every env shard's): the share
     of the GAE returns' variance that the value function predicted before the update (1 a
     perfect critic, 0 no better than the returns' mean, below 0 worse)."""
-    def variance(x):
-        mean = across_envs(jax.lax.pmean, x.mean(), env_axis)
-        return across_envs(jax.lax.pmean, jnp.mean((x - mean) ** 2), env_axis)
-    return 1.0 - variance(returns - values) / jnp.maximum(variance(returns), 1e-12)
+    return 1.0 - (moments(returns - values, env_axis)[1]
+                  / jnp.maximum(moments(returns, env_axis)[1], 1e-12))
 
 
 def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages, returns,
@@ -116,9 +120,8 @@ def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages,
     paper's implementation): advantages normalised per minibatch (over every env shard's
     part of it); with `clip_value`, the value clipped around its rollout estimate with the
     same range (PPO2's default), else its plain squared error."""
-    mean = across_envs(jax.lax.pmean, advantages.mean(), env_axis)
-    std = jnp.sqrt(across_envs(jax.lax.pmean, jnp.mean((advantages - mean) ** 2), env_axis))
-    advantages = (advantages - mean) / (std + 1e-8)
+    mean, variance = moments(advantages, env_axis)
+    advantages = (advantages - mean) / (jnp.sqrt(variance) + 1e-8)
     ratio = jnp.exp(log_prob - old_log_prob)
     policy_loss = -jnp.mean(jnp.minimum(ratio * advantages,
                                         jnp.clip(ratio, 1 - clip, 1 + clip) * advantages))

@@ -35,7 +35,7 @@ from mujoco import mjx
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
 from tasks import physics
-from tasks.base import ControlledTask, ControlSettings, check_split
+from tasks.base import ControlledTask, ControlSettings, check_split, load_scene
 from tasks.block import layouts as block_layouts
 from tasks.block.layouts import WALL_HALF_THICKNESS, ROBOT_HALF_SIZE, wrap_angle
 
@@ -89,10 +89,7 @@ def scene_spec(name: str, settings: BlockSettings, walls: int, boxes: tuple | No
     walls are placed per env in the MJX model (`BlockEnv.model_for`); `boxes`, one
     configuration's (centres, quaternions, half sizes), builds them in place for MuJoCo's
     own model."""
-    spec = mujoco.MjSpec.from_file(str(XMLS / f"{name}.xml"))
-    spec.option.timestep = settings.timestep
-    spec.option.iterations = settings.solver_iterations
-    spec.option.ls_iterations = settings.solver_ls_iterations
+    spec = load_scene(XMLS / f"{name}.xml", settings)
     robot = spec.geom("robot")
     robot.size, robot.mass = [ROBOT_HALF_SIZE, ROBOT_HALF_SIZE, 0.1], settings.robot_mass
     placeholder = ([(0, 0, 0)] * walls, [(1, 0, 0, 0)] * walls,

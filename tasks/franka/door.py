@@ -26,7 +26,6 @@ the handle, then moves every joint by up to `start_joint_noise`.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 from typing import ClassVar
 
 import jax
@@ -38,10 +37,9 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from tasks import TaskSpec
-from tasks.base import SPLITS
+from tasks.base import SPLITS, load_scene
 from tasks.franka import panda
 
-XMLS = Path(__file__).parent / "xmls"
 # (axle's distance from the panel's free edge, axle height), m; test A, B, C as the paper's tab:door_open_gen_result.
 HANDLE_POSITIONS = {"train": ((0.05, 0.62), (0.09, 0.62), (0.05, 0.74), (0.09, 0.74)),
                     "test-small": ((0.07, 0.68), (0.05, 0.68)),
@@ -106,10 +104,7 @@ def scene_spec(settings: DoorSettings, position: tuple[float, float]) -> mujoco.
     from the panel's free edge, height), `settings`'s door and solver settings, and the
     gripper (gripper.xml) in the hand with the tip site between its pads."""
     c = settings
-    spec = mujoco.MjSpec.from_file(str(XMLS / "door.xml"))
-    spec.option.timestep = c.timestep
-    spec.option.iterations = c.solver_iterations
-    spec.option.ls_iterations = c.solver_ls_iterations
+    spec = load_scene(panda.XMLS / "door.xml", c)
     thickness, width, height = 2 * np.asarray(spec.geom("panel").size)
     panel = spec.body("panel")
     panel.mass = c.panel_mass
@@ -131,7 +126,7 @@ def scene_spec(settings: DoorSettings, position: tuple[float, float]) -> mujoco.
     polycoef = np.array(spindle.data)
     polycoef[1] = (c.bolt_throw - STRIKE_GAP) / np.radians(c.latch_release_deg)
     spindle.data = polycoef
-    gripper = mujoco.MjSpec.from_file(str(XMLS / "gripper.xml"))
+    gripper = mujoco.MjSpec.from_file(str(panda.XMLS / "gripper.xml"))
     for joint in gripper.joints:
         joint.range = [0.0, FINGER_TRAVEL]
     for motor in gripper.actuators:

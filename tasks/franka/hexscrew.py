@@ -26,7 +26,6 @@ between them are per-env data of one MJX program (`tasks.physics.config_fields`)
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 from typing import ClassVar
 
 import jax
@@ -39,10 +38,9 @@ from mujoco import mjx
 from objctrl import controllers as ctrl
 from objctrl import geometry
 from tasks import TaskSpec
-from tasks.base import SPLITS
+from tasks.base import SPLITS, load_scene
 from tasks.franka import panda
 
-XMLS = Path(__file__).parent / "xmls"
 SPLIT_SCALES = {"train": (0.9, 1.0, 1.3), "test-small": (0.8, 1.1, 1.2),
                 "test-large": (0.7, 1.4, 1.5)}
 CONTROLLERS = ("null", "pos-vertical", "pos-error", "no-vertical-move", "force-down",
@@ -130,10 +128,7 @@ def scene_spec(settings: HexScrewSettings, scale: float) -> mujoco.MjSpec:
     fixed fingers (pictures only; the fingers come first in the hand, as the key's contacts
     depend on the geoms' numbering)."""
     c = settings
-    spec = mujoco.MjSpec.from_file(str(XMLS / "hexscrew.xml"))
-    spec.option.timestep = c.timestep
-    spec.option.iterations = c.solver_iterations
-    spec.option.ls_iterations = c.solver_ls_iterations
+    spec = load_scene(panda.XMLS / "hexscrew.xml", c)
     spec.joint("screw").frictionloss = c.locked_friction
     depth = c.socket_depth * scale
     socket_width = c.key_width * scale * (1 + c.socket_clearance)

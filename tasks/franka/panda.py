@@ -12,6 +12,7 @@ rewards and resets.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -24,6 +25,7 @@ from objctrl import geometry, impedance
 from tasks import physics
 from tasks.base import ControlledTask, ControlSettings, check_split
 
+XMLS = Path(__file__).parent / "xmls"  # the arm's and the Franka scenes' MJCF
 NUM_JOINTS = 7
 # The arm's reset posture: the tool points straight down, the flange 0.55 m in front of
 # the base at 0.62 m height.

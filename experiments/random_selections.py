@@ -1,8 +1,10 @@
-"""`python -m experiments.random_selections --task hexscrew [--envs 32] [--set key=value]`:
-what uniformly random controller selections reach in one episode, the exploration a
-selection policy starts from: the share of episodes that succeed, and each of the task's
-metrics at the start and at its best (lowest and highest) over the episode, as means over
-the envs (train configurations in turn).
+"""`python -m experiments.random_selections --task hexscrew [--envs 32] [--set key=value]
+[--fix SLOT=CONTROLLER]`: what uniformly random controller selections reach in one
+episode, the exploration a selection policy starts from: the share of episodes that
+succeed, and each of the task's metrics at the start and at its best (lowest and highest)
+over the episode, as means over the envs (train configurations in turn). `--fix 0=NAME`
+holds priority slot 0 (the highest) at controller NAME at every step, the other slots
+random: what a policy that has learnt that much of a selection reaches.
 """
 
 from __future__ import annotations
@@ -24,12 +26,16 @@ from train.cli import parse_overrides
 from train.config import ConfigError, check_task_settings, typed_task_settings
 
 
-def random_episode(env, envs: int, key: jax.Array) -> tuple[dict, dict]:
+def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None = None
+                   ) -> tuple[dict, dict]:
     """(metrics after reset, metrics after every policy step, stacked) of `envs` episodes
-    of uniformly random selections on the train configurations, one jitted scan."""
+    of uniformly random selections on the train configurations, one jitted scan; `fixed`
+    maps priority slots to the controller index each holds throughout."""
     reset_key, order_key = jax.random.split(key)
     ids = jnp.asarray(env.split_ids("train"))[jnp.arange(envs) % len(env.split_ids("train"))]
     orders = jax.random.randint(order_key, (env.episode_length, envs, 3), 0, env.num_controllers)
+    for slot, index in (fixed or {}).items():
+        orders = orders.at[:, :, slot].set(index)
     step = jax.vmap(env.step_selection)
 
     def episode(states, orders):
@@ -42,6 +48,18 @@ def random_episode(env, envs: int, key: jax.Array) -> tuple[dict, dict]:
     return jax.device_get(jax.jit(episode)(states, orders))
 
 
+def fixed_slots(pairs: list[str], names: tuple[str, ...]) -> dict[int, int] | str:
+    """{slot: controller index} of `--fix SLOT=NAME` pairs, or what is wrong with one."""
+    fixed = {}
+    for pair in pairs:
+        slot, _, name = pair.partition("=")
+        if slot not in ("0", "1", "2") or name not in names:
+            return (f"--fix {pair!r}: expected SLOT=CONTROLLER, SLOT 0, 1 or 2, CONTROLLER "
+                    f"one of {', '.join(names)}")
+        fixed[int(slot)] = names.index(name)
+    return fixed
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.random_selections",
                                      description=__doc__.split("\n")[0])
@@ -50,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="a key of the task's config")
+    parser.add_argument("--fix", action="append", default=[], metavar="SLOT=CONTROLLER",
+                        help="hold priority slot SLOT (0 = highest) at CONTROLLER")
     args = parser.parse_args(argv)
     try:
         settings = typed_task_settings(args.task, parse_overrides(args.overrides))
@@ -62,8 +82,11 @@ def main(argv: list[str] | None = None) -> int:
     env = tasks.make(args.task, **settings)
     if not env.num_controllers:
         parser.error(f"task {args.task!r} has no controllers to select")
+    fixed = fixed_slots(args.fix, env.controller_names)
+    if isinstance(fixed, str):
+        parser.error(fixed)
     began = time.perf_counter()
-    start, steps = random_episode(env, args.envs, jax.random.PRNGKey(args.seed))
+    start, steps = random_episode(env, args.envs, jax.random.PRNGKey(args.seed), fixed)
     print(f"{args.task}: {args.envs} episodes of {env.episode_length} random selections "
           f"({time.perf_counter() - began:.0f} s): success in "
           f"{np.mean(steps['success'].max(0) > 0):.3f} of them")

@@ -80,10 +80,24 @@ def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
     return steps
 
 
+def rollout(env, advance: Callable, config_id: int, start: int = 0) -> dict:
+    """`record_episode` from random start number `start` of configuration `config_id`,
+    compiled as one program, on the host."""
+    program = jax.jit(lambda key: record_episode(env, advance, key, config_id))
+    return jax.device_get(program(jax.random.PRNGKey(start)))
+
+
 def episode_end(episode: dict) -> int:
     """Number of policy steps until the episode ended (success, fall or time)."""
     done = np.asarray(episode["done"]) > 0
     return int(np.argmax(done)) + 1 if done.any() else len(done)
+
+
+def outcome(episode: dict) -> str:
+    """"solved in N steps" or "not solved in N steps": the episode up to its end."""
+    end = episode_end(episode)
+    solved = bool(np.asarray(episode["success"])[:end].max() > 0)
+    return f"{'solved' if solved else 'not solved'} in {end} steps"
 
 
 def plot_selections(env, episode: dict, config_id: int, title: str, path: Path):
@@ -104,10 +118,9 @@ def plot_selections(env, episode: dict, config_id: int, title: str, path: Path):
         scene.set_title(title, fontsize=9)
     else:
         figure, table = plt.subplots(1, 1, figsize=(8, 4.5))
-    solved = bool(np.asarray(episode["success"])[:end].max() > 0)
     table.set(xlim=(-0.5, end - 0.5), ylim=(NUM_SLOTS + 0.5, 0.5), xlabel="policy step",
               ylabel="priority", yticks=range(1, NUM_SLOTS + 1),
-              title=f"controllers selected ({'solved' if solved else 'not solved'} in {end} steps)")
+              title=f"controllers selected ({outcome(episode)})")
     for t, order in enumerate(selection):
         for slot, index in enumerate(order):
             name = "-" if index == NO_SELECTION else env.controller_names[int(index)]
@@ -174,8 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: task {args.task!r} has no MuJoCo model to render: pass --no-frames",
               file=sys.stderr)
         return 2
-    episode = jax.jit(lambda key: record_episode(env, advance, key, config_id))(
-        jax.random.PRNGKey(args.start))
+    episode = rollout(env, advance, config_id, args.start)
     args.out.mkdir(parents=True, exist_ok=True)
     stem = args.out / f"{args.task}_{name}_{policy}"
     plot_selections(env, episode, config_id, f"{args.task} {name}, {policy}",
@@ -183,8 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.frames:
         render_frames(env, episode, config_id, Path(f"{stem}_frames.png"))
     print(f"{stem}_selections.png{f', {stem}_frames.png' if args.frames else ''}: "
-          f"{'solved' if np.asarray(episode['success']).max() > 0 else 'not solved'} "
-          f"in {episode_end(episode)} steps")
+          f"{outcome(episode)}")
     return 0
 
 

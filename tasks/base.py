@@ -237,6 +237,20 @@ class ControlledTask(Task):
                 ee: ctrl.EndEffectorState) -> jax.Array:
         """The policy's observation of `data`."""
 
+    @property
+    def force_scale(self) -> float:
+        """The force (N) in whose units the controller features give force targets and
+        errors: the task's force target f_d, so they sit beside unit axes."""
+        return self.settings.force_target
+
+    def controller_features(self, state: State) -> jax.Array:
+        """Appendix C.3 features of every controller of the bank, (N, 13), forces in units
+        of `force_scale`."""
+        data = state.pipeline_state
+        ee = self.end_effector(data)
+        return ctrl.features(self.controller_bank(data, state.info["config"], ee), ee,
+                             self.force_scale)
+
     def episode_metrics(self, data, config_id: jax.Array, ee: ctrl.EndEffectorState) -> dict:
         """The task's `metrics` and "overflow" (1.0 where the physics ran out of contact
         room, `tasks.physics`)."""

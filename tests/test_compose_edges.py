@@ -32,11 +32,17 @@ COMPOSE_TERM = jax.jit(jax.vmap(compose, in_axes=(0, 0, 0, 0, None, None)), stat
 
 
 def stack(trees):
-    return jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(x) for x in leaves]), *trees)
+    """One batched tree of equally shaped trees (stacked on the host: one transfer a leaf)."""
+    return jax.tree.map(lambda *leaves: jnp.asarray(np.stack(leaves)), *trees)
+
+
+def f32(a):
+    """`a` as float32: a NumPy array for host values (cheap to build by the thousand), a
+    JAX array for traced ones."""
+    return a.astype(jnp.float32) if isinstance(a, jax.Array) else np.asarray(a, np.float32)
 
 
 def state(rotation=np.eye(3), position=np.zeros(3), force=np.zeros(3), turnable=ALL_AXES):
-    f32 = lambda a: jnp.asarray(a, jnp.float32)
     return C.EndEffectorState(position=f32(position), rotation=f32(rotation), force=f32(force),
                               turnable=f32(turnable))
 
@@ -51,15 +57,31 @@ def turn(v, axis, angle):
     return Rotation.from_rotvec(angle * unit(axis)).apply(v)
 
 
+@jax.jit
 def two_rotations(target0, axis0, target1, axis1, cap=INF):
-    """A bank [ROT 0, ROT 1, null] with unit gains and one cap."""
+    """A bank [ROT 0, ROT 1, null] with unit gains and one cap (compiled once: the edge
+    tests build it a thousand times)."""
     return C.concatenate([C.rotation_align(target0, axis0, 1.0, cap),
                           C.rotation_align(target1, axis1, 1.0, cap), C.null()])
 
 
+@jax.jit
+def three_positions(targets, axes, cap):
+    """A bank of three position rows (targets and axes (3, 3)) with unit gains, one cap."""
+    return C.concatenate([C.position_along_axis(targets[k], axes[k], 1.0, cap)
+                          for k in range(3)])
+
+
+@jax.jit
+@jax.vmap
+def axis_ends(delta_r, axis):
+    """Where each rotation `delta_r` (axis-angle) takes its `axis`."""
+    return geometry.axis_angle_to_matrix(delta_r) @ axis
+
+
 def axis_end(delta_r, axis):
     """Where the rotation `delta_r` (axis-angle) takes `axis`."""
-    return np.asarray(geometry.axis_angle_to_matrix(jnp.asarray(delta_r))) @ axis
+    return np.asarray(axis_ends(f32(delta_r)[None], f32(axis)[None]))[0]
 
 
 def assert_first_rotation_unchanged(banks, states, atol=1e-5):
@@ -72,8 +94,8 @@ def assert_first_rotation_unchanged(banks, states, atol=1e-5):
     rotations = np.asarray(states.rotation, np.float64)
     a0 = np.einsum("bij,bj->bi", rotations, np.asarray(banks.axis[:, 0], np.float64))
     a0 /= np.linalg.norm(a0, axis=1, keepdims=True)
-    ends_both = np.stack([axis_end(d, a) for d, a in zip(both[:, 3:], a0)])
-    ends_alone = np.stack([axis_end(d, a) for d, a in zip(alone[:, 3:], a0)])
+    ends_both = np.asarray(axis_ends(both[:, 3:], f32(a0)), np.float64)
+    ends_alone = np.asarray(axis_ends(alone[:, 3:], f32(a0)), np.float64)
     error = np.linalg.norm(ends_both - ends_alone, axis=1)
     assert error.max() < atol, (error.max(), int(error.argmax()))
     return both, alone
@@ -119,13 +141,15 @@ def test_planar_second_rotation_never_changes_the_first_ones_yaw():
     """For the block (turns about z only; rotation axes in the plane) the composed yaw is
     the first rotation row's alone, for every yaw and second row, including yaw 0."""
     banks, states = [], []
+    yaw_rotations = {yaw: np.asarray(geometry.planar_rotation(jnp.float32(yaw)))
+                     for yaw in [0.0, 0.3, -1.2, 2.9]}
     for yaw, phi, psi, (axis0, axis1) in itertools.product(
             [0.0, 0.3, -1.2, 2.9], np.linspace(-np.pi, np.pi, 9), np.linspace(0, 2 * np.pi, 7),
             [(E_X, E_Y), (E_X, E_X), (E_Y, E_X), (E_Y, E_Y)]):
         planar = lambda angle: np.array([np.cos(angle), np.sin(angle), 0.0])
         cap = [INF, np.pi / 2, np.radians(120)][len(banks) % 3]
         banks.append(two_rotations(planar(phi), axis0, planar(psi), axis1, cap))
-        states.append(state(geometry.planar_rotation(jnp.float32(yaw)), turnable=PLANAR))
+        states.append(state(yaw_rotations[yaw], turnable=PLANAR))
     both, alone = assert_first_rotation_unchanged(banks, states, atol=1e-6)
     np.testing.assert_allclose(both[:, 5], alone[:, 5], atol=1e-6)
     np.testing.assert_allclose(both[:, 3:5], 0.0, atol=1e-6)
@@ -143,8 +167,7 @@ def test_lower_priority_translation_is_orthogonal_to_nearly_parallel_higher_axes
         x_c = rng.normal(size=3)
         targets = x_c + rng.normal(size=(3, 3)) * 3
         cap = rng.choice([INF, 0.5])
-        banks.append(C.concatenate([C.position_along_axis(t, u, 1.0, cap)
-                                    for t, u in zip(targets, (u0, u1, u2))]))
+        banks.append(three_positions(targets, np.stack([u0, u1, u2]), cap))
         states.append(state(position=x_c))
     banks, states = stack(banks), stack(states)
     _, _, info = COMPOSE(banks, jnp.tile(jnp.arange(3), (len(banks.kind), 1)), states)
@@ -206,25 +229,31 @@ def degenerate_bank():
     ])
 
 
+def degenerate_loss(floats, rotation, position, force, integral, turnable, order):
+    """A sum of squares of everything `compose` returns for the degenerate bank's rows
+    `floats` (target, axis, gain, cap, integral_gain) at one state and order."""
+    ee = state(rotation, position, force, turnable)
+    carry = init_integrals().replace(force_integral=integral,
+                                     slot_controller=jnp.asarray(order, jnp.int32))
+    delta, new_carry, info = compose(degenerate_bank().replace(**floats), order, ee, carry)
+    return (jnp.sum(delta ** 2) + jnp.sum(new_carry.force_integral)
+            + jnp.sum(info.translation_terms ** 2) + jnp.sum(info.rotation_terms ** 2))
+
+
+# Every order at once; one program for both robots (the turnable axes are an input).
+DEGENERATE_GRADS = jax.jit(jax.vmap(jax.grad(degenerate_loss, argnums=(0, 1, 2, 3, 4)),
+                                    in_axes=(None,) * 6 + (0,)))
+
+
 @pytest.mark.parametrize("turnable", [ALL_AXES, PLANAR], ids=["3d", "planar"])
 def test_gradients_are_finite_for_every_selection(turnable):
     bank = degenerate_bank()
     orders = jnp.array(list(itertools.product(range(len(bank.kind)), repeat=3)))
     floats = {k: getattr(bank, k) for k in ("target", "axis", "gain", "cap", "integral_gain")}
-
-    def loss(floats, rotation, position, force, integral, order):
-        ee = state(rotation, position, force, turnable)
-        carry = init_integrals().replace(force_integral=integral,
-                                     slot_controller=jnp.asarray(order, jnp.int32))
-        delta, new_carry, info = compose(bank.replace(**floats), order, ee, carry)
-        return (jnp.sum(delta ** 2) + jnp.sum(new_carry.force_integral)
-                + jnp.sum(info.translation_terms ** 2) + jnp.sum(info.rotation_terms ** 2))
-
-    grad = jax.jit(jax.vmap(jax.grad(loss, argnums=(0, 1, 2, 3, 4)),
-                            in_axes=(None, None, None, None, None, 0)))
     for rotation in (np.eye(3), Rotation.from_rotvec([0.3, -1.1, 0.4]).as_matrix()):
-        grads = grad(floats, jnp.asarray(rotation, jnp.float32), jnp.array([0.5, 0.0, 0.0]),
-                     jnp.zeros(3), jnp.full((3, 3), 7.0), orders)
+        grads = DEGENERATE_GRADS(floats, jnp.asarray(rotation, jnp.float32),
+                                 jnp.array([0.5, 0.0, 0.0]), jnp.zeros(3),
+                                 jnp.full((3, 3), 7.0), jnp.asarray(turnable), orders)
         for leaf in jax.tree.leaves(grads):
             assert np.all(np.isfinite(leaf)), np.argwhere(~np.isfinite(np.asarray(leaf)))[:3]
 

@@ -25,8 +25,8 @@ def executed_outputs(name: str, out: Path, monkeypatch) -> str:
 def test_rollout_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
     monkeypatch.setenv("OBJCTRL_NOTEBOOK_RUN", str(tmp_path / "run"))
     outputs = executed_outputs("block_rollouts.ipynb", tmp_path / "out", monkeypatch)
-    assert "solved: True" in outputs  # the hand-written sequence solves configuration A
-    assert "exp-single solved:" in outputs
+    assert "hand-written: solved in" in outputs  # the hand-written sequence solves A
+    assert "exp-single: " in outputs
     for name in ("scripted.png", "trained.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
 
@@ -35,8 +35,8 @@ def test_franka_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
     """Both Franka tasks' hand-written sequences solve their test-large configuration, and
     the committed CPU-trained policy runs, each one jitted rollout with its picture."""
     outputs = executed_outputs("franka_rollouts.ipynb", tmp_path / "out", monkeypatch)
-    assert "Door C, hand-written solved: True" in outputs
-    assert "Hex-Screw x1.5, hand-written solved: True" in outputs
-    assert "exp-single (CPU-trained, sampled) solved:" in outputs and "samples: train" in outputs
+    assert "Door C, hand-written: solved in" in outputs
+    assert "Hex-Screw x1.5, hand-written: solved in" in outputs
+    assert "exp-single (CPU-trained, sampled): " in outputs and "samples: train" in outputs
     for name in ("door_scripted.png", "hexscrew_scripted.png", "franka_trained.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000

@@ -48,6 +48,23 @@ def test_random_selections_report_the_exploration_baseline(capsys):
     assert "reach1d: 4 episodes of" in out and "success in" in out
 
 
+def test_a_fixed_top_slot_holds_its_controller_at_every_step(capsys):
+    """Reach1D: uniform selections reach every goal within the episode; with the origin's
+    attractor held at the top priority, the point is drawn to 0 and only the goals it
+    passes on the way are reached. A bad pair is a one-line error."""
+    from experiments.random_selections import main
+
+    def success(*fix):
+        assert main(["--task", "reach1d", "--envs", "16", *fix]) == 0
+        return float(capsys.readouterr().out.split("success in ")[1].split()[0])
+
+    assert success() == 1.0
+    assert success("--fix", "0=pos-to-origin") < 0.8
+    with pytest.raises(SystemExit):
+        main(["--task", "reach1d", "--fix", "3=pos-to-goal"])
+    assert "--fix '3=pos-to-goal': expected SLOT=CONTROLLER" in capsys.readouterr().err
+
+
 def test_experiment_hooks_a_task_lacks_are_refused_in_one_line(capsys, tmp_path):
     from experiments import rollout
 

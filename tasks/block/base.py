@@ -214,12 +214,6 @@ class BlockEnv(ControlledTask):
         ]
         return ctrl.concatenate(banks + self.other_controllers(data, config_id, ee))
 
-    def controller_features(self, state: State) -> jax.Array:
-        """Appendix C.3 features of every controller of the bank, (N, 13)."""
-        ee = self.end_effector(state.pipeline_state)
-        return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
-                             ee, self.settings.force_target)
-
     def plot_path(self, axes, qpos: np.ndarray, config_id: int) -> None:
         """The walls, the goal and the path of each body of an episode's qpos (T+1, nq) on
         matplotlib `axes`, every few policy steps numbered (experiments.rollout)."""

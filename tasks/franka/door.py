@@ -279,14 +279,16 @@ class Door(panda.PandaTask):
             ctrl.null(2),
         ])
 
+    @property
+    def force_scale(self) -> float:
+        """The pull's force target f_d (N): Door's only force controller."""
+        return self.settings.pull_force
+
     def controller_features(self, state: State) -> jax.Array:
         """Appendix C.3's rows; a gripper row's target and error hold the pads' gap that
         its command aims at and that gap's error (the rows are otherwise null rows)."""
-        data = state.pipeline_state
-        ee = self.end_effector(data)
-        features = ctrl.features(self.controller_bank(data, state.info["config"], ee), ee,
-                                 self.settings.pull_force)
-        width = self.gripper_width(data)
+        features = super().controller_features(state)
+        width = self.gripper_width(state.pipeline_state)
         rows = jnp.array([CONTROLLERS.index("close"), CONTROLLERS.index("open")])
         targets = jnp.array([0.0, 2 * FINGER_TRAVEL])
         target_column, error_column = 4, 10  # after the 4 kind columns; after target, axis

@@ -255,11 +255,6 @@ class HexScrew(panda.PandaTask):
             ctrl.rotation_align(jnp.array([np.cos(turn), -np.sin(turn), 0.0]), e_x, 1.0, d_r),
         ])
 
-    def controller_features(self, state: State) -> jax.Array:
-        ee = self.end_effector(state.pipeline_state)
-        return ctrl.features(self.controller_bank(state.pipeline_state, state.info["config"], ee),
-                             ee, self.settings.force_target)
-
     def controller_index(self, name: str) -> int:
         return CONTROLLERS.index(name)
 

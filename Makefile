@@ -16,8 +16,12 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $@
 
+# The smoke tier is mostly XLA compiling, one program at a time per process: two
+# processes (pytest-xdist) keep both of a 2-core machine's cores busy.
+SMOKE_WORKERS ?= 2
+
 smoke: install
-	$(PY) -m pytest -q -m smoke
+	$(PY) -m pytest -q -m smoke -n $(SMOKE_WORKERS)
 
 test: smoke
 	$(PY) -m pytest -q -m "not smoke"

@@ -162,6 +162,26 @@ def test_one_program_serves_every_configuration(fit):
     assert not np.allclose(state.obs[0, 5:], state.obs[1, 5:])
 
 
+def test_without_wall_observations_the_observation_drops_exactly_the_walls(fit, fit_programs):
+    """`observe_walls=False` (`--set task.observe_walls=false`): the same states observed
+    without the walls' corners and centres, the rest unchanged, in every configuration."""
+    from train.config import ConfigError, typed_task_settings
+
+    assert typed_task_settings("blockfit", {"observe_walls": "false"}) == {"observe_walls": False}
+    with pytest.raises(ConfigError, match="observe_walls='maybe' is not a valid bool"):
+        typed_task_settings("blockfit", {"observe_walls": "maybe"})
+    blind = tasks.make("blockfit", observe_walls=False)
+    reset, _, _ = fit_programs
+    states = reset(jax.random.split(jax.random.PRNGKey(3), 8), cycling_configs(fit, 8))
+    wall_entries = fit.observation_size - blind.observation_size
+    assert wall_entries == np.asarray(fit.layouts.corners)[0].size + 2 * fit.num_walls
+    for i in range(8):
+        state = jax.tree.map(lambda x: x[i], states)
+        data, config_id = state.pipeline_state, state.info["config"]
+        obs = blind.observe(data, config_id, state.metrics, blind.end_effector(data))
+        np.testing.assert_array_equal(obs, np.delete(state.obs, np.s_[5:5 + wall_entries]))
+
+
 def test_reset_draws_configurations_of_its_split_only():
     """Brax's `reset` (a random configuration of the env's split, then `reset_to`)."""
     env = tasks.make("blockfit", split="test-large")

@@ -115,9 +115,38 @@ def test_bad_config_is_a_one_line_error_before_compiling(capsys):
         make_config("blockfit", "exp-single", "cpu", {"num_envs": "many"})
     with pytest.raises(ConfigError, match="clip_decay_every must be one of"):
         make_config("blockfit", "exp-single", "cpu", {"clip_decay_every": "minibatch"})
+    with pytest.raises(ConfigError, match="features_pool must be one of"):
+        make_config("blockfit", "exp-features", "cpu", {"features_pool": "max"})
     assert cli(["--task", "hexagon", "--method", "exp-single", "--preset", "cpu"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown task") and "\n" not in err
+
+
+@pytest.mark.smoke
+def test_a_mean_pooled_features_value_does_not_follow_the_bank_size():
+    """3-Exp-Features with `pool="mean"`: one set of parameters takes banks of 3 to 12
+    rows, and the bank with every row repeated gets the same value and each row the same
+    logit; with the paper's sum the value moves with the repeats."""
+    from train.networks import ControllerFeaturesActorCritic, FeatureInput
+
+    rng = np.random.default_rng(0)
+    bank = jnp.asarray(rng.normal(size=(4, 13)), jnp.float32)
+    obs = jnp.asarray(rng.normal(size=7), jnp.float32)
+    previous = jnp.asarray(rng.normal(size=(2, 13)), jnp.float32)
+
+    def inputs(rows):
+        return FeatureInput(obs, rows, previous, jnp.array([1.0, 0.0]))
+
+    for pool, same_value in (("mean", True), ("sum", False)):
+        network = ControllerFeaturesActorCritic(pool)
+        params = network.init(jax.random.PRNGKey(0), inputs(bank))
+        dist, value = network.apply(params, inputs(bank))
+        twice, twice_value = network.apply(params, inputs(jnp.concatenate([bank, bank])))
+        np.testing.assert_allclose(twice.logits, jnp.tile(dist.logits, 2), rtol=1e-6)
+        assert np.isclose(twice_value, value, rtol=1e-5) == same_value, (pool, value, twice_value)
+        for n in (3, 12):
+            rows = jnp.asarray(rng.normal(size=(n, 13)), jnp.float32)
+            assert network.apply(params, inputs(rows))[0].logits.shape == (n,)
 
 
 def test_task_settings_change_the_env_a_run_trains_on():

@@ -44,7 +44,8 @@ class Agent:
             self.num_outputs = n
         encoding = {"exp-single": n, "exp-multi": (NUM_SLOTS - 1) * n}.get(self.method, 0)
         self.input_size = env.observation_size + encoding
-        self.network = (ControllerFeaturesActorCritic() if self.method == "exp-features"
+        self.network = (ControllerFeaturesActorCritic(config.features_pool)
+                        if self.method == "exp-features"
                         else ActorCritic(self.num_outputs, self.gaussian, config.hidden))
 
     @property

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import tasks
 from tasks import physics
+from train.networks import FEATURE_POOLS
 
 METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi",
            "exp-features")
@@ -66,7 +67,9 @@ class TrainConfig:
     starts its envs afresh, so it is part of what a run computes. An env step whose
     observation or reward is not finite ends that env's episode, as with reward 0
     (`train.ppo.end_nonfinite_steps`); a seed with more than `nonfinite_limit` of them stops
-    the run. `task_settings` are the
+    the run. `features_pool` is how 3-Exp-Features' value pools the controllers: "sum"
+    (appendix C.3) or "mean" (a scale that does not follow the bank's size; other methods
+    ignore it). `task_settings` are the
     values of the task's own settings (`tasks.TaskSpec.settings`: physics, controllers,
     rewards, episode length) that this run changes from the task's defaults, e.g.
     {"control_steps": 80, "episode_length": 15} for appendix E.1's T = 80 ablation.
@@ -101,6 +104,7 @@ class TrainConfig:
     progress_lines: int = 10  # progress printed this many times over the run
     checkpoint_every: int = 0  # updates per segment between checkpoints; 0: one program
     nonfinite_limit: int = 100  # env steps a seed may end for non-finite numbers, then stop
+    features_pool: str = "sum"  # 3-Exp-Features' value: "sum" (the paper's) or "mean"
     task_settings: dict = dataclasses.field(default_factory=dict)  # the task config's changes
 
     def __post_init__(self):
@@ -109,7 +113,8 @@ class TrainConfig:
             raise ConfigError(f"unknown method {self.method!r}; expected one of "
                               f"{', '.join(METHODS)}")
         for name, allowed in (("repeats", REPEAT_RULES), ("clip_decay_every", CLIP_DECAY_STEPS),
-                              ("value_clip", VALUE_CLIPS), ("time_limit", TIME_LIMITS)):
+                              ("value_clip", VALUE_CLIPS), ("time_limit", TIME_LIMITS),
+                              ("features_pool", FEATURE_POOLS)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         try:
@@ -179,8 +184,18 @@ def check_task_settings(task: str, settings: dict) -> None:
         raise ConfigError(f"task settings {settings} for {task!r}: {error}") from None
 
 
+BOOL_TEXTS = {"true": True, "1": True, "false": False, "0": False}
+
+
+def _bool(text: str) -> bool:
+    """True or False from "true"/"1" or "false"/"0" (any case)."""
+    if text.lower() not in BOOL_TEXTS:
+        raise ValueError(text)
+    return BOOL_TEXTS[text.lower()]
+
+
 def _parse(field: dataclasses.Field, text: str):
-    kind = {"int": int, "float": float, "str": str}.get(field.type)
+    kind = {"int": int, "float": float, "str": str, "bool": _bool}.get(field.type)
     if kind is None:
         raise ConfigError(f"{field.name} ({field.type}) cannot be set from text")
     try:

@@ -97,12 +97,20 @@ class ActorCritic(nn.Module):
         return Categorical(out), value[0]
 
 
+FEATURE_POOLS = ("sum", "mean")  # how 3-Exp-Features' value pools over the controllers
+
+
 class ControllerFeaturesActorCritic(nn.Module):
     """3-Exp-Features (appendix C.3): a shared controller encoder (2 x 64) embeds every
     controller and each previous selection; an observation encoder (2 x 64) embeds the
     observation with the previous selections' embeddings; each controller's embedding
     joined with it is scored through one hidden layer of 32. The value is a linear map of
-    the sum over controllers of those 32-d hidden outputs. Takes any number N."""
+    those 32-d hidden outputs pooled over the controllers: their sum (`pool="sum"`, the
+    paper's), whose scale grows with N, or their mean (`pool="mean"`), which a bank of
+    any size, or the same bank with its rows repeated, leaves at one scale. Takes any
+    number N."""
+
+    pool: str = "sum"
 
     @nn.compact
     def __call__(self, x: FeatureInput):
@@ -114,7 +122,8 @@ class ControllerFeaturesActorCritic(nn.Module):
             [controllers, jnp.broadcast_to(observed, (controllers.shape[0], 64))], -1)
         hidden = nn.tanh(nn.Dense(32, kernel_init=_init(np.sqrt(2)))(joined))
         logits = nn.Dense(1, kernel_init=_init(0.01))(hidden)[:, 0]
-        value = nn.Dense(1, kernel_init=_init(1.0))(hidden.sum(0))[0]
+        pooled = hidden.mean(0) if self.pool == "mean" else hidden.sum(0)
+        value = nn.Dense(1, kernel_init=_init(1.0))(pooled)[0]
         return Categorical(logits), value
 
 

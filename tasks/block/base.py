@@ -52,14 +52,12 @@ class BlockSettings(ControlSettings):
 
     Controller gains and caps are the paper's Table 3, K_S and T its Table 4, except the
     force gains: Table 3's K_f = 1, K_I = 0 closes a force loop of gain K_S K_f = 1000
-    around MJX's stiff contact, which bounces the block off the wall (measured: +-1 cm,
-    force 0 or 500 N). The block uses the integral form the paper adds for the Franka:
-    K_f = 2e-4 m/N (0.2 / K_S) and K_I = 1e-4 (the paper's Franka value), which holds
-    10 +- 0.5 N (tests/test_block.py). Episode
-    length (not in the paper): Fit 12 policy steps (2.4 s); the scripted policy needs at
-    most 10 from the farthest start, while uniformly random selections solve about 40% of
-    episodes within 12 steps (93% within 40, measured), so the horizon makes the choice of
-    controllers matter. Push 60 (12 s) covers the scripted policy's five phases.
+    around MJX's stiff contact, which bounces the block off the wall. The block uses the
+    integral form the paper adds for the Franka: K_f = 2e-4 m/N (0.2 / K_S) and K_I = 1e-4
+    (the paper's Franka value), which holds 10 +- 0.5 N (tests/test_block.py). Episode
+    length (not in the paper): Fit 12 policy steps (2.4 s), enough for the scripted policy
+    from the farthest start and short enough that the choice of controllers matters; Push
+    60 (12 s) covers the scripted policy's five phases.
     """
 
     positive_fields: ClassVar[tuple[str, ...]] = ("robot_mass",)
@@ -80,6 +78,10 @@ class BlockSettings(ControlSettings):
     success_angle_deg: float = 5.0
     success_bonus: float = 1000.0
     alive_penalty: float = 0.1
+    # Whether the observation lists the walls' corners and centres (appendix B). Off, its
+    # size no longer follows the number of walls, and the walls reach a policy only
+    # through its controllers (3-Exp-Features' rows).
+    observe_walls: bool = True
 
 
 def scene_spec(name: str, settings: BlockSettings, walls: int, boxes: tuple | None = None
@@ -310,13 +312,14 @@ class BlockEnv(ControlledTask):
 
     def observe(self, data: mjx.Data, config_id, metrics: dict,
                 ee: ctrl.EndEffectorState) -> jax.Array:
-        """Appendix B: robot pose, contact force on it, wall corners and centres, then the
-        task's own terms (`other_observations`)."""
+        """Appendix B: robot pose, contact force on it, wall corners and centres (where
+        `observe_walls`), then the task's own terms (`other_observations`)."""
         robot = data.qpos[:3].at[2].set(wrap_angle(data.qpos[2]))
         force = data.qfrc_constraint[:2] / self.settings.force_target
-        parts = [robot, force, jnp.asarray(self.layouts.corners)[config_id].ravel(),
+        walls = [jnp.asarray(self.layouts.corners)[config_id].ravel(),
                  self._walls["mid"][config_id][:, :2].ravel()]
-        return jnp.concatenate(parts + self.other_observations(data))
+        return jnp.concatenate([robot, force] + (walls if self.settings.observe_walls else [])
+                               + self.other_observations(data))
 
     # ---- what Block Fit and Block Push each supply ---------------------------------------
     WALL_CONTROLLERS: tuple[str, ...] = FIT_CONTROLLERS  # one of each per wall

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import tasks
+from objctrl.compose import NUM_SLOTS
 from train.cli import parse_overrides
 from train.config import ConfigError, check_task_settings, typed_task_settings
 
@@ -33,7 +34,8 @@ def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None 
     maps priority slots to the controller index each holds throughout."""
     reset_key, order_key = jax.random.split(key)
     ids = jnp.asarray(env.split_ids("train"))[jnp.arange(envs) % len(env.split_ids("train"))]
-    orders = jax.random.randint(order_key, (env.episode_length, envs, 3), 0, env.num_controllers)
+    orders = jax.random.randint(order_key, (env.episode_length, envs, NUM_SLOTS), 0,
+                                env.num_controllers)
     for slot, index in (fixed or {}).items():
         orders = orders.at[:, :, slot].set(index)
     step = jax.vmap(env.step_selection)
@@ -53,9 +55,9 @@ def fixed_slots(pairs: list[str], names: tuple[str, ...]) -> dict[int, int] | st
     fixed = {}
     for pair in pairs:
         slot, _, name = pair.partition("=")
-        if slot not in ("0", "1", "2") or name not in names:
-            return (f"--fix {pair!r}: expected SLOT=CONTROLLER, SLOT 0, 1 or 2, CONTROLLER "
-                    f"one of {', '.join(names)}")
+        if slot not in [str(k) for k in range(NUM_SLOTS)] or name not in names:
+            return (f"--fix {pair!r}: expected SLOT=CONTROLLER, SLOT 0 to {NUM_SLOTS - 1}, "
+                    f"CONTROLLER one of {', '.join(names)}")
         fixed[int(slot)] = names.index(name)
     return fixed
 

@@ -199,3 +199,25 @@ def test_the_declared_easier_start_holds_the_key_above_each_socket():
     hexscrew.HexScrewSettings(start_above_socket=-0.006)  # in the socket, above the lock
     with pytest.raises(ValueError, match="above the lock's depth in the shallowest socket"):
         hexscrew.HexScrewSettings(start_above_socket=-0.0065)
+
+
+def test_a_noisy_start_in_the_socket_leaves_the_key_clear_of_its_walls():
+    """start_above_socket = -6 mm with the joint noise of the CPU learning check: every
+    size's resets put the tip on its declared point (within 10 um) whatever the noise did
+    to the arm, so no part of the key starts inside the socket's walls (MuJoCo's own
+    contacts at the reset posture: none)."""
+    inside = tasks.make("hexscrew", start_above_socket=-0.006, start_joint_noise=0.005)
+    configs = jnp.repeat(jnp.arange(len(inside.config_names)), 2)
+    starts = jax.jit(jax.vmap(inside.reset_to))(
+        jax.random.split(jax.random.PRNGKey(5), len(configs)), configs)
+    tips = np.asarray(starts.pipeline_state.site_xpos[:, inside._tip_site])
+    points = np.asarray(inside._socket_top)[np.asarray(configs)] + [0.0, 0.0, -0.006]
+    np.testing.assert_allclose(tips, points, atol=1e-5)
+    arms = np.asarray(starts.pipeline_state.qpos[:, inside._arm_qpos])
+    assert np.abs(arms[::2] - arms[1::2]).max() > 1e-3  # the noise still moves the arm
+    for config_id, qpos in zip(np.asarray(configs), np.asarray(starts.pipeline_state.qpos)):
+        model = inside.mj_model_for(int(config_id))
+        data = mujoco.MjData(model)
+        data.qpos[:] = qpos
+        mujoco.mj_forward(model, data)
+        assert data.ncon == 0, inside.config_names[config_id]

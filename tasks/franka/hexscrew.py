@@ -47,6 +47,7 @@ CONTROLLERS = ("null", "pos-vertical", "pos-error", "no-vertical-move", "force-d
                "keep-vertical", "rotate-ccw", "rotate-cw")
 FLOOR = 0.003  # thickness of the socket's floor (m)
 KEY_TOP = 0.09  # where the key leaves the hand, along the hand's z (m)
+START_TIP_STEPS = 2  # bring a declared easier start's tip back to its point
 
 
 
@@ -210,7 +211,10 @@ class HexScrew(panda.PandaTask):
     def initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple[mjx.Data, dict]:
         """The arm at its start posture (`start_posture`) with joints 1-6 moved by up to
         `start_joint_noise` and joint 7 turning the key to within `start_yaw_noise_deg` of
-        the socket's flats."""
+        the socket's flats. From a declared easier start, the tip is then brought back onto
+        its point (`START_TIP_STEPS` Gauss-Newton steps on the tip's position), so the noise
+        varies the arm's posture, not where the key starts: in the socket, a tip moved
+        sideways by the noise (millimetres) would start inside the socket's walls."""
         c = self.settings
         joint_key, yaw_key = jax.random.split(rng)
         noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
@@ -218,9 +222,18 @@ class HexScrew(panda.PandaTask):
                  else self._start_postures[config_id])  # the paper's start, or the easier one
         arm = start + c.start_joint_noise * noise.at[6].set(0.0)
         model = self.model_for(config_id)
-        data = self._initial_data.replace(
-            qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm))
-        data = mjx.kinematics(model, data)
+
+        def posed(arm):
+            return mjx.kinematics(model, self._initial_data.replace(
+                qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm)))
+
+        data = posed(arm)
+        if self._start_postures is not None:
+            target = self._socket_top[config_id].at[2].add(c.start_above_socket)
+            for _ in range(START_TIP_STEPS):
+                arm = arm + panda.position_step(self.tip_jacobian(data)[:3],
+                                                target - data.site_xpos[self._tip_site])
+                data = posed(arm)
         yaw = self.key_yaw(data)
         wanted = np.radians(c.start_yaw_noise_deg) * jax.random.uniform(
             yaw_key, (), minval=-1.0, maxval=1.0)

@@ -95,6 +95,12 @@ def hinge_jacobian(anchors: jax.Array, axes: jax.Array, point: jax.Array) -> jax
     return jnp.concatenate([linear.T, axes.T], axis=0)
 
 
+def position_step(jacobian: jax.Array, error: jax.Array, damping: float = 1e-6) -> jax.Array:
+    """The least-norm joint step moving a point by `error` (3,) to first order, on its 3 x n
+    position Jacobian (damped least squares)."""
+    return jacobian.T @ jnp.linalg.solve(jacobian @ jacobian.T + damping * jnp.eye(3), error)
+
+
 LIMIT_MARGIN = 1e-3  # rad: a joint this near its limit may carry the limit's force
 
 

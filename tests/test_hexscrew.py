@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import tasks
-from experiments import scripted
+from experiments import key_slip, scripted
 from objctrl import geometry
 from tasks.franka import hexscrew, panda
 from tests import rollouts
@@ -221,3 +221,18 @@ def test_a_noisy_start_in_the_socket_leaves_the_key_clear_of_its_walls():
         data.qpos[:] = qpos
         mujoco.mj_forward(model, data)
         assert data.ncon == 0, inside.config_names[config_id]
+
+
+def test_the_key_turns_in_its_socket_only_within_the_clearance_free_play():
+    """`experiments.key_slip.free_play_deg`: no turn in a socket that fits the key exactly,
+    a free half-turn of the hexagon's 60 deg where the socket's apothem reaches the key's
+    corner radius (clearance 2 / sqrt(3) - 1), monotone between; the key's contact settings
+    are checked before anything compiles."""
+    assert key_slip.free_play_deg(0.0) == pytest.approx(0.0, abs=1e-6)
+    assert key_slip.free_play_deg(2 / np.sqrt(3) - 1) == pytest.approx(30.0, abs=1e-4)
+    plays = [key_slip.free_play_deg(c) for c in np.linspace(0.0, 0.15, 16)]
+    assert np.all(np.diff(plays) > 0)
+    with pytest.raises(ValueError, match="at least 2 timesteps"):
+        hexscrew.HexScrewSettings(key_contact_timeconst=0.005)
+    with pytest.raises(ValueError, match="0 < dmin <= dmax < 1"):
+        hexscrew.HexScrewSettings(key_contact_dmin=0.99, key_contact_dmax=0.95)

@@ -71,6 +71,11 @@ class HexScrewSettings(panda.PandaSettings):
     key_width: float = 0.01  # across flats at size 1 (m)
     key_length: float = 0.08  # m
     socket_clearance: float = 0.1  # socket across flats = key's x (1 + this)
+    # the key's and the socket's contacts: solref's time constant (s, at least 2 timesteps)
+    # and solimp's dmin, dmax (MuJoCo's defaults)
+    key_contact_timeconst: float = 0.02
+    key_contact_dmin: float = 0.9
+    key_contact_dmax: float = 0.95
     socket_depth: float = 0.012  # at size 1 (m)
     wall_thickness: float = 0.004  # at size 1 (m)
     screw_target_deg: float = -70.0  # from the start angle, about +z
@@ -99,6 +104,12 @@ class HexScrewSettings(panda.PandaSettings):
         if self.start_above_socket <= self.lock_depth - deepest:
             raise ValueError(f"start_above_socket must keep the tip above the lock's depth in "
                              f"the shallowest socket (above {self.lock_depth - deepest:.4g} m)")
+        if self.key_contact_timeconst < 2 * self.timestep:
+            raise ValueError("key_contact_timeconst must be at least 2 timesteps (MuJoCo "
+                             f"raises a shorter one to {2 * self.timestep:g} s)")
+        if not 0 < self.key_contact_dmin <= self.key_contact_dmax < 1:
+            raise ValueError("key_contact_dmin and key_contact_dmax must satisfy "
+                             "0 < dmin <= dmax < 1")
         if self.socket_clearance >= 2 / np.sqrt(3) - 1:
             raise ValueError("socket_clearance must stay below 0.155: a wider socket lets "
                              "the key's corners turn freely inside it")
@@ -140,6 +151,10 @@ def scene_spec(settings: HexScrewSettings, scale: float) -> mujoco.MjSpec:
     for i, (size, pos, yaw) in enumerate(walls):
         wall = spec.geom(f"wall{i}")
         wall.size, wall.pos, wall.alt.euler = size, pos, [0.0, 0.0, yaw]
+    solref = [c.key_contact_timeconst, 1.0]
+    solimp = [c.key_contact_dmin, c.key_contact_dmax, 0.001, 0.5, 2.0]
+    for name in ("socket_floor", "base", *(f"wall{i}" for i in range(len(walls)))):
+        spec.geom(name).solref, spec.geom(name).solimp = solref, solimp
     hand, arm_class = spec.body("hand"), spec.find_default("panda")
     box = mujoco.mjtGeom.mjGEOM_BOX
     for side in (1.0, -1.0):
@@ -150,7 +165,7 @@ def scene_spec(settings: HexScrewSettings, scale: float) -> mujoco.MjSpec:
                                                        KEY_TOP + key_half)):
         hand.add_geom(default=arm_class, name=f"key{i}", type=box, size=size, pos=pos,
                       quat=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)], contype=2,
-                      conaffinity=0, rgba=[0.2, 0.2, 0.25, 1.0])
+                      conaffinity=0, solref=solref, solimp=solimp, rgba=[0.2, 0.2, 0.25, 1.0])
     hand.add_site(default=arm_class, name="tip", pos=[0.0, 0.0, KEY_TOP + c.key_length],
                   size=[0.002, 0.005, 0.005])
     return spec

@@ -1,0 +1,84 @@
+"""`python -m experiments.key_slip [--starts 4] [--steps 15] [--set key=value]`: whether a
+held screw holds Hex-Screw's key. From the declared start inside the socket, above the
+lock's depth (the screw held), the key is turned (no-vertical-move, keep-vertical,
+rotate-cw) for `--steps` policy steps; per size, the largest turn of the key relative to
+the screw, against the turn the socket's clearance allows (`free_play_deg`). Beyond it the
+key presses into the walls by the contacts' give; past 30 deg (half the hexagon's period)
+its corners have been ground through them.
+"""
+
+from __future__ import annotations
+
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
+import argparse
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import tasks
+from train.cli import parse_overrides
+from train.config import ConfigError, check_task_settings, typed_task_settings
+
+IN_SOCKET = {"start_above_socket": -0.006, "start_joint_noise": 0.005}
+
+
+def free_play_deg(clearance: float) -> float:
+    """How far a regular hexagonal key turns in a hexagonal socket `clearance` wider across
+    flats before its corners meet the walls: corner radius w / sqrt(3) against the socket's
+    apothem (1 + clearance) w / 2."""
+    return 30.0 - float(np.degrees(np.arccos((1 + clearance) * np.sqrt(3) / 2)))
+
+
+def key_turn_in_socket(env, starts: int, steps: int, key: jax.Array) -> np.ndarray:
+    """(configurations, starts): the largest |key yaw - screw angle| (deg) over `steps`
+    policy steps of a held turn from each start, every configuration in one program."""
+    i = env.controller_index
+    order = jnp.array([i("no-vertical-move"), i("keep-vertical"), i("rotate-cw")])
+    configs = jnp.repeat(jnp.arange(len(env.config_names)), starts)
+
+    def turn(key, config_id):
+        def step(state, _):
+            state = env.step_selection(state, order)
+            data = state.pipeline_state
+            return state, env.key_yaw(data) - env.screw_angle(data)
+        return jnp.abs(jax.lax.scan(step, env.reset_to(key, config_id), None, steps)[1]).max()
+
+    keys = jax.random.split(key, len(configs))
+    return np.degrees(np.asarray(jax.jit(jax.vmap(turn))(keys, configs))).reshape(-1, starts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m experiments.key_slip",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--starts", type=int, default=4)
+    parser.add_argument("--steps", type=int, default=15)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="a key of Hex-Screw's config")
+    args = parser.parse_args(argv)
+    try:
+        settings = {**IN_SOCKET, **typed_task_settings("hexscrew", parse_overrides(args.overrides))}
+        check_task_settings("hexscrew", settings)
+    except (ConfigError, ValueError) as error:
+        parser.error(str(error))
+    from train.compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()
+    env = tasks.make("hexscrew", **settings)
+    turns = key_turn_in_socket(env, args.starts, args.steps, jax.random.PRNGKey(args.seed))
+    play = free_play_deg(env.settings.socket_clearance)
+    print(f"hexscrew: the key's largest turn in a held socket, {args.steps} policy steps of "
+          f"(no-vertical-move, keep-vertical, rotate-cw); the clearance allows {play:.1f} deg")
+    for name, row in zip(env.config_names, turns):
+        print(f"  {name}: {' '.join(f'{t:.1f}' for t in row)} deg"
+              f"{'  (through the walls)' if row.max() > 30.0 else ''}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -118,9 +118,11 @@ def test_impedance_brings_the_tip_to_target_poses(env, reset):
 
 def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
     """A hand-written tip target per env (size 1, two starts each): centred and pressing
-    30 N, the key turns the screw; pressing 8 N (below lock_force), 3 mm off the axis (on
-    the socket's rim), or held 4 mm above the floor (too shallow), the same turn leaves it
-    held."""
+    30 N, the key's 30 deg turn turns the screw (less the key's free play in the socket);
+    pressing 8 N (below lock_force), 3 mm off the axis (on the socket's rim), or held 4 mm
+    above the floor (too shallow), the same turn leaves it held, and it holds the key: in
+    the socket the key turns no further than its clearance's free play and the contacts'
+    give (3 deg), not round through the walls."""
     config = 1
     offsets = jnp.tile(jnp.array([0.0, 0.0, 0.003, 0.0]), 2)  # m along x from the axis
     press = jnp.tile(jnp.array([30.0, 8.0, 30.0, -4.0]), 2)  # N into the floor; < 0: mm above
@@ -151,8 +153,12 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
     start = reset(jax.random.split(jax.random.PRNGKey(2), BATCH), jnp.full(BATCH, config))
     final, conditions = run(start, offsets, press)
     turned = np.degrees(np.asarray(final.metrics["screw_angle"])).reshape(2, 4)
-    assert (turned[:, 0] < -20.0).all(), turned
-    np.testing.assert_array_less(np.abs(turned[:, 1:]), 0.5)
+    play = key_slip.free_play_deg(env.settings.socket_clearance)
+    assert (turned[:, 0] < -(30.0 - play - 1.0)).all(), turned  # the key's turn less its play
+    np.testing.assert_array_less(np.abs(turned[:, 1:]), 1.0)  # held, creeping under the torque
+    key_in_screw = np.degrees(np.asarray(jax.vmap(env.key_yaw)(final.pipeline_state))).reshape(
+        2, 4) - turned
+    np.testing.assert_array_less(np.abs(key_in_screw[:, [1, 3]]), play + 3.0)
     late = np.asarray(conditions[:, -10:]).reshape(2, 4, 10, 3)  # the last 10 steps
     assert late[:, 0].all()
     assert not late[:, 1, :, 0].any() and late[:, 1, :, 1:].all()  # too light, centred, deep

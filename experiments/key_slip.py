@@ -2,9 +2,10 @@
 held screw holds Hex-Screw's key. From the declared start inside the socket, above the
 lock's depth (the screw held), the key is turned (no-vertical-move, keep-vertical,
 rotate-cw) for `--steps` policy steps; per size, the largest turn of the key relative to
-the screw, against the turn the socket's clearance allows (`free_play_deg`). Beyond it the
-key presses into the walls by the contacts' give; past 30 deg (half the hexagon's period)
-its corners have been ground through them.
+the screw, against the turn the socket's clearance allows
+(`tasks.franka.hexscrew.key_free_play_deg`). Beyond it the key presses into the walls by
+the contacts' give; past 30 deg (half the hexagon's period) its corners have been ground
+through them.
 """
 
 from __future__ import annotations
@@ -21,17 +22,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import tasks
+from tasks.franka.hexscrew import key_free_play_deg
 from train.cli import parse_overrides
 from train.config import ConfigError, check_task_settings, typed_task_settings
 
 IN_SOCKET = {"start_above_socket": -0.006, "start_joint_noise": 0.005}
-
-
-def free_play_deg(clearance: float) -> float:
-    """How far a regular hexagonal key turns in a hexagonal socket `clearance` wider across
-    flats before its corners meet the walls: corner radius w / sqrt(3) against the socket's
-    apothem (1 + clearance) w / 2."""
-    return 30.0 - float(np.degrees(np.arccos((1 + clearance) * np.sqrt(3) / 2)))
 
 
 def key_turn_in_socket(env, starts: int, steps: int, key: jax.Array) -> np.ndarray:
@@ -71,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     enable_compilation_cache()
     env = tasks.make("hexscrew", **settings)
     turns = key_turn_in_socket(env, args.starts, args.steps, jax.random.PRNGKey(args.seed))
-    play = free_play_deg(env.settings.socket_clearance)
+    play = key_free_play_deg(env.settings.socket_clearance)
     print(f"hexscrew: the key's largest turn in a held socket, {args.steps} policy steps of "
           f"(no-vertical-move, keep-vertical, rotate-cw); the clearance allows {play:.1f} deg")
     for name, row in zip(env.config_names, turns):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import tasks
-from experiments import key_slip, scripted
+from experiments import scripted
 from objctrl import geometry
 from tasks.franka import hexscrew, panda
 from tests import rollouts
@@ -153,7 +153,7 @@ def test_the_screw_turns_only_when_the_lock_conditions_hold(env, reset):
     start = reset(jax.random.split(jax.random.PRNGKey(2), BATCH), jnp.full(BATCH, config))
     final, conditions = run(start, offsets, press)
     turned = np.degrees(np.asarray(final.metrics["screw_angle"])).reshape(2, 4)
-    play = key_slip.free_play_deg(env.settings.socket_clearance)
+    play = hexscrew.key_free_play_deg(env.settings.socket_clearance)
     assert (turned[:, 0] < -(30.0 - play - 1.0)).all(), turned  # the key's turn less its play
     np.testing.assert_array_less(np.abs(turned[:, 1:]), 1.0)  # held, creeping under the torque
     key_in_screw = np.degrees(np.asarray(jax.vmap(env.key_yaw)(final.pipeline_state))).reshape(
@@ -230,13 +230,13 @@ def test_a_noisy_start_in_the_socket_leaves_the_key_clear_of_its_walls():
 
 
 def test_the_key_turns_in_its_socket_only_within_the_clearance_free_play():
-    """`experiments.key_slip.free_play_deg`: no turn in a socket that fits the key exactly,
-    a free half-turn of the hexagon's 60 deg where the socket's apothem reaches the key's
+    """`hexscrew.key_free_play_deg`: no turn in a socket that fits the key exactly, a free
+    half-turn of the hexagon's 60 deg where the socket's apothem reaches the key's
     corner radius (clearance 2 / sqrt(3) - 1), monotone between; the key's contact settings
     are checked before anything compiles."""
-    assert key_slip.free_play_deg(0.0) == pytest.approx(0.0, abs=1e-6)
-    assert key_slip.free_play_deg(2 / np.sqrt(3) - 1) == pytest.approx(30.0, abs=1e-4)
-    plays = [key_slip.free_play_deg(c) for c in np.linspace(0.0, 0.15, 16)]
+    assert hexscrew.key_free_play_deg(0.0) == pytest.approx(0.0, abs=1e-6)
+    assert hexscrew.key_free_play_deg(2 / np.sqrt(3) - 1) == pytest.approx(30.0, abs=1e-4)
+    plays = [hexscrew.key_free_play_deg(c) for c in np.linspace(0.0, 0.15, 16)]
     assert np.all(np.diff(plays) > 0)
     with pytest.raises(ValueError, match="at least 2 timesteps"):
         hexscrew.HexScrewSettings(key_contact_timeconst=0.005)

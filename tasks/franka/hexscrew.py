@@ -118,6 +118,13 @@ class HexScrewSettings(panda.PandaSettings):
                              "the key's corners turn freely inside it")
 
 
+def key_free_play_deg(clearance: float) -> float:
+    """How far a regular hexagonal key turns in a hexagonal socket `clearance` wider across
+    flats before its corners meet the walls: corner radius w / sqrt(3) against the socket's
+    apothem (1 + clearance) w / 2."""
+    return 30.0 - float(np.degrees(np.arccos((1 + clearance) * np.sqrt(3) / 2)))
+
+
 def hexagon_boxes(across_flats: float, half_height: float, z: float,
                   radius_out: float = 0.0) -> list[tuple]:
     """(half sizes, centre, yaw) of boxes building a regular hexagonal prism of the given

@@ -54,8 +54,13 @@ VARIANTS = {
     "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
             "total_env_steps": "300000"},
     "budget": {},
+    "budget-blind": {},
+    "budget-blind-hiding": {},
 }
-TASK_VARIANTS = ("budget",)  # variants that each task defines for itself
+# Variants that each task defines for itself; `budget-blind` (the walls out of the
+# observation) and `budget-blind-hiding` (and controllers hidden in training) train the
+# 3-Exp-Features policies that experiments.unseen_controllers evaluates on other banks.
+TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding")
 
 
 def variant_settings(task: str, variant: str | None) -> dict[str, str]:
@@ -94,7 +99,7 @@ def finished(config: TrainConfig, path: Path) -> bool:
     revision or no task config cannot be told from a run of other code or physics: it is
     not finished, and is trained again. A record made with another config is an error, not
     something to overwrite: the user chooses to delete it or move on. A setting newer than
-    the record counts as recorded at its default."""
+    the record (a TrainConfig key or a task setting) counts as recorded at its default."""
     if not path.exists():
         return False
     try:
@@ -110,9 +115,11 @@ def finished(config: TrainConfig, path: Path) -> bool:
     recorded = {**defaults, **record["config"]}  # a key newer than the record: its default
     changed = {k: (recorded.get(k), v) for k, v in dataclasses.asdict(config).items()
                if recorded.get(k) != v and k not in DISPLAY_ONLY_KEYS}
-    changed.update({f"task's {k}": (record["task_config"].get(k), v)
+    task_defaults = task_settings(config.task)
+    recorded_task = {**task_defaults, **record["task_config"]}
+    changed.update({f"task's {k}": (recorded_task.get(k), v)
                     for k, v in task_settings(config.task, **config.task_settings).items()
-                    if record["task_config"].get(k) != v})
+                    if recorded_task.get(k) != v})
     if changed:
         details = ", ".join(f"{k} {old!r} there, {new!r} now" for k, (old, new) in changed.items())
         raise ConfigError(f"{path} was made with another config ({details}); delete it or "

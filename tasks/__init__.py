@@ -34,7 +34,9 @@ class TaskSpec:
     `train.config.TrainConfig` keys; `gpu_preset_tuning` how the GPU preset was chosen, as
     the report states it beside the results; `variants` the task's own settings of a sweep
     variant (`experiments.sweep.VARIANTS`), as `--set` texts: the `budget` variant, a
-    reduced comparison of every method on a CPU, is defined by each task that has one.
+    reduced comparison of every method on a CPU, is defined by each task that has one;
+    `bank_variants` its banks of other sizes by name (`tasks.bank.BankVariant`), on which
+    experiments.unseen_controllers evaluates a 3-Exp-Features policy.
     """
 
     name: str
@@ -45,6 +47,7 @@ class TaskSpec:
     cpu_preset: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     gpu_preset_tuning: str = "not tuned on any method"
     variants: Mapping[str, Mapping[str, str]] = dataclasses.field(default_factory=dict)
+    bank_variants: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
 _REGISTRY: dict[str, TaskSpec] = {}

@@ -17,6 +17,7 @@ from brax.envs.base import State
 from objctrl import controllers as ctrl
 from objctrl.compose import compose, init_integrals
 from tasks import TaskSpec
+from tasks.bank import size_variants
 from tasks.base import SPLITS, Task, check_split, end_policy_step
 
 GOAL_RANGES = np.array([[0.0, 0.5], [0.5, 0.7], [0.7, 0.9]], np.float32)
@@ -112,4 +113,8 @@ class Reach1D(Task):
 TASKS = (TaskSpec("reach1d", make=lambda split="train", impl="jax", max_envs=1: Reach1D(),
                   paper_ppo=dict(num_steps=32, vf_coef=0.5, num_minibatches=4,
                                  time_limit="terminal"),
-                  gpu_preset=dict(num_steps=32, total_env_steps=1_000_000)),)
+                  gpu_preset=dict(num_steps=32, total_env_steps=1_000_000),
+                  bank_variants=size_variants(
+                      spare=("pos-to-origin", "pos-to-goal"),
+                      duplicated=("pos-to-goal", "pos-to-origin", "pos-to-goal",
+                                  "pos-to-origin"))),)

@@ -105,6 +105,14 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
     ablation = make_config("blockpush", "ee-space", "cpu", {"task.control_steps": "80"}, seeds=2)
     with pytest.raises(ConfigError, match="control_steps 10 there, 80 now"):
         finished(ablation, record)  # a record of the task's defaults is not the ablation's
+    older = {k: v for k, v in physics.items() if k != "wall_edit"}
+    record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": older,
+                                  "revision": "abc"}))
+    assert finished(config, record)  # a task setting newer than the record, at its default
+    edited = make_config("blockpush", "ee-space", "cpu", {"task.wall_edit": "split-last-wall"},
+                         seeds=2)
+    with pytest.raises(ConfigError, match="wall_edit '' there, 'split-last-wall' now"):
+        finished(edited, record)
 
 
 @pytest.mark.parametrize("variant", ["paper-horizon", "t80"])

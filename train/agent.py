@@ -15,6 +15,7 @@ import jax.numpy as jnp
 from objctrl import actions
 from objctrl.compose import NUM_SLOTS
 from train.config import ConfigError, TrainConfig
+from train.envs import AVAILABLE
 from train.networks import (ActorCritic, Categorical, ControllerFeaturesActorCritic,
                             FeatureInput, MASKED_LOGIT)
 
@@ -60,8 +61,10 @@ class Agent:
     def policy_input(self, obs: jax.Array, state, selected: jax.Array, filled: int):
         """(network input, valid-action mask or None) at Expanded-MDP sub-step `filled` (0
         for the other methods): the normalised observation `obs` plus the method's encoding
-        of the selections made so far. Only the repeat-masking rule masks actions."""
-        n = self.env.num_controllers
+        of the selections made so far. The repeat-masking rule masks actions, and so do
+        the controllers an episode hides (`state.info[AVAILABLE]`, 3-Exp-Features under
+        `train.envs.HidingControllers`; a state without it shows the whole bank)."""
+        n, available = self.env.num_controllers, None
         if self.method == "exp-single":
             inputs = jnp.concatenate([obs, actions.single_hot(selected, filled, n)])
         elif self.method == "exp-multi":
@@ -70,12 +73,15 @@ class Agent:
             features = self.env.controller_features(state)
             made = (jnp.arange(NUM_SLOTS - 1) < filled).astype(jnp.float32)
             previous = jax.nn.one_hot(selected[:NUM_SLOTS - 1], n) @ features  # rows, no gather
-            inputs = FeatureInput(obs, features, previous * made[:, None], made)
+            available = state.info.get(AVAILABLE)
+            inputs = FeatureInput(obs, features, previous * made[:, None], made, available)
         else:
             inputs = obs
+        mask = available
         if self.expanded and self.config.repeats == "mask":
-            return inputs, ~actions.repeat_mask(selected, filled, n)
-        return inputs, None
+            unrepeated = ~actions.repeat_mask(selected, filled, n)
+            mask = unrepeated if available is None else unrepeated & available
+        return inputs, mask
 
     def distribution(self, params, inputs, mask):
         """(action distribution, value) for one input; masked actions get no probability."""

@@ -69,7 +69,10 @@ class TrainConfig:
     (`train.ppo.end_nonfinite_steps`); a seed with more than `nonfinite_limit` of them stops
     the run. `features_pool` is how 3-Exp-Features' value pools the controllers: "sum"
     (appendix C.3) or "mean" (a scale that does not follow the bank's size; other methods
-    ignore it). `task_settings` are the
+    ignore it). `hide_controllers` is the chance that each non-null controller of a training
+    episode's bank is hidden from 3-Exp-Features for that whole episode (never selected,
+    absent from the value's pool; `train.envs.HidingControllers`), so that the policy does
+    not learn a fixed index or count; evaluation sees the whole bank. `task_settings` are the
     values of the task's own settings (`tasks.TaskSpec.settings`: physics, controllers,
     rewards, episode length) that this run changes from the task's defaults, e.g.
     {"control_steps": 80, "episode_length": 15} for appendix E.1's T = 80 ablation.
@@ -105,6 +108,7 @@ class TrainConfig:
     checkpoint_every: int = 0  # updates per segment between checkpoints; 0: one program
     nonfinite_limit: int = 100  # env steps a seed may end for non-finite numbers, then stop
     features_pool: str = "sum"  # 3-Exp-Features' value: "sum" (the paper's) or "mean"
+    hide_controllers: float = 0.0  # 3-Exp-Features: chance a controller hides for an episode
     task_settings: dict = dataclasses.field(default_factory=dict)  # the task config's changes
 
     def __post_init__(self):
@@ -138,6 +142,11 @@ class TrainConfig:
         if self.num_updates < 1:
             raise ConfigError(f"total_env_steps={self.total_env_steps} is less than one update "
                               f"({self.num_envs * self.num_steps} env steps)")
+        if not 0 <= self.hide_controllers < 1:
+            raise ConfigError(f"hide_controllers must be in [0, 1), got {self.hide_controllers}")
+        if self.hide_controllers and self.method != "exp-features":
+            raise ConfigError(f"hide_controllers is 3-Exp-Features' (its policy takes any bank); "
+                              f"method {self.method} has a fixed one")
         if self.nonfinite_limit < 0:
             raise ConfigError(f"nonfinite_limit must be at least 0, got {self.nonfinite_limit}")
         if self.checkpoint_every < 0 or (self.checkpoint_every

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+from brax.envs.base import State, Wrapper
 
 import tasks
 from tasks.base import evaluation_ids
@@ -29,6 +30,42 @@ def make_train_env(config: TrainConfig):
     evaluation = len(evaluation_ids(env)) * config.eval_episodes
     return make_env(config.task, config.impl, config.seeds * max(config.num_envs, evaluation),
                     **config.task_settings)
+
+
+AVAILABLE = "available"  # info key: (N,) bool, the controllers an episode may select
+
+
+class HidingControllers(Wrapper):
+    """`env` whose every training episode hides each non-null controller of the bank with
+    chance `probability`, for the whole episode: its `info[AVAILABLE]` is False there and
+    True elsewhere (the null controller, index 0, always shows). Evaluation's resets
+    (`reset_to`) hide none. The policy reads the flags (`train.agent.Agent.policy_input`);
+    the physics never sees them, since a hidden controller is never selected."""
+
+    def __init__(self, env, probability: float):
+        super().__init__(env)
+        self.probability = probability
+
+    def reset(self, rng: jax.Array) -> State:
+        hide_key, rng = jax.random.split(rng)
+        hidden = jax.random.bernoulli(hide_key, self.probability, (self.env.num_controllers,))
+        return _with_available(self.env.reset(rng), ~hidden.at[0].set(False))
+
+    def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
+        return _with_available(self.env.reset_to(rng, config_id),
+                               jnp.ones(self.env.num_controllers, bool))
+
+    def step_selection(self, state: State, order: jax.Array) -> State:
+        return _with_available(self.env.step_selection(state, order), state.info[AVAILABLE])
+
+
+def _with_available(state: State, available: jax.Array) -> State:
+    return state.replace(info={**state.info, AVAILABLE: available})
+
+
+def hiding_controllers(env, config: TrainConfig):
+    """`env` under `HidingControllers` where `config.hide_controllers` asks for it."""
+    return HidingControllers(env, config.hide_controllers) if config.hide_controllers else env
 
 
 def _single_state_leaves(env) -> list:

@@ -55,13 +55,15 @@ class Gaussian(NamedTuple):
 
 
 class FeatureInput(NamedTuple):
-    """3-Exp-Features input: observation, every controller's features and the features of
-    the selections made so far in this expanded step (zero rows where not yet made)."""
+    """3-Exp-Features input: observation, every controller's features, the features of
+    the selections made so far in this expanded step (zero rows where not yet made) and,
+    where an episode hides controllers, which rows it shows (None: all)."""
 
     obs: jax.Array  # (D,)
     controllers: jax.Array  # (N, F)
     previous: jax.Array  # (N_c - 1, F)
     previous_mask: jax.Array  # (N_c - 1,) 1 where that selection was made
+    available: jax.Array | None = None  # (N,) bool: False where the episode hides a row
 
 
 def _init(gain: float):
@@ -108,7 +110,8 @@ class ControllerFeaturesActorCritic(nn.Module):
     those 32-d hidden outputs pooled over the controllers: their sum (`pool="sum"`, the
     paper's), whose scale grows with N, or their mean (`pool="mean"`), which a bank of
     any size, or the same bank with its rows repeated, leaves at one scale. Takes any
-    number N."""
+    number N. Rows that `x.available` hides are left out of the pool, so the value is the
+    one the bank without them gives; their logits are the agent's to mask."""
 
     pool: str = "sum"
 
@@ -122,7 +125,10 @@ class ControllerFeaturesActorCritic(nn.Module):
             [controllers, jnp.broadcast_to(observed, (controllers.shape[0], 64))], -1)
         hidden = nn.tanh(nn.Dense(32, kernel_init=_init(np.sqrt(2)))(joined))
         logits = nn.Dense(1, kernel_init=_init(0.01))(hidden)[:, 0]
-        pooled = hidden.mean(0) if self.pool == "mean" else hidden.sum(0)
+        shown = jnp.ones(hidden.shape[0], bool) if x.available is None else x.available
+        pooled = jnp.where(shown[:, None], hidden, 0.0).sum(0)
+        if self.pool == "mean":
+            pooled = pooled / jnp.maximum(shown.sum(), 1)
         value = nn.Dense(1, kernel_init=_init(1.0))(pooled)[0]
         return Categorical(logits), value
 

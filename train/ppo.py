@@ -32,7 +32,7 @@ from objctrl.compose import NUM_SLOTS
 from tasks.base import evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import reset_done
+from train.envs import hiding_controllers, reset_done
 
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
 
@@ -292,12 +292,14 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
     segment's envs start from resets drawn from the learner's reset key folded with the
     segment's first update (the first segment's from the key itself), so a run's result
     depends on its segments' length, and a run resumed from any segment boundary is the
-    uninterrupted run's, bit for bit."""
+    uninterrupted run's, bit for bit. Under `config.hide_controllers` the training
+    episodes hide controllers (`train.envs.HidingControllers`); the evaluation's do not."""
     segment_updates = segment_updates or config.checkpoint_every
     if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
         raise ValueError(f"num_envs={config.num_envs} with {config.num_minibatches} minibatches "
                          f"does not split into {env_shards} equal env shards")
     env_axis = ENV_AXIS if env_shards > 1 else None
+    env = hiding_controllers(env, config)
     agent = Agent(config, env)
     optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
                             optax.adam(config.learning_rate, eps=1e-5))

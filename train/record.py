@@ -168,13 +168,23 @@ def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None
     checkpointer.wait_until_finished()
 
 
-def load_policy(run_dir: Path, seed: int = 0):
-    """(agent, params, obs_stats) of one seed of a finished run, for `ppo.policy_step`."""
+def load_config(run_dir: Path) -> TrainConfig:
+    """The TrainConfig of a finished run."""
+    record = json.loads((Path(run_dir) / "results.json").read_text())
+    return TrainConfig(**record["config"])
+
+
+def load_learnt(run_dir: Path, seed: int = 0) -> tuple:
+    """(params, obs_stats) of one seed of a finished run."""
     import orbax.checkpoint as ocp
 
-    record = json.loads((Path(run_dir) / "results.json").read_text())
-    config = TrainConfig(**{k: v for k, v in record["config"].items()})
-    agent = Agent(config, make_env(config.task, **config.task_settings))
     state = ocp.StandardCheckpointer().restore((Path(run_dir) / "checkpoints" /
                                                 f"seed_{seed}").resolve())
-    return agent, state["params"], RunningStats(**state["obs_stats"])
+    return state["params"], RunningStats(**state["obs_stats"])
+
+
+def load_policy(run_dir: Path, seed: int = 0):
+    """(agent, params, obs_stats) of one seed of a finished run, for `ppo.policy_step`."""
+    config = load_config(run_dir)
+    return (Agent(config, make_env(config.task, **config.task_settings)),
+            *load_learnt(run_dir, seed))

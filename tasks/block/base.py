@@ -35,6 +35,7 @@ from mujoco import mjx
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
 from tasks import physics
+from tasks.bank import BankVariant
 from tasks.base import ControlledTask, ControlSettings, check_split, load_scene
 from tasks.block import layouts as block_layouts
 from tasks.block.layouts import WALL_HALF_THICKNESS, ROBOT_HALF_SIZE, wrap_angle
@@ -82,6 +83,15 @@ class BlockSettings(ControlSettings):
     # size no longer follows the number of walls, and the walls reach a policy only
     # through its controllers (3-Exp-Features' rows).
     observe_walls: bool = True
+    # One of `layouts.WALL_EDITS` made to every configuration's walls: a bank variant of
+    # one wall more or fewer (tasks.bank; "" the paper's layouts).
+    wall_edit: str = ""
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.wall_edit not in block_layouts.WALL_EDITS:
+            raise ValueError(f"wall_edit must be one of {block_layouts.WALL_EDITS}, got "
+                             f"{self.wall_edit!r}")
 
 
 def scene_spec(name: str, settings: BlockSettings, walls: int, boxes: tuple | None = None
@@ -126,7 +136,8 @@ class BlockEnv(ControlledTask):
     def __init__(self, settings: BlockSettings, impl: str = "jax", max_envs: int = 1):
         self.settings = settings
         self.impl = impl
-        self.layouts = block_layouts.load(self.LAYOUTS)  # every split: one program serves all
+        # every split: one program serves all
+        self.layouts = block_layouts.load(self.LAYOUTS, settings.wall_edit)
         self.config_ids = self.split_ids(settings.split)
         self.num_walls = self.layouts.walls
         self._mj_model = self.scene(self.num_walls).compile()
@@ -343,6 +354,14 @@ class BlockEnv(ControlledTask):
     @abc.abstractmethod
     def progress(self, previous: dict, metrics: dict) -> jax.Array:
         """The reward's progress terms between two steps' metrics (appendix B)."""
+
+
+def wall_variants() -> dict:
+    """A block task's bank variants of one wall more or fewer (`layouts.WALL_EDITS`), its
+    bank growing or shrinking by one wall's controllers. A policy takes them only if it
+    does not observe the walls (`observe_walls=False`), whose count sets the observation's
+    size."""
+    return {edit: BankVariant({"wall_edit": edit}) for edit in block_layouts.WALL_EDITS if edit}
 
 
 def maker(task: type, settings: Callable[..., BlockSettings]) -> Callable[..., BlockEnv]:

@@ -10,7 +10,8 @@ import numpy as np
 from brax.envs.base import State
 
 from tasks import TaskSpec
-from tasks.block.base import BlockSettings, BlockEnv, maker
+from tasks.bank import size_variants
+from tasks.block.base import BlockSettings, BlockEnv, maker, wall_variants
 from tasks.block.layouts import square_angle_error
 
 LEFT_SHELF, GOAL_WALL, RIGHT_SHELF = 0, 2, 4  # wall numbers of the chain (tasks/block/layouts.py)
@@ -24,13 +25,15 @@ class BlockFit(BlockEnv):
     def scripted_policy(self, state: State) -> jax.Array:
         """A hand-written selection, proof the task is solvable with its controllers. Away
         from the slot: land on the nearer shelf (its normal first) and slide toward the goal
-        wall in that shelf's nullspace; above the slot and aligned: go for the goal wall.
+        wall in that shelf's nullspace (the left shelf's line where a layout lacks the right
+        shelf); above the slot and aligned: go for the goal wall.
         Above the slot but turned more than 8 deg, press only toward the shelf line, lightly
         enough for the rotation controller to turn the block into the slot. The block's x
         axis is kept on the goal wall's normal throughout."""
         data, config_id = state.pipeline_state, state.info["config"]
         x = self.to_layout_frame(data.qpos[:2], config_id)[0]
-        shelf = jnp.where(x < 0, LEFT_SHELF, RIGHT_SHELF)
+        # the nearer shelf; the left one's line where the layout has no right shelf
+        shelf = jnp.where((x < 0) | (self.num_walls <= RIGHT_SHELF), LEFT_SHELF, RIGHT_SHELF)
         pos_normal = self.controller_index("pos-normal", 0) + shelf  # one index per wall
         to_goal = self.controller_index("pos-error", GOAL_WALL)
         align = self.controller_index("rot-x-normal", GOAL_WALL)
@@ -59,6 +62,15 @@ class BlockFit(BlockEnv):
                 + 5.0 * (previous["goal_angle"] - metrics["goal_angle"]))
 
 
+def _budget_variants(budget: dict) -> dict:
+    """The CPU `budget` variant, and it with the walls out of the observation
+    (`budget-blind`) and with controllers hidden in training as well
+    (`budget-blind-hiding`): the 3-Exp-Features policies that take other banks."""
+    blind = {**budget, "task.observe_walls": "false"}
+    return {"budget": budget, "budget-blind": blind,
+            "budget-blind-hiding": {**blind, "hide_controllers": "0.3"}}
+
+
 # Table 5's column, and our GPU preset: the paper gives no number of envs. On a GPU
 # `num_steps` is shortened from the paper's to one episode so that a thousand envs per seed
 # still give many updates.
@@ -67,7 +79,11 @@ TASKS = (
              paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal"),
              gpu_preset=dict(num_steps=24, total_env_steps=1_000_000),
-             variants={"budget": dict(seeds="3", num_envs="64", num_steps="24",
-                                      num_minibatches="8", total_env_steps="245760",
-                                      eval_episodes="16", checkpoint_every="40")}),
+             variants=_budget_variants(dict(seeds="3", num_envs="64", num_steps="24",
+                                            num_minibatches="8", total_env_steps="245760",
+                                            eval_episodes="16", checkpoint_every="40")),
+             bank_variants=size_variants(
+                 spare=("rot-y-normal[0]", "rot-y-normal[1]"),
+                 duplicated=("pos-error[2]", "rot-x-normal[2]", "pos-normal[0]",
+                             "pos-normal[4]")) | wall_variants()),
 )

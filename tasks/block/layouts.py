@@ -91,8 +91,32 @@ def _push(p: dict):
     return corners, goal, robot, pushed, foot[0] + p["floor_length"]
 
 
-def load(task: str) -> Layouts:
-    """All configurations of "blockfit" or "blockpush" (tasks/block/configurations/)."""
+WALL_EDITS = ("", "distractor-wall", "split-last-wall", "without-last-wall")
+DISTRACTOR_DROP = 0.6  # how far the distractor wall hangs below the chain's last corner (m)
+
+
+def edit_chain(corners: list, edit: str) -> list:
+    """A layout-frame corner chain with one of `WALL_EDITS` made to it (the bank then grows
+    or shrinks by one wall's controllers): "distractor-wall" hangs a wall `DISTRACTOR_DROP`
+    below the chain's last corner, away from the goal and the starts (past Fit's right
+    shelf, below Push's ledge); "split-last-wall" cuts the last wall in two at its middle;
+    "without-last-wall" takes it out (Fit's right shelf, Push's floor)."""
+    if edit not in WALL_EDITS:
+        raise ValueError(f"wall_edit must be one of {WALL_EDITS}, got {edit!r}")
+    corners = [tuple(c) for c in corners]
+    (x0, y0), (x1, y1) = corners[-2], corners[-1]
+    if edit == "distractor-wall":
+        return corners + [(x1, y1 - DISTRACTOR_DROP)]
+    if edit == "split-last-wall":
+        return corners[:-1] + [((x0 + x1) / 2, (y0 + y1) / 2), (x1, y1)]
+    if edit == "without-last-wall":
+        return corners[:-1]
+    return corners
+
+
+def load(task: str, wall_edit: str = "") -> Layouts:
+    """All configurations of "blockfit" or "blockpush" (tasks/block/configurations/), each
+    chain with `wall_edit` (`edit_chain`) made to it."""
     builders = {"blockfit": _fit, "blockpush": _push}
     if task not in builders:
         raise ValueError(f"unknown block task {task!r}; expected one of {sorted(builders)}")
@@ -105,6 +129,7 @@ def load(task: str) -> Layouts:
         if unknown or config["split"] not in SPLITS:
             raise ValueError(f"{task} config {config['name']}: bad keys {unknown} or split")
         corners, goal, robot, pushed, ledge = builders[task](params)
+        corners = edit_chain(corners, wall_edit)
         angle = np.radians(params["rotation"])
         goal_yaw = angle if task == "blockfit" else 0.0
         rows.append((config["name"], config["split"], rotate(np.array(corners), angle), angle,

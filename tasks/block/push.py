@@ -17,7 +17,8 @@ from mujoco import mjx
 
 from objctrl import controllers as ctrl
 from tasks import TaskSpec
-from tasks.block.base import FIT_CONTROLLERS, BlockSettings, BlockEnv, maker
+from tasks.bank import size_variants
+from tasks.block.base import FIT_CONTROLLERS, BlockSettings, BlockEnv, maker, wall_variants
 from tasks.block.layouts import (PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS,
                                  wrap_angle)
 
@@ -173,5 +174,9 @@ TASKS = (
              gpu_preset=dict(num_envs=512, num_steps=60, num_minibatches=240,
                              total_env_steps=4_000_000, clip_decay_every="update",
                              value_clip="off", checkpoint_every=26),
-             gpu_preset_tuning="tuned on 3-Exp-Multi alone, then used for every method"),
+             gpu_preset_tuning="tuned on 3-Exp-Multi alone, then used for every method",
+             bank_variants=size_variants(
+                 spare=("rot-y-normal[3]", "curl-corner[3]"),
+                 duplicated=("force-normal[2]", "pos-side[2]", "rot-x-normal[2]",
+                             "pos-toward-pushed")) | wall_variants()),
 )

@@ -172,7 +172,7 @@ class Door(panda.PandaTask):
     r_z when aligned: its z points along the fingers, its y is the fingers' closing axis.
     """
 
-    controller_names = CONTROLLERS
+    CONTROLLERS = CONTROLLERS
 
     def __init__(self, settings: DoorSettings, impl: str = "jax", max_envs: int = 1):
         self.settings = settings
@@ -267,7 +267,7 @@ class Door(panda.PandaTask):
         x_g, x_h = data.site_xpos[self._grasp_site], data.xpos[self._handle_body]
         d_r = np.radians(c.rotation_cap_deg)
         e_x, e_y, e_z = np.eye(3, dtype=np.float32)
-        return ctrl.concatenate([
+        return self.with_distractors([
             ctrl.null(),
             ctrl.position_along_error(x_g, ee.position, c.position_gain, c.position_cap),
             ctrl.curl(x_h, -r_z, -r_y, ee.position, c.position_gain, c.position_cap),
@@ -382,5 +382,8 @@ TASKS = (
              variants={"budget": dict(seeds="3", num_envs="32", num_steps="70",
                                       num_minibatches="16", total_env_steps="100800",
                                       value_clip="off", clip_decay_every="update",
-                                      eval_episodes="8", checkpoint_every="9")}),
+                                      eval_episodes="8", checkpoint_every="9")},
+             bank_variants=panda.bank_variants(
+                 spare=("align-x", "open"),
+                 duplicated=("pos-grasp", "curl", "align-y", "close"))),
 )

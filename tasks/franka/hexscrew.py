@@ -204,7 +204,7 @@ class HexScrew(panda.PandaTask):
     world's x within `start_yaw_noise_deg`, matching the socket's flats.
     """
 
-    controller_names = CONTROLLERS
+    CONTROLLERS = CONTROLLERS
 
     def __init__(self, settings: HexScrewSettings, impl: str = "jax", max_envs: int = 1):
         self.settings = settings
@@ -281,7 +281,7 @@ class HexScrew(panda.PandaTask):
         e_x = jnp.array([1.0, 0.0, 0.0])
         x_g = self._socket_top[config_id] + c.approach_height * up
         d_r, turn = np.radians(c.rotation_cap_deg), np.radians(c.turn_deg)
-        return ctrl.concatenate([
+        return self.with_distractors([
             ctrl.null(),
             ctrl.position_along_axis(x_g, up, c.position_gain, c.position_cap),
             ctrl.position_along_error(x_g, ee.position, c.position_gain, c.position_cap),
@@ -403,5 +403,8 @@ TASKS = (
              cpu_preset=dict(num_envs=8, num_steps=25, num_minibatches=5,
                              total_env_steps=400, eval_episodes=1),
              gpu_preset_tuning="Door's settings with a budget that fits the device calls; "
-             "not yet tuned on Hex-Screw"),
+             "not yet tuned on Hex-Screw",
+             bank_variants=panda.bank_variants(
+                 spare=("rotate-ccw", "no-vertical-move"),
+                 duplicated=("pos-error", "force-down", "keep-vertical", "rotate-cw"))),
 )

@@ -23,6 +23,7 @@ from mujoco import mjx
 from objctrl import controllers as ctrl
 from objctrl import geometry, impedance
 from tasks import physics
+from tasks.bank import BankVariant, size_variants
 from tasks.base import ControlledTask, ControlSettings, check_split
 
 XMLS = Path(__file__).parent / "xmls"  # the arm's and the Franka scenes' MJCF
@@ -51,6 +52,9 @@ class PandaSettings(ControlSettings):
     rotation_damping: float = 5.0  # N m s/rad
     posture_stiffness: float = 10.0  # N m/rad, in the Jacobian's nullspace
     posture_damping: float = 2.0
+    # Whether the bank ends with `DISTRACTORS`, controllers the task does not need (the
+    # bank variants of tasks.bank on which 3-Exp-Features is evaluated).
+    distractor_controllers: bool = False
 
 
 def solve_ik(model: mujoco.MjModel, position: np.ndarray, rotation: np.ndarray,
@@ -126,6 +130,31 @@ def tool_wrench(jacobian: jax.Array, joint_constraint_force: jax.Array, free: ja
     return jnp.linalg.solve(normal, jacobian @ (joint_constraint_force * free))
 
 
+DISTRACTORS = ("distractor-tilt", "distractor-push")
+DISTRACTOR_FORCE = 10.0  # N, the distractor push's f_d
+
+
+def distractor_bank(settings: PandaSettings) -> ctrl.ControllerBank:
+    """Two controllers of appendix A.1's kinds that no Franka task needs: a rotation that
+    turns the tool's z toward the world's x, and a push of `DISTRACTOR_FORCE` along the
+    world's x, with the task's gains and caps."""
+    e_x, e_z = np.eye(3, dtype=np.float32)[[0, 2]]
+    return ctrl.concatenate([
+        ctrl.rotation_align(e_x, e_z, 1.0, np.radians(settings.rotation_cap_deg)),
+        ctrl.force_along_axis(DISTRACTOR_FORCE, e_x, settings.force_gain, settings.force_cap,
+                              settings.force_integral_gain)])
+
+
+def bank_variants(spare: tuple[str, str], duplicated: tuple[str, str, str, str]) -> dict:
+    """A Franka task's banks of other sizes: `tasks.bank.size_variants` (k - 2 to k + 4),
+    and "distractors" (k + 2: `DISTRACTORS` added) and "distractors-and-2-duplicates"
+    (k + 4)."""
+    distractors = {"distractor_controllers": True}
+    return {**size_variants(spare, duplicated), "distractors": BankVariant(distractors),
+            "distractors-and-2-duplicates": BankVariant(distractors,
+                                                        duplicate=tuple(duplicated[:2]))}
+
+
 class PandaTask(ControlledTask):
     """A Franka task's robot: the arm of panda.xml with the task's tool, whose tip site
     `tip` is the end-effector of section 3.1 (x_c, R_c; R_c's z axis points along the
@@ -137,6 +166,17 @@ class PandaTask(ControlledTask):
     """
 
     home: np.ndarray = HOME
+    CONTROLLERS: tuple[str, ...]  # the task's bank, in order
+
+    @property
+    def controller_names(self) -> tuple[str, ...]:
+        """`CONTROLLERS`, then `DISTRACTORS` where the settings add them."""
+        return self.CONTROLLERS + (DISTRACTORS if self.settings.distractor_controllers else ())
+
+    def with_distractors(self, banks: list) -> ctrl.ControllerBank:
+        """The task's `banks` concatenated, then `distractor_bank` where the settings ask."""
+        extra = [distractor_bank(self.settings)] if self.settings.distractor_controllers else []
+        return ctrl.concatenate(banks + extra)
 
     def _init_robot(self, models: list, splits: tuple[str, ...], impl: str, max_envs: int,
                     shown: int = 0) -> None:

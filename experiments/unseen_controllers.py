@@ -1,0 +1,153 @@
+"""`python -m experiments.unseen_controllers --run RUN [--beside RUN] [--episodes N]
+[--variants NAME,...]`: a trained 3-Exp-Features policy, with no retraining, on every bank
+variant of its task (`tasks.bank`, the task's `bank_variants`: its own bank, controllers
+removed, duplicated, distractors added), the success of its mode per split against the
+bank's size, every seed of the run. Appendix C.3 claims the policy "allows the policy to
+operate on a variable number of controllers" and says it was not tested.
+
+`--beside RUN` puts a fixed-bank run of the same task (3-Exp-Single, say) beside it: its
+input is one-hot over exactly the k controllers it trained with, so it gets a cell on its
+own bank alone. Writes RUN/unseen_controllers.json as each variant is done; a variant
+already there at the same episode count is not evaluated again.
+"""
+
+from __future__ import annotations
+
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+OWN = "own"  # the variant of the task's own bank (`tasks.bank.size_variants`)
+RECORD = "unseen_controllers.json"
+
+
+def variant_success(run_dir: Path, variant: str, episodes: int) -> dict:
+    """Success of every seed of `run_dir`'s policy (its mode) on bank variant `variant` of
+    its task, `episodes` episodes a configuration from PRNGKey(0)'s starts:
+    `train.record.success_summary` plus the bank's size."""
+    import jax
+
+    from tasks.bank import make_variant
+    from train import ppo
+    from train.agent import Agent
+    from train.envs import make_env
+    from train.record import load_config, load_learnt, success_summary
+
+    config = load_config(run_dir)
+    env = make_variant(config.task, variant, **config.task_settings)
+    observed = make_env(config.task, **config.task_settings).observation_size
+    if env.observation_size != observed:
+        return {"controllers": env.num_controllers,
+                "skipped": f"its observation has {env.observation_size} numbers, the run's "
+                           f"{observed} (a block task's run that observes the walls)"}
+    agent = Agent(config, env)
+    evaluate = jax.jit(lambda params, stats: ppo.evaluate(
+        agent, params, stats, jax.random.PRNGKey(0), episodes)[0])
+    success = np.stack([np.asarray(evaluate(*load_learnt(run_dir, seed)))
+                        for seed in range(config.seeds)])
+    return {"controllers": env.num_controllers, **success_summary(env, success)}
+
+
+def evaluate_run(run_dir: Path, variants: list[str], episodes: int, log=print) -> dict:
+    """`variant_success` of each of `variants`, kept in RUN/unseen_controllers.json as each
+    is done (those already there at `episodes` are read, not evaluated)."""
+    from train.record import code_revision, write_json_atomic
+
+    path = run_dir / RECORD
+    saved = json.loads(path.read_text()) if path.exists() else {}
+    if saved.get("episodes") != episodes:
+        saved = {"episodes": episodes, "variants": {}}
+    for variant in variants:
+        if variant in saved["variants"]:
+            continue
+        start = time.perf_counter()
+        result = variant_success(run_dir, variant, episodes)
+        saved["variants"][variant] = {**result, "revision": code_revision(),
+                                      "seconds": round(time.perf_counter() - start, 1)}
+        write_json_atomic(path, saved)
+        outcome = result.get("skipped") or ", ".join(
+            f"{split} {summary['mean']:.3f}" for split, summary in result["per_split"].items())
+        log(f"{variant}: {result['controllers']} controllers, {outcome} "
+            f"({time.perf_counter() - start:.0f} s)")
+    return {name: saved["variants"][name] for name in variants}
+
+
+def table(results: dict, beside: dict | None, method: str, beside_method: str) -> str:
+    """A markdown table: one row per variant, the bank's size and each split's success (mean
+    over seeds) of the run, and of the `beside` run on the task's own bank."""
+    evaluated = [r["per_split"] for r in results.values() if "per_split" in r]
+    splits = list(evaluated[0]) if evaluated else []
+    header = ["bank", "controllers"] + [f"{method} {s}" for s in splits]
+    if beside is not None:
+        header += [f"{beside_method} {s}" for s in splits]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    for name, result in sorted(results.items(), key=lambda item: item[1]["controllers"]):
+        cells = [name, str(result["controllers"])]
+        cells += ([f"{result['per_split'][s]['mean']:.3f}" for s in splits]
+                  if "per_split" in result else ["n/a"] * len(splits))
+        if beside is not None:
+            cells += ([f"{beside['per_split'][s]['mean']:.3f}" for s in splits] if name == OWN
+                      else ["-"] * len(splits))
+        lines.append("| " + " | ".join(cells) + " |")
+    for name, result in results.items():
+        if "skipped" in result:
+            lines.append(f"\n{name}: n/a, {result['skipped']}.")
+    if beside is not None:
+        lines.append(f"\n{beside_method} takes only its own bank: its input is one-hot over "
+                     f"the {beside['controllers']} controllers it trained with.")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--run", type=Path, required=True, help="a 3-Exp-Features run's DIR")
+    parser.add_argument("--beside", type=Path, help="a fixed-bank run of the same task")
+    parser.add_argument("--episodes", type=int, help="per configuration (default the run's)")
+    parser.add_argument("--variants", help="comma-separated (default every one of the task's)")
+    args = parser.parse_args(argv)
+
+    import tasks
+
+    records = {}
+    for role, run_dir in (("--run", args.run), ("--beside", args.beside)):
+        if run_dir is None:
+            continue
+        if not (run_dir / "results.json").exists():
+            parser.error(f"{role} {run_dir}: no results.json (not a finished run)")
+        records[role] = json.loads((run_dir / "results.json").read_text())["config"]
+    config = records["--run"]
+    if config["method"] != "exp-features":
+        parser.error(f"--run {args.run} is a {config['method']} run: only 3-Exp-Features "
+                     f"takes another bank")
+    if "--beside" in records and records["--beside"]["task"] != config["task"]:
+        parser.error(f"--beside is a {records['--beside']['task']} run, --run a "
+                     f"{config['task']} one")
+    known = list(tasks.spec(config["task"]).bank_variants)
+    variants = args.variants.split(",") if args.variants else known
+    unknown = [v for v in variants if v not in known]
+    if unknown or not known:
+        parser.error(f"task {config['task']} has no bank variant {', '.join(unknown) or 'at all'}"
+                     f"; it has {', '.join(known) or 'none'}")
+    if args.episodes is not None and args.episodes < 1:
+        parser.error("--episodes must be at least 1")
+    episodes = args.episodes or config["eval_episodes"]
+    results = evaluate_run(args.run, variants, episodes)
+    beside = None
+    if args.beside is not None:
+        beside = evaluate_run(args.beside, [OWN], episodes)[OWN]
+    print(table(results, beside, config["method"],
+                records.get("--beside", {}).get("method", "")))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -23,8 +23,7 @@ import numpy as np
 
 import tasks
 from tasks.franka.hexscrew import key_free_play_deg
-from train.cli import parse_overrides
-from train.config import ConfigError, check_task_settings, typed_task_settings
+from train.cli import experiment_task_settings
 
 IN_SOCKET = {"start_above_socket": -0.006, "start_joint_noise": 0.005}
 
@@ -56,14 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="a key of Hex-Screw's config")
     args = parser.parse_args(argv)
-    try:
-        settings = {**IN_SOCKET, **typed_task_settings("hexscrew", parse_overrides(args.overrides))}
-        check_task_settings("hexscrew", settings)
-    except (ConfigError, ValueError) as error:
-        parser.error(str(error))
-    from train.compilation_cache import enable_compilation_cache
-
-    enable_compilation_cache()
+    settings = experiment_task_settings(parser, "hexscrew", args.overrides, IN_SOCKET)
     env = tasks.make("hexscrew", **settings)
     turns = key_turn_in_socket(env, args.starts, args.steps, jax.random.PRNGKey(args.seed))
     play = key_free_play_deg(env.settings.socket_clearance)

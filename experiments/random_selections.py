@@ -23,8 +23,7 @@ import numpy as np
 
 import tasks
 from objctrl.compose import NUM_SLOTS
-from train.cli import parse_overrides
-from train.config import ConfigError, check_task_settings, typed_task_settings
+from train.cli import experiment_task_settings
 
 
 def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None = None
@@ -73,14 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fix", action="append", default=[], metavar="SLOT=CONTROLLER",
                         help="hold priority slot SLOT (0 = highest) at CONTROLLER")
     args = parser.parse_args(argv)
-    try:
-        settings = typed_task_settings(args.task, parse_overrides(args.overrides))
-        check_task_settings(args.task, settings)
-    except (ConfigError, ValueError) as error:
-        parser.error(str(error))
-    from train.compilation_cache import enable_compilation_cache
-
-    enable_compilation_cache()
+    settings = experiment_task_settings(parser, args.task, args.overrides)
     env = tasks.make(args.task, **settings)
     if not env.num_controllers:
         parser.error(f"task {args.task!r} has no controllers to select")

@@ -29,8 +29,7 @@ from mujoco import mjx
 import tasks
 from tasks import physics
 from tasks.base import episode_ended, has_hook
-from train.cli import parse_overrides
-from train.config import ConfigError, typed_overrides
+from train.cli import experiment_task_settings
 from train.record import code_revision
 
 
@@ -151,16 +150,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args(argv)
     try:
-        task = tasks.spec(args.task)
-        if task.settings is None:
-            raise ConfigError(f"task {args.task!r} has no settings to run a scripted policy with")
-        overrides = typed_overrides(type(task.settings()), parse_overrides(args.overrides),
-                                    fixed=("split",))
-    except (ConfigError, ValueError) as error:
+        tasks.spec(args.task)
+    except ValueError as error:
         parser.error(str(error))
-    from train.compilation_cache import enable_compilation_cache
-
-    enable_compilation_cache()
+    overrides = experiment_task_settings(parser, args.task, args.overrides)
     make = lambda impl="jax", max_envs=1: tasks.make(args.task, args.split, impl, max_envs,
                                                    **overrides)
     rates, jax_env = {}, make()

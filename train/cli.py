@@ -14,7 +14,8 @@ import sys
 from pathlib import Path
 
 import tasks
-from train.config import METHODS, PRESETS, ConfigError, make_config
+from train.config import (METHODS, PRESETS, ConfigError, check_task_settings, make_config,
+                          typed_task_settings)
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,6 +47,22 @@ def parse_overrides(pairs: list[str]) -> dict[str, str]:
             raise ConfigError(f"--set expects key=value, got {pair!r}")
         overrides[key] = value
     return overrides
+
+
+def experiment_task_settings(parser: argparse.ArgumentParser, task: str, pairs: list[str],
+                             base: dict | None = None) -> dict:
+    """An experiment's task settings: `base`, then its `--set KEY=VALUE` `pairs`, each read
+    as its field's type of `task`'s config and checked by it, or the parser's one-line
+    error; then the compilation cache is on, for the programs the experiment compiles."""
+    from train.compilation_cache import enable_compilation_cache
+
+    try:
+        settings = {**(base or {}), **typed_task_settings(task, parse_overrides(pairs))}
+        check_task_settings(task, settings)
+    except (ConfigError, ValueError) as error:
+        parser.error(str(error))
+    enable_compilation_cache()
+    return settings
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -111,6 +111,20 @@ def test_an_edited_bank_runs_its_rows_of_the_task_bank():
 
 
 @pytest.mark.smoke
+def test_the_own_bank_variant_trains_bit_for_bit_as_the_task():
+    """3-Exp-Features on Reach1D's "own" bank variant (every row once, in order), with
+    hiding off, trains to the task's own run's parameters, curves and evaluation, bit for
+    bit: the variant machinery changes nothing where it changes no row."""
+    config = make_config("reach1d", "exp-features", "cpu", seeds=2, num_envs=4, num_steps=4,
+                         num_minibatches=2, total_env_steps=32, eval_episodes=2)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    plain, own = (jax.jit(jax.vmap(ppo.make_train(config, env)))(keys)
+                  for env in (make_env("reach1d"), make_variant("reach1d", "own")))
+    for a, b in zip(jax.tree.leaves(plain), jax.tree.leaves(own)):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.smoke
 def test_a_bad_bank_edit_is_a_one_line_error():
     env = make_env("reach1d")
     with pytest.raises(ValueError, match="starts with the null controller"):

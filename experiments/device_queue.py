@@ -22,6 +22,11 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   every impl for every split.
 - `bench`: `args` (of `python -m experiments.bench`) and `unit_s`. Done when a GPU bench
   file under `<results>/bench/` has a row tagged with the item's id.
+- `unseen`: `task`, `set` (`python -m train` KEY=VALUE texts), optional `seeds` (8),
+  `unit_s`: a 3-Exp-Features run trained at the GPU preset and evaluated, in the same
+  unit, on every bank variant of its task (`experiments.unseen_controllers`; the run's
+  parameters stay on the machine). Done when `<results>/unseen/<id>.json` holds every
+  variant.
 - `waiting`: work whose code does not exist yet; `needs` says what.
 
 A unit whose physics needs MuJoCo Warp (`impls` with "warp", or `set` impl=warp) waits
@@ -43,6 +48,7 @@ import io
 import json
 import os
 import shutil
+import shlex
 import signal
 import subprocess
 import sys
@@ -59,9 +65,10 @@ RUNS_DIR = Path("runs") / "sweep"
 KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
          "scripted": ("task", "splits", "starts", "impls", "split_s"),
          "bench": ("args", "unit_s"),
+         "unseen": ("task", "set", "unit_s"),
          "waiting": ("needs",)}
 OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set"), "scripted": ("set",),
-            "bench": (), "waiting": ()}
+            "bench": (), "unseen": ("seeds",), "waiting": ()}
 PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
 
 
@@ -204,13 +211,41 @@ def bench_state(item: dict, results: Path, runs: Path) -> State:
                        False)])
 
 
+def unseen_path(results: Path, item: dict) -> Path:
+    return results / "unseen" / f"{item['id']}.json"
+
+
+def unseen_state(item: dict, results: Path, runs: Path) -> State:
+    """Done once the item's record holds every bank variant of its task; else one unit
+    that trains the run (unless its record is already there) and evaluates it."""
+    import tasks
+
+    path = unseen_path(results, item)
+    variants = list(tasks.spec(item["task"]).bank_variants)
+    evaluated = json.loads(path.read_text())["variants"] if path.exists() else {}
+    if set(variants) <= set(evaluated):
+        return State("done", f"{len(variants)} of {len(variants)} bank variants")
+    run_dir = runs.parent / "unseen" / item["id"]
+    train = (sys.executable, "-m", "train", "--task", item["task"], "--method", "exp-features",
+             "--preset", "gpu", "--seeds", str(item.get("seeds", 8)), "--out", str(run_dir),
+             *(f"--set={pair}" for pair in item["set"]))
+    evaluate = (sys.executable, "-m", "experiments.unseen_controllers", "--run", str(run_dir),
+                "--record", str(path))
+    done = shlex.join(("test", "-f", str(run_dir / "results.json")))
+    script = f"{done} || {shlex.join(train)}; {done} && {shlex.join(evaluate)}"
+    detail = f"{len(set(variants) & set(evaluated))} of {len(variants)} bank variants"
+    return State("partial" if evaluated else "waiting to run", detail,
+                 [Unit(item["id"], f"{item['task']} exp-features on other banks",
+                       ("bash", "-c", script), item["unit_s"], False)])
+
+
 def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -> State:
     """`item`'s progress, read from the records under `results`; its sweeps' runs go to
     `runs`."""
     if item["kind"] == "waiting":
         return State("waiting", f"needs {item['needs']}")
-    return {"sweep": sweep_state, "scripted": scripted_state,
-            "bench": bench_state}[item["kind"]](item, results, runs)
+    return {"sweep": sweep_state, "scripted": scripted_state, "bench": bench_state,
+            "unseen": unseen_state}[item["kind"]](item, results, runs)
 
 
 def next_unit(items: list[dict], results: Path, runs: Path, seconds_left: float,

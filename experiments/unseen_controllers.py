@@ -1,14 +1,16 @@
 """`python -m experiments.unseen_controllers --run RUN [--beside RUN] [--episodes N]
-[--variants NAME,...]`: a trained 3-Exp-Features policy, with no retraining, on every bank
-variant of its task (`tasks.bank`, the task's `bank_variants`: its own bank, controllers
-removed, duplicated, distractors added), the success of its mode per split against the
-bank's size, every seed of the run. Appendix C.3 claims the policy "allows the policy to
-operate on a variable number of controllers" and says it was not tested.
+[--variants NAME,...] [--record PATH]`: a trained 3-Exp-Features policy, with no
+retraining, on every bank variant of its task (`tasks.bank`, the task's `bank_variants`:
+its own bank, controllers removed, duplicated, distractors added), the success of its
+mode per split against the bank's size, every seed of the run. Appendix C.3 says the
+policy "allows the policy to operate on a variable number of controllers" and that this
+was not tested.
 
 `--beside RUN` puts a fixed-bank run of the same task (3-Exp-Single, say) beside it: its
 input is one-hot over exactly the k controllers it trained with, so it gets a cell on its
-own bank alone. Writes RUN/unseen_controllers.json as each variant is done; a variant
-already there at the same episode count is not evaluated again.
+own bank alone. Writes RUN/unseen_controllers.json (or `--record PATH`) as each variant
+is done, with the run's config and final success; a variant already there at the same
+episode count is not evaluated again.
 """
 
 from __future__ import annotations
@@ -57,15 +59,21 @@ def variant_success(run_dir: Path, variant: str, episodes: int) -> dict:
     return {"controllers": env.num_controllers, **success_summary(env, success)}
 
 
-def evaluate_run(run_dir: Path, variants: list[str], episodes: int, log=print) -> dict:
-    """`variant_success` of each of `variants`, kept in RUN/unseen_controllers.json as each
-    is done (those already there at `episodes` are read, not evaluated)."""
+def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path | None = None,
+                 log=print) -> dict:
+    """`variant_success` of each of `variants`, kept in `path` (default
+    RUN/unseen_controllers.json) as each is done, beside the run's own record's config
+    and final success; those already there for this run at `episodes` are read, not
+    evaluated (a record of another run, a retrained one say, is started afresh)."""
     from train.record import code_revision, write_json_atomic
 
-    path = run_dir / RECORD
+    path = path or run_dir / RECORD
     saved = json.loads(path.read_text()) if path.exists() else {}
-    if saved.get("episodes") != episodes:
-        saved = {"episodes": episodes, "variants": {}}
+    record = json.loads((run_dir / "results.json").read_text())
+    run = {key: record[key] for key in ("config", "task_config", "revision", "device", "final")}
+    if saved.get("episodes") != episodes or saved.get("run") != run:  # another run's
+        saved = {"episodes": episodes, "variants": {}, "run": run}
+        path.parent.mkdir(parents=True, exist_ok=True)
     for variant in variants:
         if variant in saved["variants"]:
             continue
@@ -113,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--beside", type=Path, help="a fixed-bank run of the same task")
     parser.add_argument("--episodes", type=int, help="per configuration (default the run's)")
     parser.add_argument("--variants", help="comma-separated (default every one of the task's)")
+    parser.add_argument("--record", type=Path,
+                        help=f"where --run's results go (default RUN/{RECORD})")
     args = parser.parse_args(argv)
 
     import tasks
@@ -140,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes is not None and args.episodes < 1:
         parser.error("--episodes must be at least 1")
     episodes = args.episodes or config["eval_episodes"]
-    results = evaluate_run(args.run, variants, episodes)
+    results = evaluate_run(args.run, variants, episodes, args.record)
     beside = None
     if args.beside is not None:
         beside = evaluate_run(args.beside, [OWN], episodes)[OWN]

@@ -131,3 +131,33 @@ why = "test"
     assert "start check ok" in (out / "next.log").read_text()
     again = dq.run_queue(items, results, runs, 400, tmp_path / "again")
     assert again.startswith("did: nothing that fitted")
+
+
+UNSEEN = '''
+[[item]]
+id = "reach-unseen"
+kind = "unseen"
+task = "reach1d"
+seeds = 2
+set = ["num_envs=16", "num_minibatches=4", "total_env_steps=1024", "eval_episodes=2"]
+unit_s = 60
+why = "test"
+'''
+
+
+def test_an_unseen_item_trains_and_evaluates_in_one_unit_then_is_done(tmp_path):
+    """An `unseen` item's one unit trains its 3-Exp-Features run and evaluates it on every
+    bank variant of the task into `<results>/unseen/<id>.json`; then the item is done."""
+    import subprocess
+
+    import tasks
+
+    items = write_queue(tmp_path / "q.toml", UNSEEN)
+    results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
+    state = dq.item_state(items[0], results, runs)
+    assert state.status == "waiting to run" and len(state.units) == 1
+    subprocess.run(state.units[0].command, check=True, capture_output=True)
+    record = json.loads(dq.unseen_path(results, items[0]).read_text())
+    assert set(record["variants"]) == set(tasks.spec("reach1d").bank_variants)
+    assert record["run"]["config"]["method"] == "exp-features"
+    assert dq.item_state(items[0], results, runs).status == "done"

@@ -247,6 +247,31 @@ def budget_tables(results_dir: Path) -> list[str]:
     return lines
 
 
+PAPER_ON_UNSEEN = ("while 3-Exp-Features policies are invariant to the number of controllers "
+                   "in the scene, we did not explicitly test for this capability")  # app. C.3
+
+
+def unseen_tables(results_dir: Path) -> list[str]:
+    """A section per record of experiments.unseen_controllers under `<results>/unseen/`:
+    the run's settings, then its success on each bank against the bank's size, beside the
+    paper's sentence that the claim was not tested."""
+    from experiments.unseen_controllers import table
+
+    lines = []
+    for path in sorted((results_dir / "unseen").glob("*.json")):
+        record = json.loads(path.read_text())
+        config, task_config = record["run"]["config"], record["run"]["task_config"]
+        settings = (f"seeds={config['seeds']}, hide_controllers={config.get('hide_controllers', 0.0)}, "
+                    f"observe_walls={task_config.get('observe_walls')}, "
+                    f"{record['episodes']} episodes a configuration")
+        lines += [f"## {paper.TASK_NAMES.get(config['task'], config['task'])} 3-Exp-Features on "
+                  f"banks it never trained on ({path.stem}; {settings}; "
+                  f"{record['run']['device']}, {record['run']['revision']})", "",
+                  f"The paper (appendix C.3): \"{PAPER_ON_UNSEEN}\".", "",
+                  table(record["variants"], None, "exp-features", ""), ""]
+    return lines
+
+
 def presets_table() -> list[str]:
     """Each paper task's GPU preset (its own sizes over the generic ones) and how it was
     chosen (tasks.TaskSpec.gpu_preset_tuning)."""
@@ -286,6 +311,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     lines += ["## Runs", "", *runs_table(records), ""]
     lines += variant_tables(results_dir, preset)
     lines += budget_tables(results_dir)
+    lines += unseen_tables(results_dir)
     single = single_runs_table(results_dir)
     if single:
         lines += ["## Single runs outside the sweep (tuning)", "", *single, ""]

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from experiments import paper, report
+from tasks.base import SPLITS
 
 pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
 
@@ -132,3 +133,30 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
     assert "- test-large: ours led by 3-Exp-Single (0.900), the paper's by 3-Exp-Single (0.974)" \
         in section
     assert "| EE-Space | 0.600 | 0.499 |" in section
+
+
+def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_path):
+    """A record of experiments.unseen_controllers under <results>/unseen/ becomes a section:
+    the run's settings, a row per bank in order of size (n/a where it was skipped), and
+    the paper's sentence that the claim was not tested."""
+    results = tmp_path / "results"
+    split = lambda m: {s: {"mean": m, "std": 0.0, "per_seed": [m, m]} for s in SPLITS}
+    unseen = {"episodes": 4, "run": {
+        "config": {"task": "blockfit", "seeds": 2, "hide_controllers": 0.3},
+        "task_config": {"observe_walls": False}, "device": "NVIDIA H100", "revision": "abc",
+        "final": {}}, "variants": {
+            "with-1-duplicate": {"controllers": 27, "per_split": split(0.5)},
+            "own": {"controllers": 26, "per_split": split(0.75)},
+            "distractor-wall": {"controllers": 31, "skipped": "its observation differs"}}}
+    (results / "unseen").mkdir(parents=True)
+    (results / "unseen" / "blockfit-unseen.json").write_text(json.dumps(unseen))
+    assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    section = (tmp_path / "out" / "report.md").read_text().split(
+        "## Block Fit 3-Exp-Features on banks it never trained on", 1)[1]
+    assert "hide_controllers=0.3, observe_walls=False" in section.split("\n", 1)[0]
+    assert report.PAPER_ON_UNSEEN in section
+    rows = [line for line in section.splitlines()
+            if line.startswith("| ") and "bank" not in line and "---" not in line]
+    assert [row.split(" | ")[0] for row in rows[:3]] == ["| own", "| with-1-duplicate",
+                                                         "| distractor-wall"]
+    assert "| own | 26 | 0.750 | 0.750 | 0.750 |" in section and "n/a" in section

@@ -181,6 +181,27 @@ def test_ppo_solves_reach1d_within_32k_env_steps():
     assert np.all(np.asarray(out.eval_success) >= 0.95), out.eval_success
 
 
+def test_reward_scaling_scales_what_the_value_learns_not_what_is_recorded():
+    """`reward_scaling`: the first update's rollout (before any learning, the same keys) is
+    recorded in the task's units whatever the scaling, while the value's loss on it shrinks
+    with the rewards it learns from; a scaling of 1 is the default run, bit for bit."""
+    def first_update(**values):
+        config = make_config("reach1d", "ee-space", "cpu", seeds=1, num_envs=16,
+                             num_steps=32, num_minibatches=4, total_env_steps=512, **values)
+        return jax.jit(jax.vmap(ppo.make_train(config, make_env("reach1d"))))(
+            jax.random.split(jax.random.PRNGKey(0), 1))
+
+    plain, scaled, one = (first_update(), first_update(reward_scaling=0.01),
+                          first_update(reward_scaling=1.0))
+    for key in ("return", "success", "episodes"):
+        np.testing.assert_array_equal(scaled.curves[key], plain.curves[key])
+    assert scaled.curves["value_loss"][0, 0] < 0.1 * plain.curves["value_loss"][0, 0]
+    for a, b in zip(jax.tree.leaves(plain), jax.tree.leaves(one)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ConfigError, match="reward_scaling must be positive"):
+        make_config("reach1d", "ee-space", "cpu", reward_scaling=0.0)
+
+
 def test_cli_writes_a_run_that_loads_back(tmp_path):
     args = ["--task", "reach1d", "--method", "exp-single", "--seeds", "2", "--preset", "cpu",
             "--set", "total_env_steps=1600", "--out", str(tmp_path)]

@@ -72,7 +72,11 @@ class TrainConfig:
     ignore it). `hide_controllers` is the chance that each non-null controller of a training
     episode's bank is hidden from 3-Exp-Features for that whole episode (never selected,
     absent from the value's pool; `train.envs.HidingControllers`), so that the policy does
-    not learn a fixed index or count; evaluation sees the whole bank. `task_settings` are the
+    not learn a fixed index or count; evaluation sees the whole bank. `reward_scaling`
+    multiplies the rewards the advantages and the value learn from (Brax PPO's switch of
+    that name): with a success bonus of 1000 the value's loss otherwise swamps the shared
+    gradient-norm clip and the policy stops moving; the recorded returns stay in the
+    task's units. `task_settings` are the
     values of the task's own settings (`tasks.TaskSpec.settings`: physics, controllers,
     rewards, episode length) that this run changes from the task's defaults, e.g.
     {"control_steps": 80, "episode_length": 15} for appendix E.1's T = 80 ablation.
@@ -109,6 +113,7 @@ class TrainConfig:
     nonfinite_limit: int = 100  # env steps a seed may end for non-finite numbers, then stop
     features_pool: str = "sum"  # 3-Exp-Features' value: "sum" (the paper's) or "mean"
     hide_controllers: float = 0.0  # 3-Exp-Features: chance a controller hides for an episode
+    reward_scaling: float = 1.0  # rewards times this before the advantages (Brax's name)
     task_settings: dict = dataclasses.field(default_factory=dict)  # the task config's changes
 
     def __post_init__(self):
@@ -129,7 +134,7 @@ class TrainConfig:
                      "update_epochs", "hidden", "eval_episodes", "progress_lines"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be at least 1, got {getattr(self, name)}")
-        for name in ("learning_rate", "max_grad_norm", "clip", "clip_min"):
+        for name in ("learning_rate", "max_grad_norm", "clip", "clip_min", "reward_scaling"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("gamma", "gae_lambda", "clip_decay"):

@@ -15,6 +15,9 @@ sub-steps synchronised across the batch, and step the physics once for every env
 third: their rollouts hold 3 transitions per env step, rewarded 0 (or the repeat penalty)
 on the first two, discounted per transition like any other MDP step.
 
+The advantages and the value learn from the rewards times `reward_scaling`; progress,
+curves and evaluation report returns in the task's units.
+
 An episode cut off by its time limit is terminal in GAE under `time_limit="terminal"`
 (stable-baselines' PPO2, the paper's implementation); under "bootstrap" its last
 transition's reward gains gamma V(s_T), the value of the state it was cut off in.
@@ -329,7 +332,8 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         key, step_key, reset_key = jax.random.split(key, 3)
         next_states, transitions, nonfinite = policy_step(agent, params, stats, states,
                                                           step_key, False)
-        episode_return = episode_return + transitions.reward.sum(0)
+        episode_return = episode_return + transitions.reward.sum(0)  # the task's units
+        transitions = transitions._replace(reward=transitions.reward * config.reward_scaling)
         if config.time_limit == "bootstrap":  # a time limit truncates: bootstrap through it
             truncated = next_states.info["truncation"]
             bootstrap = config.gamma * initial_value(agent, params, stats, next_states)

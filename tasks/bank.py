@@ -68,9 +68,9 @@ class EditedBank(Wrapper):
 def size_variants(spare: tuple[str, str], duplicated: tuple[str, str, str, str],
                   settings: Mapping[str, Any] | None = None) -> dict[str, BankVariant]:
     """A task's bank at sizes k - 2 to k + 4 (k its own size): "own", "without-1" and
-    "without-2" (the `spare` controllers, which the task is solvable without, removed in
-    turn) and "with-1-duplicate" to "with-4-duplicates" (the `duplicated` ones appended
-    again in turn), each over the env of `settings`."""
+    "without-2" (the `spare` controllers removed in turn: those its scripted policy needs
+    least, the first never selected by it) and "with-1-duplicate" to "with-4-duplicates"
+    (the `duplicated` ones appended again in turn), each over the env of `settings`."""
     settings = dict(settings or {})
     variants = {"own": BankVariant(settings)}
     for count in (1, 2):

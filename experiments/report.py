@@ -171,11 +171,14 @@ def runs_table(records: dict) -> list[str]:
 
 def single_runs_table(results_dir: Path) -> list[str]:
     """Markdown rows of the single runs outside the sweep (results_dir/train/*.json:
-    tuning runs with other sizes than the preset's), success per split."""
+    tuning runs with other sizes than the preset's), success per split; a stopped run's
+    curves kept there (no final evaluation) get no row."""
     lines = ["| Run | Device | Seeds x envs | Env steps per seed | " + " | ".join(SPLITS)
              + " |", "|" + " --- |" * (4 + len(SPLITS))]
     for path in sorted((Path(results_dir) / "train").glob("*.json")):
         r = json.loads(path.read_text())
+        if "final" not in r:
+            continue
         c = r["config"]
         cells = [f"{split_result(r, split)[0]:.3f} ({split_result(r, split)[1]:.3f})"
                  for split in SPLITS]

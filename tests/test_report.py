@@ -150,6 +150,8 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
             "distractor-wall": {"controllers": 31, "skipped": "its observation differs"}}}
     (results / "unseen").mkdir(parents=True)
     (results / "unseen" / "blockfit-unseen.json").write_text(json.dumps(unseen))
+    (results / "train").mkdir()  # a stopped run's curves, no final evaluation: no row
+    (results / "train" / "stopped.json").write_text(json.dumps({"about": "x", "curves": {}}))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     section = (tmp_path / "out" / "report.md").read_text().split(
         "## Block Fit 3-Exp-Features on banks it never trained on", 1)[1]

@@ -264,7 +264,8 @@ def unseen_tables(results_dir: Path) -> list[str]:
     for path in sorted((results_dir / "unseen").glob("*.json")):
         record = json.loads(path.read_text())
         config, task_config = record["run"]["config"], record["run"]["task_config"]
-        settings = (f"seeds={config['seeds']}, hide_controllers={config.get('hide_controllers', 0.0)}, "
+        settings = (f"seeds={config['seeds']}, "
+                    f"hide_controllers={config.get('hide_controllers', 0.0)}, "
                     f"observe_walls={task_config.get('observe_walls')}, "
                     f"{record['episodes']} episodes a configuration")
         lines += [f"## {paper.TASK_NAMES.get(config['task'], config['task'])} 3-Exp-Features on "

@@ -32,21 +32,19 @@ OWN = "own"  # the variant of the task's own bank (`tasks.bank.size_variants`)
 RECORD = "unseen_controllers.json"
 
 
-def variant_success(run_dir: Path, variant: str, episodes: int) -> dict:
-    """Success of every seed of `run_dir`'s policy (its mode) on bank variant `variant` of
-    its task, `episodes` episodes a configuration from PRNGKey(0)'s starts:
-    `train.record.success_summary` plus the bank's size."""
+def variant_success(run_dir: Path, config, observed: int, variant: str, episodes: int) -> dict:
+    """Success of every seed of `run_dir`'s policy (its TrainConfig `config`, observations
+    of size `observed`; its mode) on bank variant `variant` of its task, `episodes`
+    episodes a configuration from PRNGKey(0)'s starts: `train.record.success_summary` plus
+    the bank's size."""
     import jax
 
     from tasks.bank import make_variant
     from train import ppo
     from train.agent import Agent
-    from train.envs import make_env
-    from train.record import load_config, load_learnt, success_summary
+    from train.record import load_learnt, success_summary
 
-    config = load_config(run_dir)
     env = make_variant(config.task, variant, **config.task_settings)
-    observed = make_env(config.task, **config.task_settings).observation_size
     if env.observation_size != observed:
         return {"controllers": env.num_controllers,
                 "skipped": f"its observation has {env.observation_size} numbers, the run's "
@@ -65,7 +63,8 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
     RUN/unseen_controllers.json) as each is done, beside the run's own record's config
     and final success; those already there for this run at `episodes` are read, not
     evaluated (a record of another run, a retrained one say, is started afresh)."""
-    from train.record import code_revision, write_json_atomic
+    from train.envs import make_env
+    from train.record import code_revision, load_config, write_json_atomic
 
     path = path or run_dir / RECORD
     saved = json.loads(path.read_text()) if path.exists() else {}
@@ -74,11 +73,13 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
     if saved.get("episodes") != episodes or saved.get("run") != run:  # another run's
         saved = {"episodes": episodes, "variants": {}, "run": run}
         path.parent.mkdir(parents=True, exist_ok=True)
+    config = load_config(run_dir)
+    observed = make_env(config.task, **config.task_settings).observation_size
     for variant in variants:
         if variant in saved["variants"]:
             continue
         start = time.perf_counter()
-        result = variant_success(run_dir, variant, episodes)
+        result = variant_success(run_dir, config, observed, variant, episodes)
         saved["variants"][variant] = {**result, "revision": code_revision(),
                                       "seconds": round(time.perf_counter() - start, 1)}
         write_json_atomic(path, saved)

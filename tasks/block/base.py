@@ -89,9 +89,7 @@ class BlockSettings(ControlSettings):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.wall_edit not in block_layouts.WALL_EDITS:
-            raise ValueError(f"wall_edit must be one of {block_layouts.WALL_EDITS}, got "
-                             f"{self.wall_edit!r}")
+        block_layouts.check_wall_edit(self.wall_edit)
 
 
 def scene_spec(name: str, settings: BlockSettings, walls: int, boxes: tuple | None = None

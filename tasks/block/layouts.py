@@ -95,14 +95,19 @@ WALL_EDITS = ("", "distractor-wall", "split-last-wall", "without-last-wall")
 DISTRACTOR_DROP = 0.6  # how far the distractor wall hangs below the chain's last corner (m)
 
 
+def check_wall_edit(edit: str) -> None:
+    """A ValueError unless `edit` is one of `WALL_EDITS`."""
+    if edit not in WALL_EDITS:
+        raise ValueError(f"wall_edit must be one of {WALL_EDITS}, got {edit!r}")
+
+
 def edit_chain(corners: list, edit: str) -> list:
     """A layout-frame corner chain with one of `WALL_EDITS` made to it (the bank then grows
     or shrinks by one wall's controllers): "distractor-wall" hangs a wall `DISTRACTOR_DROP`
     below the chain's last corner, away from the goal and the starts (past Fit's right
     shelf, below Push's ledge); "split-last-wall" cuts the last wall in two at its middle;
     "without-last-wall" takes it out (Fit's right shelf, Push's floor)."""
-    if edit not in WALL_EDITS:
-        raise ValueError(f"wall_edit must be one of {WALL_EDITS}, got {edit!r}")
+    check_wall_edit(edit)
     corners = [tuple(c) for c in corners]
     (x0, y0), (x1, y1) = corners[-2], corners[-1]
     if edit == "distractor-wall":

@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: install smoke test train sweep report rollout bench scripted figures
+.PHONY: install smoke test train sweep report rollout bench scripted transfer figures
 TASK ?= blockfit
 METHOD ?= exp-single
 SEEDS ?= 8
@@ -43,6 +43,9 @@ bench: install
 
 scripted: install
 	$(PY) -m experiments.scripted --task $(TASK) --starts $(or $(STARTS),64) $(if $(SPLIT),--split $(SPLIT))
+
+transfer: install
+	$(PY) -m experiments.transfer --task $(TASK) $(if $(RUN),--run $(RUN)) $(if $(EPISODES),--episodes $(EPISODES))
 
 figures: install
 	$(PY) -m experiments.figures

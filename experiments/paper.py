@@ -1,6 +1,6 @@
 """The paper's reported success rates (Sharma, Liang et al., CoRL 2020), transcribed from
-its LaTeX source: Table 1 (block tasks), Table 2 (Franka tasks) and the appendix tables of
-per-configuration test success (Block Fit, Block Push, Hex-Screw, Door-Opening). Values are (mean, sd) over 8 seeds;
+its LaTeX source: Table 1 (block tasks), Table 2 (Franka tasks, with its Real-World rows) and
+the appendix tables of per-configuration test success (Block Fit, Block Push, Hex-Screw, Door-Opening). Values are (mean, sd) over 8 seeds;
 a method the table leaves out is absent. `make report` sets ours beside these."""
 
 from __future__ import annotations
@@ -49,6 +49,17 @@ PER_SPLIT = {
         "test-large": [(0.000, 0.001), (0.936, 0.032), (0.983, 0.006), (0.985, 0.007),
                        (0.996, 0.005), (0.994, 0.013)]}),
 }
+
+# Table 2's Real-World rows: the success of 10 trials on the real Franka, with Table 4's
+# real-world impedance (EE-Space was not run). experiments.transfer's proxy-real row sits
+# beside them.
+REAL_WORLD = {
+    "hexscrew": {"1-ctrlr": 0.0, "3-priority": 0.5, "3-combo": 0.0, "exp-single": 0.9,
+                 "exp-multi": 0.6},
+    "door": {"1-ctrlr": 0.0, "3-priority": 1.0, "3-combo": 0.9, "exp-single": 1.0,
+             "exp-multi": 1.0},
+}
+REAL_WORLD_TRIALS = 10
 
 _APPENDIX_METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-features",
                      "exp-single", "exp-multi")

@@ -276,6 +276,80 @@ def unseen_tables(results_dir: Path) -> list[str]:
     return lines
 
 
+def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
+    """A section per task with records of experiments.transfer under
+    `<results>/transfer/<task>/`: each policy's success on the test configurations under
+    every shift, with its 95% interval, the proxy-real row's first 10 trials beside the
+    paper's Real-World row, and one picture (success per shift, one marker per policy)."""
+    from experiments.transfer import PAPER_TRIALS, SHIFTS
+
+    lines = []
+    for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
+        task = task_dir.name
+        records = {json.loads(p.read_text())["policy"]: json.loads(p.read_text())
+                   for p in sorted(task_dir.glob("*.json"))}
+        policies = [p for p in ["scripted", *METHODS] if p in records]
+        names = lambda p: paper.METHOD_NAMES.get(p, p)
+        header = ["shift", *(names(p) for p in policies)]
+        rows = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+        for shift in SHIFTS:
+            cells = []
+            for policy in policies:
+                result = records[policy]["shifts"].get(shift)
+                skipped = records[policy].get("skipped", {}).get(shift)
+                cells.append("n/a" if skipped else "-" if result is None else
+                             f"{result['success']:.3f} [{result['interval'][0]:.2f}, "
+                             f"{result['interval'][1]:.2f}]")
+            rows.append(f"| {shift} | " + " | ".join(cells) + " |")
+        first = [records[p]["shifts"].get("proxy-real", {}).get("first_trials") for p in policies]
+        rows.append(f"| proxy-real, first {PAPER_TRIALS} trials | " + " | ".join(
+            "-" if v is None else f"{v:.1f}" for v in first) + " |")
+        if task in paper.REAL_WORLD:
+            rows.append(f"| paper's Real-World ({paper.REAL_WORLD_TRIALS} trials) | " + " | ".join(
+                "n/a" if p == "scripted" else f"{paper.REAL_WORLD[task][p]:.1f}"
+                if p in paper.REAL_WORLD[task] else "not run" for p in policies) + " |")
+        made = {p: f"{r['device']}, {r['episodes']} episodes a shift, code "
+                   + ", ".join(sorted({v["revision"] for v in r["shifts"].values()}))
+                   + (f", trained at {r['run']['revision']}" if r.get("run") else "")
+                for p, r in records.items()}
+        plot_transfer(task, records, policies, out_dir / f"{task}_transfer.png")
+        lines += [f"## {paper.TASK_NAMES.get(task, task)}: success under shifts it never trained "
+                  f"on (test configurations)", "",
+                  "Success of the policy's mode (the scripted policy: the task's own rule) over "
+                  "the test configurations, [95% Wilson interval]; n/a: the task has nothing "
+                  "the shift changes. " + "; ".join(f"{names(p)}: {m}" for p, m in made.items())
+                  + ".", "", *rows, "", f"![{task} transfer]({task}_transfer.png)", ""]
+    return lines
+
+
+def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
+    """Success under each shift (x), one marker per policy with its 95% interval."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from experiments.transfer import SHIFTS
+
+    shifts = [s for s in SHIFTS if any(s in records[p]["shifts"] for p in policies)]
+    figure, axes = plt.subplots(figsize=(9, 4))
+    for k, policy in enumerate(policies):
+        x = [i + 0.8 * (k + 0.5) / len(policies) - 0.4 for i, s in enumerate(shifts)
+             if s in records[policy]["shifts"]]
+        results = [records[policy]["shifts"][s] for s in shifts if s in records[policy]["shifts"]]
+        y = np.array([r["success"] for r in results])
+        low, high = np.array([r["interval"] for r in results]).T
+        axes.errorbar(x, y, yerr=[y - low, high - y], fmt="o", ms=4, capsize=2,
+                      label=paper.METHOD_NAMES.get(policy, policy))
+    axes.set_xticks(range(len(shifts)), shifts, rotation=60, ha="right", fontsize=7)
+    axes.set(ylabel="test success", ylim=(-0.02, 1.02),
+             title=f"{paper.TASK_NAMES.get(task, task)}: success under each shift")
+    axes.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
 def presets_table() -> list[str]:
     """Each paper task's GPU preset (its own sizes over the generic ones) and how it was
     chosen (tasks.TaskSpec.gpu_preset_tuning)."""
@@ -316,6 +390,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     lines += variant_tables(results_dir, preset)
     lines += budget_tables(results_dir)
     lines += unseen_tables(results_dir)
+    lines += transfer_tables(results_dir, out_dir)
     single = single_runs_table(results_dir)
     if single:
         lines += ["## Single runs outside the sweep (tuning)", "", *single, ""]

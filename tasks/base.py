@@ -30,7 +30,7 @@ from brax.envs.base import Env, State, Wrapper
 
 from objctrl import controllers as ctrl
 from objctrl.compose import CAP_STAGES, compose, init_integrals
-from tasks import physics
+from tasks import physics, shifts
 
 SPLITS = ("train", "test-small", "test-large")
 DEFAULT_EPISODE_LENGTH = 1000  # policy steps, for an env that gives none (Brax's default)
@@ -86,9 +86,25 @@ class ControlSettings:
     force_integral_gain: float = 1e-4  # K_I
     cap_stage: str = "error"  # where D_x and D_f apply (objctrl.compose)
     contacts_per_world: int = 64  # Warp's contact room per env (tasks.physics)
+    # Shifts of the physics, sensing and timing (tasks.shifts): values fixed for every env
+    # ("friction=2,latency=1"), ranges each env draws from at its reset
+    # ("friction=0.5:2"), and whether each env carries its own values where neither is set
+    # (the transfer evaluation's one program for many shifts). "" / False: the unshifted task.
+    shift: str = ""
+    randomize: str = ""
+    per_env_shift: bool = False
+
+    @property
+    def carries_shift(self) -> bool:
+        """Whether each env's state carries its shift values (`info["shift"]`)."""
+        return bool(self.shift or self.randomize or self.per_env_shift)
 
     def __post_init__(self):
         check_split(self.split)
+        latency = shifts.ranges_of(self.shift, self.randomize)["latency"]
+        if latency[1] >= self.control_steps:
+            raise ValueError(f"latency must be fewer than control_steps ({self.control_steps}) "
+                             f"control steps, got {latency[1]:g}")
         if self.cap_stage not in CAP_STAGES:
             raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
         for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
@@ -195,7 +211,9 @@ class ControlledTask(Task):
     parts: `initial_data(rng, config_id)`, `metrics(data, config_id, ee)` (with "success"
     and, where an episode can fail, "failure"), `reward(previous, metrics)` and
     `observe(data, config_id, metrics, ee)`. The end-effector state `ee` is computed once
-    per state and handed to each.
+    per state and handed to each. For the shifts of `tasks.shifts`, a task gives
+    `observation_layout` (where its observation's positions, angles and forces are) and,
+    where its robot has no actuators, `robot_dofs`.
     """
 
     @abc.abstractmethod
@@ -258,15 +276,85 @@ class ControlledTask(Task):
                 "overflow": physics.overflowed(data, self.impl)}
 
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
-        """A fresh episode of configuration `config_id` from `initial_data`."""
+        """A fresh episode of configuration `config_id` from `initial_data`; where the
+        settings carry shifts, with values drawn from their ranges (`tasks.shifts`)."""
+        if not self.settings.carries_shift:
+            return self.reset_shifted(rng, config_id, None)
+        key = jax.random.fold_in(rng, shifts.KEY_STREAM)
+        return self.reset_shifted(rng, config_id, shifts.draw(key, self.shift_ranges))
+
+    def reset_shifted(self, rng: jax.Array, config_id: jax.Array, shift: dict | None) -> State:
+        """`reset_to` with the env's shift values `shift` (None: a task whose settings
+        carry none); its starts are `reset_to`'s for the same `rng`."""
         data, task_info = self.initial_data(rng, config_id)
         ee = self.end_effector(data)
         metrics = self.episode_metrics(data, config_id, ee)
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
                 "integrals": init_integrals(), "truncation": jnp.float32(0.0), **task_info}
-        return State(pipeline_state=data, obs=self.observe(data, config_id, metrics, ee),
-                     reward=jnp.float32(0.0), done=jnp.float32(0.0), metrics=metrics,
-                     info=info)
+        if shift is not None:
+            sense_key = jax.random.fold_in(rng, shifts.KEY_STREAM + 1)
+            info = {**info, "shift": shift, "sense_key": sense_key,
+                    "command": jnp.zeros(6, jnp.float32)}
+        info, obs = self.observation(data, config_id, metrics, ee, info)
+        return State(pipeline_state=data, obs=obs, reward=jnp.float32(0.0),
+                     done=jnp.float32(0.0), metrics=metrics, info=info)
+
+    def observation(self, data, config_id, metrics: dict, ee: ctrl.EndEffectorState,
+                    info: dict) -> tuple[dict, jax.Array]:
+        """(info, the policy's observation): `observe`, read through the sensing shifts
+        of `info["shift"]` where the env carries one, its noise key advanced in info."""
+        obs = self.observe(data, config_id, metrics, ee)
+        if "shift" not in info:
+            return info, obs
+        key, noise_key = jax.random.split(info["sense_key"])
+        obs = shifts.sensed_observation(obs, noise_key, info["shift"],
+                                        self.observation_layout(), self.observed_force_per_newton)
+        return {**info, "sense_key": key}, obs
+
+    @functools.cached_property
+    def scene_model(self) -> mujoco.MjModel:
+        """MuJoCo's model of the first configuration (made eagerly, also while a program
+        is traced): what the shifts read of the scene."""
+        with jax.ensure_compile_time_eval():
+            return self.mj_model_for(0)
+
+    @functools.cached_property
+    def shift_targets(self) -> shifts.ShiftTargets:
+        """The robot's bodies and dofs in the task's model, which the physics shifts scale."""
+        return shifts.targets(self.scene_model, self.robot_dofs)
+
+    @functools.cached_property
+    def shift_ranges(self) -> dict[str, tuple[float, float]]:
+        """Every shift's (low, high) in the settings; a ValueError naming one the task's
+        model has nothing to change for, or a sensing one where it has no observation
+        layout."""
+        ranges = shifts.ranges_of(self.settings.shift, self.settings.randomize)
+        name = type(self).__name__
+        shifts.check_applicable(ranges, shifts.applicable(self.scene_model, self.shift_targets),
+                                name)
+        if any(ranges[s] != (0.0, 0.0) for s in shifts.SENSING):
+            unshifted = jax.eval_shape(lambda key: self.reset_shifted(key, 0, None).obs,
+                                       jax.random.PRNGKey(0))
+            shifts.check_layout(self.observation_layout(), unshifted.shape[-1], name)
+        return ranges
+
+    @property
+    def robot_dofs(self) -> np.ndarray:
+        """The dofs the robot's actuators drive (indices; a task that drives its robot
+        otherwise says which)."""
+        m = self.scene_model
+        return np.asarray(m.jnt_dofadr[m.actuator_trnid[:, 0]])
+
+    def observation_layout(self) -> tuple[tuple[str, int], ...]:
+        """The observation as (kind, count) segments in order, kinds of
+        `shifts.OBSERVATION_KINDS`: where the sensing shifts add their noise and bias."""
+        raise NotImplementedError(f"{type(self).__name__} has no observation layout: "
+                                  f"no sensing shift can read its observation")
+
+    @property
+    def observed_force_per_newton(self) -> float:
+        """Observation units per N of the force the end-effector exerts (f_c)."""
+        return 1.0 / self.force_scale
 
     def finish(self, state: State, data, slots) -> State:
         """The state after a policy step that ended in `data` with force-integral `slots`:
@@ -276,7 +364,8 @@ class ControlledTask(Task):
         metrics = self.episode_metrics(data, config_id, ee)
         done, info = end_policy_step({**state.info, "integrals": slots},
                                      self.settings.episode_length, episode_ended(metrics))
-        return state.replace(pipeline_state=data, obs=self.observe(data, config_id, metrics, ee),
+        info, obs = self.observation(data, config_id, metrics, ee, info)
+        return state.replace(pipeline_state=data, obs=obs,
                              reward=self.reward(state.metrics, metrics), done=done,
                              metrics=metrics, info=info)
 
@@ -306,13 +395,17 @@ class ControlledTask(Task):
 
     def step_selection(self, state: State, order: jax.Array) -> State:
         """Run the controller selection `order` (N_c indices, highest priority first)."""
-        config_id = state.info["config"]
+        config_id, shift = state.info["config"], state.info.get("shift")
         return self.advance(state, lambda data, slots: self.selection_delta(
-            data, config_id, order, slots))
+            data, config_id, order, slots, shift))
 
-    def selection_delta(self, data, config_id: jax.Array, order: jax.Array, slots):
-        """(composed delta pose, next slots) of selection `order` in `data` (eqs. 1-7)."""
+    def selection_delta(self, data, config_id: jax.Array, order: jax.Array, slots,
+                        shift: dict | None = None):
+        """(composed delta pose, next slots) of selection `order` in `data` (eqs. 1-7),
+        the controllers reading f_c through the force-sensor bias of `shift` if given."""
         ee = self.end_effector(data)
+        if shift is not None:
+            ee = ee.replace(force=shifts.biased_force(ee.force, shift))
         bank = self.controller_bank(data, config_id, ee)
         delta6, slots, _ = compose(bank, order, ee, slots, cap_stage=self.settings.cap_stage)
         return delta6, slots
@@ -325,25 +418,35 @@ class ControlledTask(Task):
     def advance(self, state: State, delta_fn: Callable) -> State:
         """T control steps of `delta_fn(data, slots) -> (delta6, slots)`, each holding its
         impedance torques for `substeps` physics steps of that step's `control_model`,
-        then `finish`."""
+        then `finish`. Where the env carries shifts, the model is shifted
+        (`shifts.shifted_model`) and, for the first `latency` control steps, the previous
+        policy step's last command (delta6) holds."""
         from mujoco import mjx
 
-        config_id = state.info["config"]
+        config_id, shift = state.info["config"], state.info.get("shift")
         model = self.model_for(config_id)
 
-        def control_step(loop, _):
-            data, slots = loop
+        def control_step(loop, k):  # loop: (data, slots), and the last command if shifted
+            data, slots = loop[:2]
             delta6, slots = delta_fn(data, slots)
+            if shift is not None:
+                delta6 = jnp.where(k < shift["latency"], loop[2], delta6)
             data = self.apply_torques(data, self.robot_torques(data, delta6))
             step_model = self.control_model(model, data, config_id)
+            if shift is not None:
+                step_model = shifts.shifted_model(step_model, shift, self.shift_targets)
             data = jax.lax.fori_loop(0, self.settings.substeps,
                                      lambda _, d: mjx.step(step_model, d), data)
-            return (data, slots), None
+            return ((data, slots) if shift is None else (data, slots, delta6)), None
 
+        steps = self.settings.control_steps
         start = (state.pipeline_state, state.info["integrals"])
-        (data, slots), _ = jax.lax.scan(control_step, start, None,
-                                        length=self.settings.control_steps)
-        return self.finish(state, data, slots)
+        if shift is None:
+            (data, slots), _ = jax.lax.scan(control_step, start, None, length=steps)
+            return self.finish(state, data, slots)
+        (data, slots, command), _ = jax.lax.scan(
+            control_step, start + (state.info["command"],), jnp.arange(steps))
+        return self.finish(state.replace(info={**state.info, "command": command}), data, slots)
 
 
 class Adapted(Wrapper):

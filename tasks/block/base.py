@@ -330,6 +330,24 @@ class BlockEnv(ControlledTask):
         return jnp.concatenate([robot, force] + (walls if self.settings.observe_walls else [])
                                + self.other_observations(data))
 
+    @property
+    def robot_dofs(self) -> np.ndarray:
+        """The block's x, y and yaw, driven by applied forces (no actuators)."""
+        return np.arange(3)
+
+    def observation_layout(self) -> tuple[tuple[str, int], ...]:
+        """`observe`'s segments: the robot's position and yaw, the contact force, the walls'
+        corners and centres (where observed), then the task's own."""
+        walls = self.num_walls
+        own = (("position", 2), ("angle", 1), ("force", 2))
+        seen = (("position", 2 * (walls + 1)), ("position", 2 * walls))
+        return own + (seen if self.settings.observe_walls else ()) + self.other_observation_layout()
+
+    @property
+    def observed_force_per_newton(self) -> float:
+        """The observation reads the contact force on the block, -f_c, in units of f_d."""
+        return -1.0 / self.settings.force_target
+
     # ---- what Block Fit and Block Push each supply ---------------------------------------
     WALL_CONTROLLERS: tuple[str, ...] = FIT_CONTROLLERS  # one of each per wall
     OTHER_CONTROLLERS: tuple[str, ...] = ()  # after the walls' blocks
@@ -348,6 +366,10 @@ class BlockEnv(ControlledTask):
 
     def other_observations(self, data) -> list:
         return []
+
+    def other_observation_layout(self) -> tuple[tuple[str, int], ...]:
+        """`other_observations`' segments (`observation_layout`)."""
+        return ()
 
     @abc.abstractmethod
     def progress(self, previous: dict, metrics: dict) -> jax.Array:

@@ -86,6 +86,9 @@ class BlockPush(BlockEnv):
         pushed = self.pushed_pose(data)
         return [pushed.at[2].set(wrap_angle(pushed[2]))]
 
+    def other_observation_layout(self) -> tuple[tuple[str, int], ...]:
+        return (("position", 2), ("angle", 1))
+
     def pushed_pose(self, data: mjx.Data) -> jax.Array:
         return data.qpos[3:6]
 

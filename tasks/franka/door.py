@@ -358,6 +358,10 @@ class Door(panda.PandaTask):
                                 metrics["panel_angle"][None],
                                 data.site_xpos[self._grasp_site]])
 
+    def observation_layout(self) -> tuple[tuple[str, int], ...]:
+        return (("angle", 7), ("position", 1), ("position", 3), ("quaternion", 4),
+                ("force", 3), ("angle", 1), ("position", 3))
+
 
 def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
     return Door(DoorSettings(split=split, **overrides), impl, max_envs)

@@ -383,6 +383,10 @@ class HexScrew(panda.PandaTask):
                                 ee.force / self.settings.force_target,
                                 self._socket_top[config_id]])
 
+    def observation_layout(self) -> tuple[tuple[str, int], ...]:
+        return (("angle", 7), ("position", 3), ("quaternion", 4), ("force", 3),
+                ("position", 3))
+
 
 def _make(split="train", impl="jax", max_envs=1, **overrides) -> HexScrew:
     return HexScrew(HexScrewSettings(split=split, **overrides), impl, max_envs)

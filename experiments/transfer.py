@@ -1,0 +1,324 @@
+"""`python -m experiments.transfer --task T [--run RUN] [--shifts NAME,...] [--episodes N]
+[--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's success
+survives a world it never trained in. The task's scripted policy (the reference: which
+shifts its controllers tolerate) or, with `--run`, every seed of a trained run (its
+mode) is evaluated on the test configurations under each of `SHIFTS`, the named shifts of
+`tasks.shifts` (dynamics, sensing, timing) and of the settings (`real-impedance`, Table 4's
+real-world column; `proxy-real`, one stated composite, beside the paper's Real-World row).
+
+Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
+configurations, so the first 10 episodes are 10 trials spread over them, as the paper's
+real-robot trials were. The shifts that are per-env values run in one compiled program;
+the nominal row and each settings shift in its own, so the nominal row is the unshifted
+task's evaluation bit for bit (the shifted program at nominal values agrees with it to
+float rounding only: XLA rounds a model whose fields are values differently from one whose
+fields are constants, and a contact-rich episode amplifies that). A shift the task's model
+has nothing for (joint damping on the block, say) is skipped and said. Results go to
+experiments/results/transfer/<task>/<policy>.json (or `--record`) as each group is done;
+a shift already there for the same policy and episodes is not evaluated again (each keeps
+the code revision it was evaluated at).
+"""
+
+from __future__ import annotations
+
+if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
+    from tasks.runtime import prepare_process
+
+    prepare_process()
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from experiments.scripted import MAX_BATCH
+
+RESULTS = Path(__file__).resolve().parent / "results" / "transfer"
+# Table 4: real-world K_S, K_D and T over simulation's (600 / 1000, 2 sqrt(600) / 2 sqrt(1000),
+# 30 / 10). Our control step keeps its simulated length, so a policy step lasts 3x longer.
+REAL_TO_SIMULATION = {"stiffness": 0.6, "damping": math.sqrt(0.6), "control_steps": 3}
+# One stated guess at a simulation-to-hardware gap (not a measured one): the real
+# impedance, slightly heavier links, less friction, more joint damping, a stiffer door or
+# screw, sensor noise and bias of a commercial F/T sensor, and a control step of latency.
+PROXY_REAL = ("mass=1.1,friction=0.8,joint_damping=1.5,object_damping=1.25,"
+              "position_noise=0.002,angle_noise=0.0175,force_noise=1,force_bias=2,latency=1")
+# name: (`tasks.shifts` text, whether the settings take Table 4's real-world impedance)
+SHIFTS = {
+    "nominal": ("", False),  # the unshifted task, in its own program
+    "friction x0.5": ("friction=0.5", False),
+    "friction x2": ("friction=2", False),
+    "mass x0.8": ("mass=0.8", False),
+    "mass x1.2": ("mass=1.2", False),
+    "joint damping x2": ("joint_damping=2", False),
+    "armature x2": ("armature=2", False),
+    "torque limits x0.8": ("torque_limit=0.8", False),
+    "object damping x0.5": ("object_damping=0.5", False),
+    "object damping x2": ("object_damping=2", False),
+    "position noise 5 mm": ("position_noise=0.005", False),
+    "angle noise 2 deg": ("angle_noise=0.0349", False),
+    "force noise 2 N": ("force_noise=2", False),
+    "force bias 5 N": ("force_bias=5", False),
+    "latency 1 control step": ("latency=1", False),
+    "real-impedance": ("", True),
+    "proxy-real": (PROXY_REAL, True),
+}
+TRIALS = 256  # default episodes a shift, spread over the test configurations
+PAPER_TRIALS = 10
+SPLITS_EVALUATED = ("test-small", "test-large")
+
+
+def real_impedance(task: str, settings: dict) -> dict:
+    """The settings keys that Table 4's real-world column changes for `task` with its
+    `settings` (`REAL_TO_SIMULATION` times each key the task's settings have)."""
+    import tasks
+
+    full = tasks.task_settings(task, **settings)
+    return {key: type(full[key])(full[key] * ratio) if key == "control_steps"
+            else full[key] * ratio for key, ratio in REAL_TO_SIMULATION.items() if key in full}
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval (95% at z = 1.96) of a success rate of `successes` in `n`."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def test_layout(env, episodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(config ids, split names) of `episodes` episodes episode-major over the test
+    configurations (every one once, then again...), cut at `episodes`."""
+    ids = [(int(i), s) for s in SPLITS_EVALUATED for i in env.split_ids(s)]
+    order = [ids[k % len(ids)] for k in range(episodes)]
+    return np.array([i for i, _ in order]), np.array([s for _, s in order])
+
+
+def episode_success(env, act, keys, config_ids):
+    """Whether each episode (batched: one key and configuration id each) succeeds, with
+    `act(states, key) -> states` stepping the batch once a policy step."""
+    import jax
+    import jax.numpy as jnp
+
+    states = jax.vmap(env.reset_to)(keys, config_ids)
+
+    def step(carry, key):
+        states, alive, solved = carry
+        states = act(states, key)
+        solved = solved | (alive & (states.metrics["success"] > 0))
+        return (states, alive & (states.done == 0), solved), None
+
+    start = (states, jnp.ones(len(config_ids), bool), jnp.zeros(len(config_ids), bool))
+    (_, _, solved), _ = jax.lax.scan(step, start, jax.random.split(jax.random.PRNGKey(1),
+                                                                   env.episode_length))
+    return solved
+
+
+class WithShift:
+    """`env` (its settings carrying shifts) whose resets give every env the shift values
+    `values`; everything else is `env`'s."""
+
+    def __init__(self, env, values: dict):
+        self.env, self.values = env, values
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def reset_to(self, rng, config_id):
+        return self.env.reset_shifted(rng, config_id, self.values)
+
+
+def shift_values(text: str) -> dict:
+    """One env's `info["shift"]` for the fixed shift `text`."""
+    import jax.numpy as jnp
+
+    from tasks import shifts
+
+    values = shifts.nominal_values()
+    values.update({name: jnp.float32(low) for name, (low, _) in shifts.parse(text).items()})
+    return values
+
+
+def policy_act(env, policy):
+    """`act(states, key)` of `policy` on `env`: "scripted" (the task's own rule) or
+    (agent factory, params, obs stats) of a trained seed."""
+    import jax
+
+    from train import ppo
+
+    if policy == "scripted":
+        step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
+        return lambda states, key: step(states)
+    make_agent, params, stats = policy
+    agent = make_agent(env)
+    return lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0]
+
+
+def group_success(task: str, settings: dict, texts: list[str], policy, episodes: int):
+    """(S, episodes) success of `policy` under each fixed shift of `texts` on `task` with
+    `settings`, the shifts' values per env of one compiled program; `[""]` alone: the task
+    unshifted."""
+    import jax
+
+    import tasks
+
+    keys = jax.random.split(jax.random.PRNGKey(0), episodes)
+    if texts == [""]:  # the task as it is, no shift carried
+        env = tasks.make(task, **settings)
+        config_ids, _ = test_layout(env, episodes)
+        return np.asarray(jax.jit(lambda: episode_success(env, policy_act(env, policy), keys,
+                                                          config_ids))())[None]
+    env = tasks.make(task, **{**settings, "per_env_shift": True})
+    config_ids, _ = test_layout(env, episodes)
+
+    @jax.jit
+    @jax.vmap
+    def run(values):
+        shifted = WithShift(env, values)
+        return episode_success(shifted, policy_act(shifted, policy), keys, config_ids)
+
+    # Batches of at most MAX_BATCH episodes (XLA's CPU backend stalls on larger ones), the
+    # last padded with nominal shifts so that every batch runs the one program.
+    per_batch = max(1, min(len(texts), MAX_BATCH // episodes))
+    padded = texts + [""] * (-len(texts) % per_batch)
+    batches = [run(jax.tree.map(lambda *v: jax.numpy.stack(v),
+                                *[shift_values(t) for t in padded[i:i + per_batch]]))
+               for i in range(0, len(padded), per_batch)]
+    return np.concatenate([np.asarray(b) for b in batches])[:len(texts)]
+
+
+def summary(solved: np.ndarray, splits: np.ndarray) -> dict:
+    """Success per test split and pooled (over seeds too), with its Wilson interval, and
+    of the first `PAPER_TRIALS` episodes; `solved` is (seeds, episodes)."""
+    seeds = solved.mean(1)
+    return {"success": float(solved.mean()), "per_seed": seeds.round(4).tolist(),
+            "sd": float(seeds.std()), "episodes": int(solved.size),
+            "interval": [round(v, 4) for v in wilson_interval(int(solved.sum()), solved.size)],
+            "first_trials": float(solved[:, :PAPER_TRIALS].mean()),
+            "per_split": {s: float(solved[:, splits == s].mean()) for s in SPLITS_EVALUATED
+                          if np.any(splits == s)}}
+
+
+def applicable_shifts(task: str, settings: dict, names: list[str]) -> tuple[list, dict]:
+    """(the `names` whose shift `task`'s model can feel, {name: why not} of the others)."""
+    import tasks
+    from tasks import shifts
+
+    env = tasks.make(task, **settings)
+    usable = shifts.applicable(env.scene_model, env.shift_targets)
+    kept, skipped = [], {}
+    for name in names:
+        idle = [s for s in shifts.parse(SHIFTS[name][0]) if s not in usable]
+        if idle and name != "proxy-real":
+            skipped[name] = f"the task has nothing for {', '.join(idle)} to change"
+        else:
+            kept.append(name)
+    return kept, skipped
+
+
+def evaluate(task: str, settings: dict, names: list[str], seeds: list, episodes: int,
+             saved: dict, write, log=print) -> dict:
+    """Each of `names` for every policy of `seeds` (one per seed: "scripted" or a trained
+    seed's triple), into `saved["shifts"]` (those there are kept), `write(saved)` after
+    each group: the per-env shifts in one program, each settings shift in its own. A
+    composite shift drops the parts the task's model has nothing for."""
+    import tasks
+    from tasks import shifts
+    from train.record import code_revision
+
+    todo = [n for n in names if n not in saved["shifts"]]
+    per_env = [n for n in todo if SHIFTS[n] != ("", False) and not SHIFTS[n][1]]
+    groups = ([(per_env, {})] if per_env else []) + [
+        ([n], real_impedance(task, settings) if SHIFTS[n][1] else {})
+        for n in todo if n not in per_env]
+    env = tasks.make(task, **settings)
+    usable = shifts.applicable(env.scene_model, env.shift_targets)
+    _, splits = test_layout(env, episodes)
+    for group, overrides in groups:
+        start = time.perf_counter()
+        texts = [",".join(e for e in SHIFTS[n][0].split(",")
+                          if e and e.split("=")[0] in usable) for n in group]
+        solved = np.stack([group_success(task, {**settings, **overrides}, texts, policy, episodes)
+                           for policy in seeds], axis=1)  # (S, seeds, episodes)
+        for name, text, rows in zip(group, texts, solved):
+            saved["shifts"][name] = {"shift": text, "settings": overrides,
+                                     **summary(rows, splits), "revision": code_revision()}
+            log(f"{name}: success {rows.mean():.3f} {saved['shifts'][name]['interval']}")
+        log(f"({len(group)} shifts in {time.perf_counter() - start:.0f} s)")
+        write(saved)
+    return saved
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", required=True)
+    parser.add_argument("--run", type=Path,
+                        help="a trained run's DIR (default: the scripted policy)")
+    parser.add_argument("--shifts", help=f"comma-separated (default all): {', '.join(SHIFTS)}")
+    parser.add_argument("--episodes", type=int, default=TRIALS,
+                        help=f"a shift, over the test configurations (default {TRIALS})")
+    parser.add_argument("--record", type=Path,
+                        help="default experiments/results/transfer/TASK/POLICY.json")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="a key of the scripted policy's task config")
+    args = parser.parse_args(argv)
+
+    import jax
+
+    import tasks
+    from tasks.base import has_hook
+    from train.cli import experiment_task_settings
+    from train.record import load_config, load_learnt, write_json_atomic
+
+    try:
+        tasks.spec(args.task)
+    except ValueError as error:
+        parser.error(str(error))
+    names = args.shifts.split(",") if args.shifts else list(SHIFTS)
+    unknown = [n for n in names if n not in SHIFTS]
+    if unknown:
+        parser.error(f"unknown shift {', '.join(unknown)}; known: {', '.join(SHIFTS)}")
+    if args.episodes < 1:
+        parser.error("--episodes must be at least 1")
+    if args.run is None:
+        settings = experiment_task_settings(parser, args.task, args.overrides)
+        if not has_hook(tasks.make(args.task, **settings), "scripted_policy"):
+            parser.error(f"task {args.task} has no scripted policy")
+        label, seeds, run = "scripted", ["scripted"], None
+    else:
+        if not (args.run / "results.json").exists():
+            parser.error(f"--run {args.run}: no results.json (not a finished run)")
+        config = load_config(args.run)
+        if config.task != args.task:
+            parser.error(f"--run is a {config.task} run, --task {args.task}")
+        from train.agent import Agent
+
+        settings, label = dict(config.task_settings), config.method
+        seeds = [(lambda env: Agent(config, env), *load_learnt(args.run, seed))
+                 for seed in range(config.seeds)]
+        run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
+                                       for k in ("revision", "device", "final")}}
+    kept, skipped = applicable_shifts(args.task, settings, names)
+    for name, why in skipped.items():
+        print(f"{name}: n/a, {why}")
+    path = args.record or RESULTS / args.task / f"{label}.json"
+    saved = json.loads(path.read_text()) if path.exists() else {}
+    identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
+                "task_config": tasks.task_settings(args.task, **settings)}
+    if any(saved.get(k) != v for k, v in identity.items()):
+        saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
+    saved["skipped"] = skipped
+    path.parent.mkdir(parents=True, exist_ok=True)
+    evaluate(args.task, settings, kept, seeds, args.episodes, saved,
+             lambda s: write_json_atomic(path, s))
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -7,6 +7,7 @@ import json
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from objctrl import actions
@@ -200,6 +201,33 @@ def test_reward_scaling_scales_what_the_value_learns_not_what_is_recorded():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ConfigError, match="reward_scaling must be positive"):
         make_config("reach1d", "ee-space", "cpu", reward_scaling=0.0)
+
+
+def test_gradients_clipped_apart_keep_the_policys_step_whatever_the_value_loss():
+    """`sum_clipped_apart`: a small policy gradient passes unchanged beside a value gradient
+    a thousand times larger, which is cut to max_grad_norm; clipped together, the policy's
+    part would shrink by the same factor as the value's."""
+    policy = {"policy": jnp.full(4, 0.05), "value": jnp.zeros(3)}
+    value = {"policy": jnp.zeros(4), "value": jnp.full(3, 100.0)}
+    parts = jax.tree.map(lambda p, v: jnp.stack([p, v]), policy, value)
+    summed = ppo.sum_clipped_apart(parts, 0.5)
+    np.testing.assert_allclose(summed["policy"], policy["policy"], rtol=1e-6)
+    np.testing.assert_allclose(optax.global_norm(summed["value"]), 0.5, rtol=1e-5)
+    joint = optax.clip_by_global_norm(0.5).update(jax.tree.map(jnp.add, policy, value), None)[0]
+    shrunk = float(optax.global_norm(joint["policy"])) / float(optax.global_norm(policy["policy"]))
+    assert shrunk == pytest.approx(0.5 / float(optax.global_norm(value)), rel=1e-3)  # 0.003
+
+
+def test_ppo_with_gradients_clipped_apart_solves_reach1d():
+    """`grad_clip="apart"` learns the tiny reach as the joint clip does (the default,
+    unchanged); an unknown mode is a one-line error."""
+    config = make_config("reach1d", "ee-space", "cpu", seeds=2, num_envs=32,
+                         total_env_steps=32_000, grad_clip="apart")
+    out = jax.jit(jax.vmap(ppo.make_train(config, make_env("reach1d"))))(
+        jax.random.split(jax.random.PRNGKey(0), 2))
+    assert np.all(np.asarray(out.eval_success) >= 0.95), out.eval_success
+    with pytest.raises(ConfigError, match="grad_clip must be one of"):
+        make_config("reach1d", "ee-space", "cpu", grad_clip="both")
 
 
 def test_cli_writes_a_run_that_loads_back(tmp_path):

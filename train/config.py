@@ -20,6 +20,9 @@ EXPANDED_METHODS = ("exp-single", "exp-multi", "exp-features")
 REPEAT_RULES = ("mask", "penalty")
 CLIP_DECAY_STEPS = ("epoch", "update")  # what "every epoch" of appendix C.1 counts
 VALUE_CLIPS = ("policy", "off")
+# How max_grad_norm clips: the whole loss's gradient (PPO2's), or the policy's part
+# (surrogate and entropy) and the value's part each on its own, then their sum.
+GRAD_CLIPS = ("joint", "apart")
 TIME_LIMITS = ("terminal", "bootstrap")  # how GAE treats an episode ended by its time limit
 TASK_PREFIX = "task."  # `--set task.episode_length=15`: a key of the task's own config
 TASK_FIXED_KEYS = ("split",)  # task settings a run does not choose (the split is the evaluation's)
@@ -95,6 +98,7 @@ class TrainConfig:
     learning_rate: float = 2.5e-4
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    grad_clip: str = "joint"  # GRAD_CLIPS
     num_minibatches: int = 50
     update_epochs: int = 4
     clip: float = 0.2
@@ -123,6 +127,7 @@ class TrainConfig:
                               f"{', '.join(METHODS)}")
         for name, allowed in (("repeats", REPEAT_RULES), ("clip_decay_every", CLIP_DECAY_STEPS),
                               ("value_clip", VALUE_CLIPS), ("time_limit", TIME_LIMITS),
+                              ("grad_clip", GRAD_CLIPS),
                               ("features_pool", FEATURE_POOLS)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")

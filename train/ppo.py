@@ -140,6 +140,17 @@ def ppo_objective(log_prob, entropy, value, old_log_prob, old_value, advantages,
                   "clip_fraction": jnp.mean(jnp.abs(ratio - 1) > clip)}
 
 
+def sum_clipped_apart(parts, max_norm: float):
+    """The sum over the leading axis of `parts` (a gradient tree with one row per loss part)
+    of each part clipped to global norm `max_norm` on its own: a large value loss then no
+    longer shrinks the policy's step (with one clip over both, the policy's share can fall
+    below Adam's epsilon)."""
+    clip = optax.clip_by_global_norm(max_norm)
+    clipped = [clip.update(jax.tree.map(lambda g: g[i], parts), clip.init(None))[0]
+               for i in range(jax.tree.leaves(parts)[0].shape[0])]
+    return jax.tree.map(lambda *g: sum(g), *clipped)
+
+
 def clip_range(config: TrainConfig, update_index, epoch_index) -> jax.Array:
     """Appendix C.1: the clip range decays by `clip_decay` after every epoch, to `clip_min`;
     an epoch is a pass over the batch or a whole update, as `config.clip_decay_every` says."""
@@ -304,8 +315,9 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
     env_axis = ENV_AXIS if env_shards > 1 else None
     env = hiding_controllers(env, config)
     agent = Agent(config, env)
-    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm),
-                            optax.adam(config.learning_rate, eps=1e-5))
+    adam = optax.adam(config.learning_rate, eps=1e-5)
+    optimizer = (optax.chain(optax.clip_by_global_norm(config.max_grad_norm), adam)
+                 if config.grad_clip == "joint" else adam)
     num_envs, num_steps = config.num_envs // env_shards, config.num_steps
     batch_size = config.batch_size // env_shards
     policy_steps = num_steps * config.policy_steps_per_env_step
@@ -316,6 +328,23 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         return ppo_objective(dist.log_prob(batch.action), dist.entropy(), value, batch.log_prob,
                              batch.value, advantages, returns, clip, config.vf_coef,
                              config.ent_coef, env_axis, config.value_clip == "policy")
+
+    def loss_parts(params, batch: Transition, advantages, returns, clip):
+        """(the policy's part of the loss, the value's part), and the loss's metrics."""
+        _, metrics = loss_fn(params, batch, advantages, returns, clip)
+        return jnp.stack([metrics["policy_loss"] - config.ent_coef * metrics["entropy"],
+                          config.vf_coef * metrics["value_loss"]]), metrics
+
+    def gradient(params, batch, clip):
+        """The minibatch's gradient (averaged over env shards) and metrics; under
+        `grad_clip="apart"` the sum of its policy and value parts, each clipped to
+        max_grad_norm (`sum_clipped_apart`), the optimizer then clipping nothing."""
+        if config.grad_clip == "joint":
+            grads, metrics = jax.grad(loss_fn, has_aux=True)(params, *batch, clip)
+            return across_envs(jax.lax.pmean, (grads, metrics), env_axis)
+        parts, metrics = jax.jacrev(loss_parts, has_aux=True)(params, *batch, clip)
+        parts, metrics = across_envs(jax.lax.pmean, (parts, metrics), env_axis)
+        return sum_clipped_apart(parts, config.max_grad_norm), metrics
 
     def start(key) -> Learner:
         init_key, reset_key, key = jax.random.split(key, 3)
@@ -372,8 +401,7 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
 
             def minibatch(carry, batch):
                 params, opt_state = carry
-                grads, metrics = jax.grad(loss_fn, has_aux=True)(params, *batch, clip)
-                grads, metrics = across_envs(jax.lax.pmean, (grads, metrics), env_axis)
+                grads, metrics = gradient(params, batch, clip)
                 updates, opt_state = optimizer.update(grads, opt_state)
                 return (optax.apply_updates(params, updates), opt_state), metrics
 

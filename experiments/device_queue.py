@@ -66,9 +66,10 @@ KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
          "scripted": ("task", "splits", "starts", "impls", "split_s"),
          "bench": ("args", "unit_s"),
          "unseen": ("task", "set", "unit_s"),
+         "transfer": ("task", "episodes", "unit_s"),
          "waiting": ("needs",)}
 OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set"), "scripted": ("set",),
-            "bench": (), "unseen": ("seeds",), "waiting": ()}
+            "bench": (), "unseen": ("seeds",), "transfer": ("set",), "waiting": ()}
 PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
 
 
@@ -239,13 +240,39 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
                        ("bash", "-c", script), item["unit_s"], False)])
 
 
+def transfer_path(results: Path, task: str) -> Path:
+    return results / "transfer" / task / "scripted.json"
+
+
+def transfer_state(item: dict, results: Path, runs: Path) -> State:
+    """Done once the task's scripted transfer record holds every shift the task can feel
+    at the item's episodes; else one unit of `experiments.transfer`, which goes on from
+    the shifts already there."""
+    from experiments.transfer import SHIFTS, applicable_shifts
+
+    path = transfer_path(results, item["task"])
+    record = json.loads(path.read_text()) if path.exists() else {}
+    kept, _ = applicable_shifts(item["task"], {}, list(SHIFTS))
+    done = (set(record.get("shifts", {})) & set(kept)
+            if record.get("episodes") == item["episodes"] else set())
+    detail = f"{len(done)} of {len(kept)} shifts"
+    if done == set(kept):
+        return State("done", detail)
+    command = (sys.executable, "-m", "experiments.transfer", "--task", item["task"],
+               "--episodes", str(item["episodes"]), "--record", str(path),
+               *(f"--set={pair}" for pair in item.get("set", [])))
+    return State("partial" if done else "waiting to run", detail,
+                 [Unit(item["id"], f"{item['task']} scripted transfer", command,
+                       item["unit_s"], False)])
+
+
 def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -> State:
     """`item`'s progress, read from the records under `results`; its sweeps' runs go to
     `runs`."""
     if item["kind"] == "waiting":
         return State("waiting", f"needs {item['needs']}")
     return {"sweep": sweep_state, "scripted": scripted_state, "bench": bench_state,
-            "unseen": unseen_state}[item["kind"]](item, results, runs)
+            "unseen": unseen_state, "transfer": transfer_state}[item["kind"]](item, results, runs)
 
 
 def next_unit(items: list[dict], results: Path, runs: Path, seconds_left: float,

@@ -161,3 +161,41 @@ def test_an_unseen_item_trains_and_evaluates_in_one_unit_then_is_done(tmp_path):
     assert set(record["variants"]) == set(tasks.spec("reach1d").bank_variants)
     assert record["run"]["config"]["method"] == "exp-features"
     assert dq.item_state(items[0], results, runs).status == "done"
+
+
+TRANSFER = '''
+[[item]]
+id = "fit-transfer"
+kind = "transfer"
+task = "blockfit"
+episodes = 4
+unit_s = 60
+why = "test"
+'''
+
+
+def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp_path):
+    """A `transfer` item's unit runs experiments.transfer on the task's scripted policy
+    into `<results>/transfer/<task>/scripted.json`; the item is partial while a shift the
+    task can feel is missing there (or the record has other episodes), then done."""
+    from experiments.transfer import SHIFTS, applicable_shifts
+
+    items = write_queue(tmp_path / "q.toml", TRANSFER)
+    results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
+    state = dq.item_state(items[0], results, runs)
+    assert state.status == "waiting to run" and len(state.units) == 1
+    command = state.units[0].command
+    assert command[2:] == ("experiments.transfer", "--task", "blockfit", "--episodes", "4",
+                           "--record", str(dq.transfer_path(results, "blockfit")))
+    kept, skipped = applicable_shifts("blockfit", {}, list(SHIFTS))
+    assert "joint damping x2" in skipped and "nominal" in kept
+    path = dq.transfer_path(results, "blockfit")
+    path.parent.mkdir(parents=True)
+    write = lambda names, episodes: path.write_text(json.dumps(
+        {"episodes": episodes, "shifts": {name: {} for name in names}}))
+    write(kept[:-1], 4)
+    assert dq.item_state(items[0], results, runs).status == "partial"
+    write(kept, 8)
+    assert dq.item_state(items[0], results, runs).status == "waiting to run"
+    write(kept, 4)
+    assert dq.item_state(items[0], results, runs).status == "done"

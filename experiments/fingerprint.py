@@ -1,10 +1,13 @@
-"""python -m experiments.fingerprint [--out FILE]
+"""python -m experiments.fingerprint [--programs] [--out FILE]
 
 Trains a few methods of each block task for two updates at a fixed small config (two
 seeds, CPU-sized), and runs a short episode of every built-in task's scripted policy and
 of EE-Space actions, and writes a SHA-256 of every output array (parameters, curves,
 evaluation; the rollouts' states) with the readable curves: two revisions that give the
 same file compute bit-identical runs. Used to show that a restructuring changed no number.
+With `--programs`, it hashes the programs instead (the jaxprs of every task's reset, step
+and step_selection and of those training runs; traced, nothing compiled or run: a minute
+or two): two revisions that give the same file trace the same programs.
 """
 
 from __future__ import annotations
@@ -85,13 +88,48 @@ def rollout_fingerprint(task: str) -> dict:
     return {"sha256": hashes(jax.jit(run)(jax.random.split(jax.random.PRNGKey(0), 2)))}
 
 
+def program_fingerprints() -> dict:
+    """SHA-256 (16 hex digits) of the jaxpr text of every `ROLLOUTS` task's reset, step and
+    step_selection, and of each `RUNS` training program at `fingerprint`'s config."""
+    import jax
+    import jax.numpy as jnp
+
+    import tasks
+    from train import ppo
+    from train.config import make_config
+    from train.envs import make_env
+
+    digest = lambda f, *args: hashlib.sha256(str(jax.make_jaxpr(f)(*args)).encode()
+                                             ).hexdigest()[:16]
+    key, result = jax.random.PRNGKey(0), {}
+    for task in ROLLOUTS:
+        env = tasks.make(task)
+        state = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(env.reset, key))
+        result[f"{task}/programs"] = {
+            "reset": digest(env.reset, key),
+            "step": digest(env.step, state, jnp.zeros(env.action_size)),
+            "step_selection": digest(env.step_selection, state, jnp.zeros(3, jnp.int32))}
+    for task, methods in RUNS.items():
+        for method in methods:
+            config = make_config(task, method, "cpu", seeds=2, num_envs=4, num_steps=4,
+                                 num_minibatches=2, total_env_steps=32, eval_episodes=1)
+            result[f"{task}/{method}/program"] = digest(
+                jax.vmap(ppo.make_train(config, make_env(task))), jax.random.split(key, 2))
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[2])
+    parser.add_argument("--programs", action="store_true",
+                        help="hash the traced programs instead of running them")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
-    result = {f"{task}/{method}": fingerprint(task, method)
-              for task, methods in RUNS.items() for method in methods}
-    result.update({f"{task}/rollout": rollout_fingerprint(task) for task in ROLLOUTS})
+    if args.programs:
+        result = program_fingerprints()
+    else:
+        result = {f"{task}/{method}": fingerprint(task, method)
+                  for task, methods in RUNS.items() for method in methods}
+        result.update({f"{task}/rollout": rollout_fingerprint(task) for task in ROLLOUTS})
     text = json.dumps(result, indent=1, sort_keys=True)
     if args.out:
         args.out.write_text(text)

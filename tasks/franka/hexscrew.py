@@ -395,19 +395,24 @@ def _make(split="train", impl="jax", max_envs=1, **overrides) -> HexScrew:
 # Table 5's Hex-Screw column; the original's repeat rule (a -0.1 penalty). The presets'
 # sizes are ours: on a CPU an env step costs 20 physics steps of a 7-link arm, so the CPU
 # preset is a smoke run (400 env steps a seed, one evaluation episode per size). The GPU
-# preset takes Door's learning settings (value loss unclipped, clip decayed per update) and
-# a budget one H100 trains in about 15 minutes under JAX physics (35k env steps/s).
+# preset takes Door's learning settings (value loss unclipped, clip decayed per update), the
+# policy's and value's gradients clipped apart (after the first 1000-point successes the
+# value's gradient would otherwise shrink the policy's below Adam's epsilon), and a budget
+# one H100 trains in about 15 minutes under JAX physics (35k env steps/s).
 TASKS = (
     TaskSpec("hexscrew", make=_make, settings=HexScrewSettings,
              paper_ppo=dict(num_steps=450, vf_coef=0.5, num_minibatches=30,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.1),
              gpu_preset=dict(num_envs=512, num_steps=100, num_minibatches=64,
                              total_env_steps=3_072_000, value_clip="off",
-                             clip_decay_every="update", checkpoint_every=10),
+                             clip_decay_every="update", grad_clip="apart",
+                             checkpoint_every=10),
              cpu_preset=dict(num_envs=8, num_steps=25, num_minibatches=5,
                              total_env_steps=400, eval_episodes=1),
-             gpu_preset_tuning="Door's settings with a budget that fits the device calls; "
-             "not yet tuned on Hex-Screw",
+             gpu_preset_tuning="Door's settings, and gradients clipped apart: one seed on "
+             "a CPU from the in-socket start stalled after its first successes with one "
+             "clip (value loss 1e3, KL 1e-5) and learnt with two; a budget that fits the "
+             "device calls",
              bank_variants=panda.bank_variants(
                  spare=("rotate-ccw", "no-vertical-move"),
                  duplicated=("pos-error", "force-down", "keep-vertical", "rotate-cw"))),

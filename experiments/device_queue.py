@@ -248,11 +248,11 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
     """Done once the task's scripted transfer record holds every shift the task can feel
     at the item's episodes; else one unit of `experiments.transfer`, which goes on from
     the shifts already there."""
-    from experiments.transfer import SHIFTS, applicable_shifts
+    from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
 
     path = transfer_path(results, item["task"])
     record = json.loads(path.read_text()) if path.exists() else {}
-    kept, _ = applicable_shifts(item["task"], {}, list(SHIFTS))
+    kept, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}))
     done = (set(record.get("shifts", {})) & set(kept)
             if record.get("episodes") == item["episodes"] else set())
     detail = f"{len(done)} of {len(kept)} shifts"

@@ -286,8 +286,8 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     lines = []
     for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
         task = task_dir.name
-        records = {json.loads(p.read_text())["policy"]: json.loads(p.read_text())
-                   for p in sorted(task_dir.glob("*.json"))}
+        records = {r["policy"]: r for r in (json.loads(p.read_text())
+                                             for p in sorted(task_dir.glob("*.json")))}
         policies = [p for p in ["scripted", *METHODS] if p in records]
         names = lambda p: paper.METHOD_NAMES.get(p, p)
         header = ["shift", *(names(p) for p in policies)]

@@ -204,31 +204,38 @@ def summary(solved: np.ndarray, splits: np.ndarray) -> dict:
                           if np.any(splits == s)}}
 
 
-def applicable_shifts(task: str, settings: dict, names: list[str]) -> tuple[list, dict]:
-    """(the `names` whose shift `task`'s model can feel, {name: why not} of the others)."""
+def usable_shifts(task: str, settings: dict) -> set[str]:
+    """The `tasks.shifts` names that `task`'s model with `settings` can feel."""
     import tasks
     from tasks import shifts
 
     env = tasks.make(task, **settings)
-    usable = shifts.applicable(env.scene_model, env.shift_targets)
+    return shifts.applicable(env.scene_model, env.shift_targets)
+
+
+def applicable_shifts(names: list[str], usable: set[str]) -> tuple[list, dict]:
+    """(the `names` whose shift a task that feels `usable` can feel, {name: why not} of the
+    others); a composite of several shifts is kept (`evaluate` drops its idle parts)."""
+    from tasks import shifts
+
     kept, skipped = [], {}
     for name in names:
-        idle = [s for s in shifts.parse(SHIFTS[name][0]) if s not in usable]
-        if idle and name != "proxy-real":
+        parts = shifts.parse(SHIFTS[name][0])
+        idle = [s for s in parts if s not in usable]
+        if idle and len(parts) == 1:
             skipped[name] = f"the task has nothing for {', '.join(idle)} to change"
         else:
             kept.append(name)
     return kept, skipped
 
 
-def evaluate(task: str, settings: dict, names: list[str], seeds: list, episodes: int,
-             saved: dict, write, log=print) -> dict:
+def evaluate(task: str, settings: dict, names: list[str], usable: set[str], seeds: list,
+             episodes: int, saved: dict, write, log=print) -> dict:
     """Each of `names` for every policy of `seeds` (one per seed: "scripted" or a trained
     seed's triple), into `saved["shifts"]` (those there are kept), `write(saved)` after
     each group: the per-env shifts in one program, each settings shift in its own. A
-    composite shift drops the parts the task's model has nothing for."""
+    composite shift drops the parts outside `usable` (the shifts the task can feel)."""
     import tasks
-    from tasks import shifts
     from train.record import code_revision
 
     todo = [n for n in names if n not in saved["shifts"]]
@@ -236,9 +243,7 @@ def evaluate(task: str, settings: dict, names: list[str], seeds: list, episodes:
     groups = ([(per_env, {})] if per_env else []) + [
         ([n], real_impedance(task, settings) if SHIFTS[n][1] else {})
         for n in todo if n not in per_env]
-    env = tasks.make(task, **settings)
-    usable = shifts.applicable(env.scene_model, env.shift_targets)
-    _, splits = test_layout(env, episodes)
+    _, splits = test_layout(tasks.make(task, **settings), episodes)
     for group, overrides in groups:
         start = time.perf_counter()
         texts = [",".join(e for e in SHIFTS[n][0].split(",")
@@ -303,7 +308,8 @@ def main(argv: list[str] | None = None) -> int:
                  for seed in range(config.seeds)]
         run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
                                        for k in ("revision", "device", "final")}}
-    kept, skipped = applicable_shifts(args.task, settings, names)
+    usable = usable_shifts(args.task, settings)
+    kept, skipped = applicable_shifts(names, usable)
     for name, why in skipped.items():
         print(f"{name}: n/a, {why}")
     path = args.record or RESULTS / args.task / f"{label}.json"
@@ -314,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
     saved["skipped"] = skipped
     path.parent.mkdir(parents=True, exist_ok=True)
-    evaluate(args.task, settings, kept, seeds, args.episodes, saved,
+    evaluate(args.task, settings, kept, usable, seeds, args.episodes, saved,
              lambda s: write_json_atomic(path, s))
     print(f"wrote {path}")
     return 0

@@ -8,7 +8,9 @@ uniformly within the range at its reset, fixed for the episode (latency, a whole
 of control steps, uniformly among the whole numbers of its range). With either set, or
 `per_env_shift`, each env's state carries its values (`info["shift"]`), so one compiled
 program runs envs of different shifts; with neither, the task's program is the unshifted
-one. A value equal to its `SHIFTS` nominal changes nothing, bit for bit.
+one. Values at their `SHIFTS` nominal change no model field or reading, but the carrying
+program agrees with the unshifted one to float rounding only (XLA rounds a model whose
+fields are values differently from one whose fields are constants).
 
 What each scales or adds is `SHIFTS`' text. The physics shifts scale fields of the MJX
 model (`shifted_model`): the robot's are the bodies of the tree its joints move and the
@@ -46,7 +48,6 @@ SHIFTS = {
     "latency": (0.0, "control steps: a policy step's selection acts this many control "
                      "steps late; until then the previous step's last command holds"),
 }
-PHYSICS = ("friction", "mass", "joint_damping", "armature", "torque_limit", "object_damping")
 SENSING = ("position_noise", "angle_noise", "force_noise", "force_bias")
 POSITIVE = ("friction", "mass", "torque_limit")  # the rest may be 0 (bias: any sign)
 OBSERVATION_KINDS = ("position", "angle", "quaternion", "force", "other")

@@ -178,7 +178,7 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
     """A `transfer` item's unit runs experiments.transfer on the task's scripted policy
     into `<results>/transfer/<task>/scripted.json`; the item is partial while a shift the
     task can feel is missing there (or the record has other episodes), then done."""
-    from experiments.transfer import SHIFTS, applicable_shifts
+    from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
 
     items = write_queue(tmp_path / "q.toml", TRANSFER)
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
@@ -187,7 +187,7 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
     command = state.units[0].command
     assert command[2:] == ("experiments.transfer", "--task", "blockfit", "--episodes", "4",
                            "--record", str(dq.transfer_path(results, "blockfit")))
-    kept, skipped = applicable_shifts("blockfit", {}, list(SHIFTS))
+    kept, skipped = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}))
     assert "joint damping x2" in skipped and "nominal" in kept
     path = dq.transfer_path(results, "blockfit")
     path.parent.mkdir(parents=True)

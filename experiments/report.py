@@ -308,7 +308,8 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
             rows.append(f"| paper's Real-World ({paper.REAL_WORLD_TRIALS} trials) | " + " | ".join(
                 "n/a" if p == "scripted" else f"{paper.REAL_WORLD[task][p]:.1f}"
                 if p in paper.REAL_WORLD[task] else "not run" for p in policies) + " |")
-        made = {p: f"{r['device']}, {r['episodes']} episodes a shift, code "
+        made = {p: ", ".join(sorted({v.get("device", r["device"]) for v in r["shifts"].values()}))
+                   + f", {r['episodes']} episodes a shift, code "
                    + ", ".join(sorted({v["revision"] for v in r["shifts"].values()}))
                    + (f", trained at {r['run']['revision']}" if r.get("run") else "")
                 for p, r in records.items()}

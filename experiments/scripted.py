@@ -1,11 +1,12 @@
 """python -m experiments.scripted --task blockfit [--split train] [--starts 64]
-[--impls jax warp] [--native N] [--set K=V] [--out FILE]
+[--impls jax warp] [--native] [--set K=V] [--out FILE]
 
 Runs a task's hand-written controller-selection policy (`Task.scripted_policy`, the proof
 that a task is solvable with its controllers) and prints its success per configuration:
 under each MJX implementation on the same starts and, with `--native`, under MuJoCo's own
-physics on the first N of them, the reference both MJX implementations approximate;
-`--set` changes a key of the task's config (its solver iterations, say) for all of them.
+physics (`task.simulator=native`: the C library with its default solver settings), the
+reference both MJX implementations approximate; `--set` changes a key of the task's
+config (its solver iterations, say) for all of them.
 """
 
 from __future__ import annotations
@@ -22,13 +23,11 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
 
 import tasks
 from tasks import physics
-from tasks.base import episode_ended, has_hook
+from tasks.base import has_hook
 from train.cli import experiment_task_settings
 from train.record import code_revision
 
@@ -88,52 +87,6 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
     return rates
 
 
-def native_success_per_config(env, starts: int, native: int, seed: int = 0,
-                              split: str = "train") -> dict[str, float]:
-    """Success of the task's scripted policy on the first `native` of the `starts` starts
-    per configuration of `split` (`start_keys`, as `success_per_config` draws them), with MuJoCo's own
-    (C) physics stepping each configuration's scene (`BlockEnv.mj_model_for`). The rule,
-    controllers and impedance torques run in JAX on every control step's state
-    (`mjx.put_data`), so only the physics differs; a Python loop of a few jitted calls per
-    control step."""
-    reset = jax.jit(env.reset_to)
-    act = jax.jit(lambda state, data: env.scripted_policy(state.replace(pipeline_state=data)))
-    @jax.jit
-    def finished(data, config_id):
-        metrics = env.metrics(data, config_id, env.end_effector(data))
-        return metrics["success"] > 0, episode_ended(metrics) > 0
-
-    @jax.jit
-    def applied(data, config_id, order, slots):
-        delta6, slots = env.selection_delta(data, config_id, order, slots)
-        return env.apply_torques(data, env.robot_torques(data, delta6)).qfrc_applied, slots
-
-    def episode(model, key, config_id) -> bool:
-        state = reset(key, config_id)
-        data = mujoco.MjData(model)
-        data.qpos[:], data.qvel[:] = state.pipeline_state.qpos, state.pipeline_state.qvel
-        mujoco.mj_forward(model, data)
-        slots = state.info["integrals"]
-        for _ in range(env.episode_length):
-            order = act(state, mjx.put_data(model, data))
-            for _ in range(env.settings.control_steps):
-                force, slots = applied(mjx.put_data(model, data), config_id, order, slots)
-                data.qfrc_applied[:] = np.asarray(force)
-                mujoco.mj_step(model, data, nstep=env.settings.substeps)
-            success, ended = finished(mjx.put_data(model, data), config_id)
-            if ended:
-                return bool(success)
-        return False
-
-    rates = {}
-    config_ids = env.split_ids(split)
-    for config_id, keys in zip(config_ids, start_keys(config_ids, starts, seed)):
-        model = env.mj_model_for(int(config_id))
-        solved = [episode(model, key, config_id) for key in keys[:native]]
-        rates[env.config_names[config_id]] = float(np.mean(solved))
-    return rates
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--task", default="blockfit", help=", ".join(tasks.names()))
@@ -141,9 +94,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--starts", type=int, default=64, help="starts per configuration")
     parser.add_argument("--impls", nargs="+", default=["jax"], choices=physics.IMPLS,
                         help="MJX implementations to compare, each on the same starts")
-    parser.add_argument("--native", type=int, default=0, metavar="N",
-                        help="also run the first N starts per configuration with MuJoCo's "
-                             "own physics (slow: a Python loop over control steps)")
+    parser.add_argument("--native", action="store_true",
+                        help="also run the starts with MuJoCo's own physics "
+                             "(task.simulator=native)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="override a key of the task's config (e.g. "
                         "solver_iterations=8) for every physics compared")
@@ -157,30 +110,28 @@ def main(argv: list[str] | None = None) -> None:
     make = lambda impl="jax", max_envs=1: tasks.make(args.task, args.split, impl, max_envs,
                                                    **overrides)
     rates, jax_env = {}, make()
-    if args.native and not jax_env.native_comparison:
-        parser.error(f"task {args.task!r} has no native MuJoCo comparison (--native): its "
-                     f"controls are not mapped to MuJoCo's own physics")
     if not has_hook(jax_env, "scripted_policy"):
         parser.error(f"task {args.task!r} has no scripted policy")
-    runs = [(impl, args.starts, lambda impl=impl: success_per_config(
+    runs = [(impl, lambda impl=impl: success_per_config(
         jax_env if impl == "jax" else make(impl, args.starts), args.starts, split=args.split))
         for impl in args.impls]
     if args.native:
-        runs.append(("native", args.native, lambda: native_success_per_config(
-            jax_env, args.starts, args.native, split=args.split)))
-    for physics_name, starts, run in runs:
+        runs.append(("native", lambda: success_per_config(
+            tasks.make(args.task, args.split, **{**overrides, "simulator": "native"}),
+            args.starts, split=args.split)))
+    for physics_name, run in runs:
         rates[physics_name] = run()
         for name, rate in rates[physics_name].items():
             print(f"{args.task} {args.split} config {name} {physics_name}: scripted success "
                   f"{rate:.3f}", flush=True)
         print(f"{args.task} {args.split} {physics_name}: mean scripted success "
-              f"{np.mean(list(rates[physics_name].values())):.3f} over {starts} starts per "
+              f"{np.mean(list(rates[physics_name].values())):.3f} over {args.starts} starts per "
               f"configuration", flush=True)
     if args.out:
         device = jax.devices()[0]
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"task": args.task, "split": args.split,
-                                        "starts": args.starts, "native_starts": args.native,
+                                        "starts": args.starts,
                                         "device": device.device_kind,
                                         "revision": code_revision(),
                                         "task_config": dataclasses.asdict(jax_env.settings),

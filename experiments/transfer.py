@@ -4,7 +4,9 @@ survives a world it never trained in. The task's scripted policy (the reference:
 shifts its controllers tolerate) or, with `--run`, every seed of a trained run (its
 mode) is evaluated on the test configurations under each of `SHIFTS`, the named shifts of
 `tasks.shifts` (dynamics, sensing, timing) and of the settings (`real-impedance`, Table 4's
-real-world column; `proxy-real`, one stated composite, beside the paper's Real-World row).
+real-world column; `proxy-real`, one stated composite, beside the paper's Real-World row;
+`native MuJoCo`, the C library's physics with its default solver settings in place of
+MJX's, `tasks.native`).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
 configurations, so the first 10 episodes are 10 trials spread over them, as the paper's
@@ -16,7 +18,7 @@ fields are constants, and a contact-rich episode amplifies that). A shift the ta
 has nothing for (joint damping on the block, say) is skipped and said. Results go to
 experiments/results/transfer/<task>/<policy>.json (or `--record`) as each group is done;
 a shift already there for the same policy and episodes is not evaluated again (each keeps
-the code revision it was evaluated at).
+the code revision and device it was evaluated at).
 """
 
 from __future__ import annotations
@@ -46,31 +48,6 @@ REAL_TO_SIMULATION = {"stiffness": 0.6, "damping": math.sqrt(0.6), "control_step
 # screw, sensor noise and bias of a commercial F/T sensor, and a control step of latency.
 PROXY_REAL = ("mass=1.1,friction=0.8,joint_damping=1.5,object_damping=1.25,"
               "position_noise=0.002,angle_noise=0.0175,force_noise=1,force_bias=2,latency=1")
-# name: (`tasks.shifts` text, whether the settings take Table 4's real-world impedance)
-SHIFTS = {
-    "nominal": ("", False),  # the unshifted task, in its own program
-    "friction x0.5": ("friction=0.5", False),
-    "friction x2": ("friction=2", False),
-    "mass x0.8": ("mass=0.8", False),
-    "mass x1.2": ("mass=1.2", False),
-    "joint damping x2": ("joint_damping=2", False),
-    "armature x2": ("armature=2", False),
-    "torque limits x0.8": ("torque_limit=0.8", False),
-    "object damping x0.5": ("object_damping=0.5", False),
-    "object damping x2": ("object_damping=2", False),
-    "position noise 5 mm": ("position_noise=0.005", False),
-    "angle noise 2 deg": ("angle_noise=0.0349", False),
-    "force noise 2 N": ("force_noise=2", False),
-    "force bias 5 N": ("force_bias=5", False),
-    "latency 1 control step": ("latency=1", False),
-    "real-impedance": ("", True),
-    "proxy-real": (PROXY_REAL, True),
-}
-TRIALS = 256  # default episodes a shift, spread over the test configurations
-PAPER_TRIALS = 10
-SPLITS_EVALUATED = ("test-small", "test-large")
-
-
 def real_impedance(task: str, settings: dict) -> dict:
     """The settings keys that Table 4's real-world column changes for `task` with its
     `settings` (`REAL_TO_SIMULATION` times each key the task's settings have)."""
@@ -79,6 +56,38 @@ def real_impedance(task: str, settings: dict) -> dict:
     full = tasks.task_settings(task, **settings)
     return {key: type(full[key])(full[key] * ratio) if key == "control_steps"
             else full[key] * ratio for key, ratio in REAL_TO_SIMULATION.items() if key in full}
+
+
+def native_simulator(task: str, settings: dict) -> dict:
+    """MuJoCo's own physics with its default solver settings in place of MJX's
+    (`tasks.native`)."""
+    return {"simulator": "native"}
+
+
+# name: (`tasks.shifts` text, None or the settings it changes: `f(task, settings)`)
+SHIFTS = {
+    "nominal": ("", None),  # the unshifted task, in its own program
+    "friction x0.5": ("friction=0.5", None),
+    "friction x2": ("friction=2", None),
+    "mass x0.8": ("mass=0.8", None),
+    "mass x1.2": ("mass=1.2", None),
+    "joint damping x2": ("joint_damping=2", None),
+    "armature x2": ("armature=2", None),
+    "torque limits x0.8": ("torque_limit=0.8", None),
+    "object damping x0.5": ("object_damping=0.5", None),
+    "object damping x2": ("object_damping=2", None),
+    "position noise 5 mm": ("position_noise=0.005", None),
+    "angle noise 2 deg": ("angle_noise=0.0349", None),
+    "force noise 2 N": ("force_noise=2", None),
+    "force bias 5 N": ("force_bias=5", None),
+    "latency 1 control step": ("latency=1", None),
+    "real-impedance": ("", real_impedance),
+    "proxy-real": (PROXY_REAL, real_impedance),
+    "native MuJoCo": ("", native_simulator),
+}
+TRIALS = 256  # default episodes a shift, spread over the test configurations
+PAPER_TRIALS = 10
+SPLITS_EVALUATED = ("test-small", "test-large")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -234,14 +243,17 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], seed
     """Each of `names` for every policy of `seeds` (one per seed: "scripted" or a trained
     seed's triple), into `saved["shifts"]` (those there are kept), `write(saved)` after
     each group: the per-env shifts in one program, each settings shift in its own. A
-    composite shift drops the parts outside `usable` (the shifts the task can feel)."""
+    composite shift drops the parts outside `usable` (the shifts the task can feel). Each
+    row keeps the code revision and device it was evaluated at."""
+    import jax
+
     import tasks
     from train.record import code_revision
 
     todo = [n for n in names if n not in saved["shifts"]]
-    per_env = [n for n in todo if SHIFTS[n] != ("", False) and not SHIFTS[n][1]]
+    per_env = [n for n in todo if SHIFTS[n][0] and SHIFTS[n][1] is None]
     groups = ([(per_env, {})] if per_env else []) + [
-        ([n], real_impedance(task, settings) if SHIFTS[n][1] else {})
+        ([n], SHIFTS[n][1](task, settings) if SHIFTS[n][1] else {})
         for n in todo if n not in per_env]
     _, splits = test_layout(tasks.make(task, **settings), episodes)
     for group, overrides in groups:
@@ -252,7 +264,8 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], seed
                            for policy in seeds], axis=1)  # (S, seeds, episodes)
         for name, text, rows in zip(group, texts, solved):
             saved["shifts"][name] = {"shift": text, "settings": overrides,
-                                     **summary(rows, splits), "revision": code_revision()}
+                                     **summary(rows, splits), "revision": code_revision(),
+                                     "device": jax.devices()[0].device_kind}
             log(f"{name}: success {rows.mean():.3f} {saved['shifts'][name]['interval']}")
         log(f"({len(group)} shifts in {time.perf_counter() - start:.0f} s)")
         write(saved)
@@ -316,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
     saved = json.loads(path.read_text()) if path.exists() else {}
     identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
                 "task_config": tasks.task_settings(args.task, **settings)}
+    if saved:  # a task setting newer than the record counts as recorded at its default
+        saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}
     if any(saved.get(k) != v for k, v in identity.items()):
         saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
     saved["skipped"] = skipped

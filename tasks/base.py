@@ -30,7 +30,7 @@ from brax.envs.base import Env, State, Wrapper
 
 from objctrl import controllers as ctrl
 from objctrl.compose import CAP_STAGES, compose, init_integrals
-from tasks import physics, shifts
+from tasks import native, physics, shifts
 
 SPLITS = ("train", "test-small", "test-large")
 DEFAULT_EPISODE_LENGTH = 1000  # policy steps, for an env that gives none (Brax's default)
@@ -93,6 +93,9 @@ class ControlSettings:
     shift: str = ""
     randomize: str = ""
     per_env_shift: bool = False
+    # Which simulator steps the physics: MJX, or MuJoCo's C library with its default
+    # solver settings (tasks.native), the policy and controllers staying in JAX.
+    simulator: str = "mjx"
 
     @property
     def carries_shift(self) -> bool:
@@ -105,6 +108,10 @@ class ControlSettings:
         if latency[1] >= self.control_steps:
             raise ValueError(f"latency must be fewer than control_steps ({self.control_steps}) "
                              f"control steps, got {latency[1]:g}")
+        native.check_simulator(self.simulator)
+        if self.simulator == "native" and self.carries_shift:
+            raise ValueError("simulator=native runs the task unshifted: drop shift, "
+                             "randomize and per_env_shift")
         if self.cap_stage not in CAP_STAGES:
             raise ValueError(f"cap_stage must be one of {CAP_STAGES}, got {self.cap_stage!r}")
         for name in ("timestep", "stiffness", "rotation_stiffness", "position_cap", "force_cap",
@@ -153,7 +160,6 @@ class Task(Env, abc.ABC):
     controller_names: tuple[str, ...]
     episode_length: int
     has_success: bool = True  # whether metrics["success"] means anything
-    native_comparison: bool = False  # experiments.scripted --native can run it on MuJoCo's C
 
     @property
     def num_controllers(self) -> int:
@@ -213,8 +219,12 @@ class ControlledTask(Task):
     `observe(data, config_id, metrics, ee)`. The end-effector state `ee` is computed once
     per state and handed to each. For the shifts of `tasks.shifts`, a task gives
     `observation_layout` (where its observation's positions, angles and forces are) and,
-    where its robot has no actuators, `robot_dofs`.
+    where its robot has no actuators, `robot_dofs`. For MuJoCo's own physics
+    (`tasks.native`), `mj_model_for(config_id)` and, where `control_model` switches model
+    fields, their names in `control_model_fields`.
     """
+
+    control_model_fields: ClassVar[tuple[str, ...]] = ()  # what `control_model` may change
 
     @abc.abstractmethod
     def controller_bank(self, data, config_id, ee: ctrl.EndEffectorState) -> ctrl.ControllerBank:
@@ -412,8 +422,14 @@ class ControlledTask(Task):
 
     def control_model(self, model, data, config_id: jax.Array):
         """The model of the next control step from `data`: `model` itself, unless a task's
-        mechanics switch with its state (the Hex-Screw lock)."""
+        mechanics switch with its state (the Hex-Screw lock); the fields it changes are
+        `control_model_fields`."""
         return model
+
+    @functools.cached_property
+    def native_physics(self) -> native.NativePhysics:
+        """MuJoCo's C physics of this task's configurations (`settings.simulator`)."""
+        return native.NativePhysics(self)
 
     def advance(self, state: State, delta_fn: Callable) -> State:
         """T control steps of `delta_fn(data, slots) -> (delta6, slots)`, each holding its
@@ -435,8 +451,11 @@ class ControlledTask(Task):
             step_model = self.control_model(model, data, config_id)
             if shift is not None:
                 step_model = shifts.shifted_model(step_model, shift, self.shift_targets)
-            data = jax.lax.fori_loop(0, self.settings.substeps,
-                                     lambda _, d: mjx.step(step_model, d), data)
+            if self.settings.simulator == "native":
+                data = self.native_physics.step(step_model, data, config_id)
+            else:
+                data = jax.lax.fori_loop(0, self.settings.substeps,
+                                         lambda _, d: mjx.step(step_model, d), data)
             return ((data, slots) if shift is None else (data, slots, delta6)), None
 
         steps = self.settings.control_steps

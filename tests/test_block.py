@@ -140,13 +140,6 @@ def test_scripted_policy_solves_train_configurations(fit):
     assert min(rates.values()) >= 0.85, rates
 
 
-def test_scripted_policy_solves_train_configurations_under_native_mujoco(fit):
-    """MuJoCo's own physics, each configuration's walls compiled into its model, runs the
-    same rule to the same end on the first start of every Block Fit configuration."""
-    native = scripted.native_success_per_config(fit, starts=24, native=1)
-    assert min(native.values()) == 1.0, native
-
-
 def test_scripted_push_policy_solves_train_configurations():
     """The Block Push rule solves every train configuration (8 starts each here; the
     64-start figures come from `make scripted TASK=blockpush`)."""

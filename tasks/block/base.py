@@ -129,8 +129,6 @@ class BlockEnv(ControlledTask):
 
     LAYOUTS: ClassVar[str]
 
-    native_comparison = True  # experiments.scripted --native runs it on MuJoCo's own physics
-
     def __init__(self, settings: BlockSettings, impl: str = "jax", max_envs: int = 1):
         self.settings = settings
         self.impl = impl

@@ -205,6 +205,7 @@ class HexScrew(panda.PandaTask):
     """
 
     CONTROLLERS = CONTROLLERS
+    control_model_fields = ("dof_frictionloss",)  # the lock (`control_model`)
 
     def __init__(self, settings: HexScrewSettings, impl: str = "jax", max_envs: int = 1):
         self.settings = settings

@@ -28,6 +28,7 @@ import numpy as np
 
 from experiments import paper
 from tasks import spec as task_spec
+from tasks import task_settings
 from tasks.base import SPLITS
 from experiments.sweep import (RESULTS_DIR, TASK_VARIANTS, VARIANTS, record_group,
                                variant_settings)
@@ -312,6 +313,7 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
                    + f", {r['episodes']} episodes a shift, code "
                    + ", ".join(sorted({v["revision"] for v in r["shifts"].values()}))
                    + (f", trained at {r['run']['revision']}" if r.get("run") else "")
+                   + "".join(f", {k}={v}" for k, v in changed_settings(task, r).items())
                 for p, r in records.items()}
         plot_transfer(task, records, policies, out_dir / f"{task}_transfer.png")
         lines += [f"## {paper.TASK_NAMES.get(task, task)}: success under shifts it never trained "
@@ -321,6 +323,13 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
                   "the shift changes. " + "; ".join(f"{names(p)}: {m}" for p, m in made.items())
                   + ".", "", *rows, "", f"![{task} transfer]({task}_transfer.png)", ""]
     return lines
+
+
+def changed_settings(task: str, record: dict) -> dict:
+    """The task settings of a transfer `record` that differ from the task's defaults (a
+    policy trained on a declared easier variant, say)."""
+    defaults = task_settings(task)
+    return {k: v for k, v in record.get("task_config", {}).items() if defaults.get(k) != v}
 
 
 def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+import tasks
 from experiments import paper, report
 from tasks.base import SPLITS
 
@@ -168,7 +169,7 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     """Records of experiments.transfer under <results>/transfer/<task>/ become one table
     per task: a row per shift (n/a where the task has nothing it changes), a column per
     policy with its interval, proxy-real's first 10 trials beside the paper's Real-World
-    row, and the picture."""
+    row, each policy's task settings where they are not the defaults, and the picture."""
     results = tmp_path / "results"
     result = lambda p: {"success": p, "interval": [p - 0.05, p + 0.05], "first_trials": p,
                         "revision": "abc"}
@@ -178,6 +179,7 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
                      "shifts": {"nominal": result(1.0), "proxy-real": result(0.9)}},
         "exp-single": {"policy": "exp-single", "device": "cpu", "episodes": 256,
                        "run": {"revision": "def"}, "skipped": {},
+                       "task_config": {**tasks.task_settings("hexscrew"), "episode_length": 100},
                        "shifts": {"nominal": result(0.8), "proxy-real": result(0.4)}}}
     (results / "transfer" / "hexscrew").mkdir(parents=True)
     for name, record in records.items():
@@ -190,5 +192,6 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     assert "| torque limits x0.8 | n/a | - |" in section
     assert "| proxy-real, first 10 trials | 0.9 | 0.4 |" in section
     assert "| paper's Real-World (10 trials) | n/a | 0.9 |" in section
-    assert "trained at def" in section
+    assert "trained at def, episode_length=100" in section  # a setting off the default
+    assert "code abc, episode_length" not in section.split("3-Exp-Single:")[0]
     assert (tmp_path / "out" / "hexscrew_transfer.png").exists()

@@ -1,9 +1,12 @@
-"""What a run record names its code by (`train.record.code_digest`): the executed source,
-so that a commit changing only comments or docstrings keeps a checkpoint resumable."""
+"""What a run record names its code by: the executed source (`train.record.code_digest`),
+so that a commit changing only comments or docstrings keeps a checkpoint resumable, and
+the commit (`tree_revision`), dirty where code changed and not where records landed."""
+
+import subprocess
 
 import pytest
 
-from train.record import code_digest, executed_source
+from train.record import code_digest, executed_source, tree_revision
 
 pytestmark = pytest.mark.smoke
 
@@ -40,3 +43,21 @@ def test_comments_and_docstrings_do_not_count_but_code_and_strings_do():
 
 def test_the_code_digest_is_the_same_within_a_process():
     assert code_digest() == code_digest() and len(code_digest()) == 64
+
+
+def test_a_tree_is_dirty_where_code_changed_not_where_records_landed(tmp_path):
+    git = lambda *args: subprocess.run(["git", *args], cwd=tmp_path, check=True,
+                                       capture_output=True, text=True).stdout.strip()
+    git("init", "-q")
+    (tmp_path / "experiments" / "results").mkdir(parents=True)
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "experiments" / "results" / "record.json").write_text("{}\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "start")
+    head = git("rev-parse", "HEAD")
+    assert tree_revision(tmp_path) == head
+    (tmp_path / "experiments" / "results" / "record.json").write_text('{"success": 1}\n')
+    assert tree_revision(tmp_path) == head  # a record landed: the code is the commit's
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert tree_revision(tmp_path) == head + "+dirty"
+    assert tree_revision(tmp_path / "experiments" / "results") == head + "+dirty"  # any cwd

@@ -79,14 +79,21 @@ def success_summary(env, success) -> dict:
 def code_revision() -> str:
     """The code revision of this process, read at its first call: $OBJCTRL_REVISION where
     set (on a machine the tree travels to, whose .git, if any, is not this tree's), else
-    the git commit of the code (`+dirty` if tracked files changed), else "unknown"."""
+    `tree_revision` of this tree."""
     if os.environ.get("OBJCTRL_REVISION"):
         return os.environ["OBJCTRL_REVISION"]
-    root = Path(__file__).resolve().parents[1]
+    return tree_revision(Path(__file__).resolve().parents[1])
+
+
+def tree_revision(root: Path) -> str:
+    """The git commit of the tree at `root`, `+dirty` if tracked files outside
+    `experiments/results` changed (records landing there do not change the code), else
+    "unknown" where it is no git tree."""
     try:
         git = lambda *args: subprocess.run(["git", *args], cwd=root, capture_output=True,
                                            text=True, check=True).stdout.strip()
-        dirty = git("status", "--porcelain", "--untracked-files=no")
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ":/",
+                    ":(top,exclude)experiments/results")
         return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

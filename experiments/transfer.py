@@ -333,10 +333,11 @@ def main(argv: list[str] | None = None) -> int:
         saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}
     if any(saved.get(k) != v for k, v in identity.items()):
         saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
-    saved["skipped"] = skipped
+    saved["skipped"] = applicable_shifts(list(SHIFTS), usable)[1]  # every one, not just --shifts
     path.parent.mkdir(parents=True, exist_ok=True)
     evaluate(args.task, settings, kept, usable, seeds, args.episodes, saved,
              lambda s: write_json_atomic(path, s))
+    write_json_atomic(path, saved)
     print(f"wrote {path}")
     return 0
 

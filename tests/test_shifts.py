@@ -4,6 +4,7 @@ unshifted task bit for bit, each shift family changes what it names and nothing 
 randomised values differ across envs and hold within an episode."""
 
 import functools
+import json
 
 import jax
 import jax.numpy as jnp
@@ -263,3 +264,16 @@ def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit():
     np.testing.assert_array_equal(solved[0], np.asarray(plain))
     assert set(config_ids[:len(set(config_ids))]) == set(
         np.concatenate([env.split_ids("test-small"), env.split_ids("test-large")]))
+
+
+@pytest.mark.smoke
+def test_a_transfer_record_names_every_shift_the_task_cannot_feel(tmp_path):
+    """Whatever `--shifts` asks for, the record's n/a list is the task's whole one, and a
+    call that evaluates nothing (a shift it cannot feel) still writes the record."""
+    record = tmp_path / "scripted.json"
+    assert transfer.main(["--task", "blockfit", "--shifts", "armature x2",
+                          "--record", str(record)]) == 0
+    skipped = json.loads(record.read_text())["skipped"]
+    assert set(skipped) == {"joint damping x2", "armature x2", "torque limits x0.8",
+                            "object damping x0.5", "object damping x2"}
+    assert json.loads(record.read_text())["shifts"] == {}

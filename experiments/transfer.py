@@ -322,9 +322,11 @@ def main(argv: list[str] | None = None) -> int:
         run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
                                        for k in ("revision", "device", "final")}}
     usable = usable_shifts(args.task, settings)
-    kept, skipped = applicable_shifts(names, usable)
-    for name, why in skipped.items():
-        print(f"{name}: n/a, {why}")
+    _, skipped = applicable_shifts(list(SHIFTS), usable)  # the record names every one
+    kept = [n for n in names if n not in skipped]
+    for name in names:
+        if name in skipped:
+            print(f"{name}: n/a, {skipped[name]}")
     path = args.record or RESULTS / args.task / f"{label}.json"
     saved = json.loads(path.read_text()) if path.exists() else {}
     identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
@@ -333,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
         saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}
     if any(saved.get(k) != v for k, v in identity.items()):
         saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
-    saved["skipped"] = applicable_shifts(list(SHIFTS), usable)[1]  # every one, not just --shifts
+    saved["skipped"] = skipped
     path.parent.mkdir(parents=True, exist_ok=True)
     evaluate(args.task, settings, kept, usable, seeds, args.episodes, saved,
              lambda s: write_json_atomic(path, s))

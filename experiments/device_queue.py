@@ -16,7 +16,9 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   its record with this config (`experiments.sweep.finished`). A method whose config
   checkpoints (`checkpoint_every`) may start in any time left: cut off, its learner
   checkpoint comes back under `<results>/resume/` and the next call goes on from it; the
-  checkpoint is removed once the method's record lands.
+  checkpoint is removed once the method's record lands. `keep_policies` (methods) keeps
+  those methods' trained policies, their first `KEPT_POLICY_SEEDS` seeds, as
+  `<results>/policies/<task>_<group>_<method>/` for the transfer items.
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.
@@ -27,6 +29,11 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   unit, on every bank variant of its task (`experiments.unseen_controllers`; the run's
   parameters stay on the machine). Done when `<results>/unseen/<id>.json` holds every
   variant.
+- `transfer`: `task`, `episodes`, `unit_s`, optional `set` (task config texts), `policy`
+  (a folder under `<results>/policies/`; without it, the task's scripted policy) and
+  `exclude` (shift names this item leaves out): `experiments.transfer` under every shift
+  the task can feel. Waits until its policy is there; done when the record holds every
+  shift not excluded at `episodes`.
 - `waiting`: work whose code does not exist yet; `needs` says what.
 
 A unit whose physics needs MuJoCo Warp (`impls` with "warp", or `set` impl=warp) waits
@@ -68,8 +75,11 @@ KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
          "unseen": ("task", "set", "unit_s"),
          "transfer": ("task", "episodes", "unit_s"),
          "waiting": ("needs",)}
-OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set"), "scripted": ("set",),
-            "bench": (), "unseen": ("seeds",), "transfer": ("set",), "waiting": ()}
+OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies"),
+            "scripted": ("set",), "bench": (), "unseen": ("seeds",),
+            "transfer": ("set", "policy", "exclude"), "waiting": ()}
+KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 650 kB for a block method, and 4 seeds x 64
+#                        episodes give a transfer row's interval from 256 episodes
 PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
 
 
@@ -240,30 +250,61 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
                        ("bash", "-c", script), item["unit_s"], False)])
 
 
-def transfer_path(results: Path, task: str) -> Path:
-    return results / "transfer" / task / "scripted.json"
+def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
+    """Where a sweep item's `keep_policies` keeps a method's trained policy (committed)."""
+    return results / "policies" / f"{task}_{group}_{method}"
+
+
+def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> None:
+    """The finished run `run_dir`'s record and its first `seeds` seeds' checkpoints (what
+    `experiments.transfer --run` reads) as `target`, in place of what was there."""
+    shutil.rmtree(target, ignore_errors=True)
+    (target / "checkpoints").mkdir(parents=True)
+    shutil.copy2(run_dir / "results.json", target / "results.json")
+    for seed in range(seeds):
+        source = run_dir / "checkpoints" / f"seed_{seed}"
+        if source.exists():
+            shutil.copytree(source, target / "checkpoints" / source.name)
+
+
+def transfer_path(results: Path, item: dict) -> Path:
+    """A transfer item's record: its policy's (`experiments.transfer.record_name`)."""
+    from experiments.transfer import record_name
+
+    run_dir = results / "policies" / item["policy"] if "policy" in item else None
+    name = record_name(item["task"], run_dir, "scripted")
+    return results / "transfer" / item["task"] / f"{name}.json"
 
 
 def transfer_state(item: dict, results: Path, runs: Path) -> State:
-    """Done once the task's scripted transfer record holds every shift the task can feel
+    """Done once the item's record holds every shift the task can feel (less `exclude`)
     at the item's episodes; else one unit of `experiments.transfer`, which goes on from
-    the shifts already there."""
+    the shifts already there. An item whose policy is not kept yet waits."""
     from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
 
-    path = transfer_path(results, item["task"])
+    path = transfer_path(results, item)
     record = json.loads(path.read_text()) if path.exists() else {}
-    kept, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}))
+    feels, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}))
+    kept = [name for name in feels if name not in item.get("exclude", [])]
     done = (set(record.get("shifts", {})) & set(kept)
             if record.get("episodes") == item["episodes"] else set())
     detail = f"{len(done)} of {len(kept)} shifts"
     if done == set(kept):
         return State("done", detail)
-    command = (sys.executable, "-m", "experiments.transfer", "--task", item["task"],
+    policy = ()
+    if "policy" in item:
+        run_dir = results / "policies" / item["policy"]
+        if not (run_dir / "results.json").exists():
+            return State("waiting", f"{detail}; needs the policy {run_dir.name} (a sweep "
+                                    f"item's keep_policies)")
+        policy = ("--run", str(run_dir))
+    command = (sys.executable, "-m", "experiments.transfer", "--task", item["task"], *policy,
                "--episodes", str(item["episodes"]), "--record", str(path),
+               *(["--shifts", ",".join(kept)] if "exclude" in item else []),
                *(f"--set={pair}" for pair in item.get("set", [])))
+    label = f"{item['task']} {item.get('policy', 'scripted')} transfer"
     return State("partial" if done else "waiting to run", detail,
-                 [Unit(item["id"], f"{item['task']} scripted transfer", command,
-                       item["unit_s"], False)])
+                 [Unit(item["id"], label, command, item["unit_s"], False)])
 
 
 def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -> State:
@@ -352,7 +393,8 @@ def run_unit(unit: Unit, seconds: float, log, environment: dict | None = None) -
 
 def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
     """After a sweep unit: a method that left a learner checkpoint and no record keeps it
-    under `<results>/resume/`; a method whose record landed drops its kept one."""
+    under `<results>/resume/`; a method whose record landed drops its kept one, and keeps
+    its policy if the item's `keep_policies` names it."""
     from experiments.sweep import record_group
 
     group = record_group(item.get("preset", "gpu"), item.get("variant"))
@@ -361,6 +403,9 @@ def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
         fresh = runs / item["task"] / group / method / "resume"
         if (results / item["task"] / group / f"{method}.json").exists():
             shutil.rmtree(kept, ignore_errors=True)
+            run_dir = runs / item["task"] / group / method
+            if method in item.get("keep_policies", []) and (run_dir / "results.json").exists():
+                keep_policy(run_dir, policy_dir(results, item["task"], group, method))
         elif (fresh / "state.json").exists():
             shutil.rmtree(kept, ignore_errors=True)
             shutil.copytree(fresh, kept)

@@ -192,13 +192,16 @@ def variant_tables(results_dir: Path, preset: str) -> list[str]:
     """A section per sweep variant (experiments.sweep.VARIANTS) with records: what it
     changes, then each task's per-split table, ours / the paper's Table 1 (its T = 10)."""
     lines = []
-    for variant, settings in VARIANTS.items():
+    for variant in VARIANTS:
         if variant in TASK_VARIANTS:
             continue  # each task's own: `budget_tables`
         records = load_records(results_dir, record_group(preset, variant))
         if not records:
             continue
-        changes = ", ".join(f"{k}={v}" for k, v in settings.items())
+        texts = {task: ", ".join(f"{k}={v}" for k, v in variant_settings(task, variant).items())
+                 for task in records}
+        changes = (next(iter(texts.values())) if len(set(texts.values())) == 1 else "; ".join(
+            f"{paper.TASK_NAMES.get(task, task)}: {text}" for task, text in texts.items()))
         lines += [f"## Variant `{variant}` ({changes})", "",
                   *split_table(records, tuple(records)), "", *runs_table(records), ""]
     return lines
@@ -287,10 +290,12 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     lines = []
     for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
         task = task_dir.name
-        records = {r["policy"]: r for r in (json.loads(p.read_text())
-                                             for p in sorted(task_dir.glob("*.json")))}
-        policies = [p for p in ["scripted", *METHODS] if p in records]
-        names = lambda p: paper.METHOD_NAMES.get(p, p)
+        records = {p.stem: json.loads(p.read_text()) for p in sorted(task_dir.glob("*.json"))}
+        order = ["scripted", *METHODS]
+        rank = lambda n: (order.index(records[n]["policy"]) if records[n]["policy"] in order
+                          else len(order), n)
+        policies = sorted(records, key=rank)
+        names = lambda n: policy_label(n, records[n]["policy"])
         header = ["shift", *(names(p) for p in policies)]
         rows = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
         for shift in SHIFTS:
@@ -306,9 +311,10 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
         rows.append(f"| proxy-real, first {PAPER_TRIALS} trials | " + " | ".join(
             "-" if v is None else f"{v:.1f}" for v in first) + " |")
         if task in paper.REAL_WORLD:
+            real = [records[n]["policy"] for n in policies]
             rows.append(f"| paper's Real-World ({paper.REAL_WORLD_TRIALS} trials) | " + " | ".join(
                 "n/a" if p == "scripted" else f"{paper.REAL_WORLD[task][p]:.1f}"
-                if p in paper.REAL_WORLD[task] else "not run" for p in policies) + " |")
+                if p in paper.REAL_WORLD[task] else "not run" for p in real) + " |")
         made = {p: ", ".join(sorted({v.get("device", r["device"]) for v in r["shifts"].values()}))
                    + f", {r['episodes']} episodes a shift, code "
                    + ", ".join(sorted({v["revision"] for v in r["shifts"].values()}))
@@ -325,6 +331,13 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     return lines
 
 
+def policy_label(name: str, policy: str) -> str:
+    """A transfer record's column: the method's paper name, with what its file name adds
+    (`gpu_randomised_exp-single`: "3-Exp-Single (gpu_randomised)")."""
+    extra = name.removesuffix(policy).strip("_")
+    return paper.METHOD_NAMES.get(policy, policy) + (f" ({extra})" if extra else "")
+
+
 def changed_settings(task: str, record: dict) -> dict:
     """The task settings of a transfer `record` that differ from the task's defaults (a
     policy trained on a declared easier variant, say)."""
@@ -333,7 +346,8 @@ def changed_settings(task: str, record: dict) -> dict:
 
 
 def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
-    """Success under each shift (x), one marker per policy with its 95% interval."""
+    """Success under each shift (x), one marker per record (`policies`: their names, in
+    order) with its 95% interval."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -350,7 +364,7 @@ def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
         y = np.array([r["success"] for r in results])
         low, high = np.array([r["interval"] for r in results]).T
         axes.errorbar(x, y, yerr=[y - low, high - y], fmt="o", ms=4, capsize=2,
-                      label=paper.METHOD_NAMES.get(policy, policy))
+                      label=policy_label(policy, records[policy]["policy"]))
     axes.set_xticks(range(len(shifts)), shifts, rotation=60, ha="right", fontsize=7)
     axes.set(ylabel="test success", ylim=(-0.02, 1.02),
              title=f"{paper.TASK_NAMES.get(task, task)}: success under each shift")

@@ -56,6 +56,7 @@ VARIANTS = {
     "budget": {},
     "budget-blind": {},
     "budget-blind-hiding": {},
+    "randomised": {},  # task.randomize: tasks.shifts.TRAINING_RANGES over what the task feels
 }
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
@@ -72,7 +73,13 @@ def variant_settings(task: str, variant: str | None) -> dict[str, str]:
     if own is None and variant in TASK_VARIANTS:
         raise ConfigError(f"task {task!r} defines no {variant!r} variant "
                           f"(tasks.TaskSpec.variants)")
-    return {**VARIANTS[variant], **(own or {})}
+    generic = dict(VARIANTS[variant])
+    if variant == "randomised":
+        from experiments.transfer import usable_shifts
+        from tasks import shifts
+
+        generic["task.randomize"] = shifts.training_randomization(usable_shifts(task, {}))
+    return {**generic, **(own or {})}
 
 
 def record_group(preset: str, variant: str | None) -> str:

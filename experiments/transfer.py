@@ -1,12 +1,12 @@
 """`python -m experiments.transfer --task T [--run RUN] [--shifts NAME,...] [--episodes N]
 [--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's success
 survives a world it never trained in. The task's scripted policy (the reference: which
-shifts its controllers tolerate) or, with `--run`, every seed of a trained run (its
-mode) is evaluated on the test configurations under each of `SHIFTS`, the named shifts of
-`tasks.shifts` (dynamics, sensing, timing) and of the settings (`real-impedance`, Table 4's
-real-world column; `proxy-real`, one stated composite, beside the paper's Real-World row;
-`native MuJoCo`, the C library's physics with its default solver settings in place of
-MJX's, `tasks.native`).
+shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run (its
+mode; the seeds batched in one program) is evaluated on the test configurations under
+each of `SHIFTS`, the named shifts of `tasks.shifts` (dynamics, sensing, timing) and of
+the settings (`real-impedance`, Table 4's real-world column; `proxy-real`, one stated
+composite, beside the paper's Real-World row; `native MuJoCo`, the C library's physics
+with its default solver settings in place of MJX's, `tasks.native`).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
 configurations, so the first 10 episodes are 10 trials spread over them, as the paper's
@@ -16,9 +16,9 @@ task's evaluation bit for bit (the shifted program at nominal values agrees with
 float rounding only: XLA rounds a model whose fields are values differently from one whose
 fields are constants, and a contact-rich episode amplifies that). A shift the task's model
 has nothing for (joint damping on the block, say) is skipped and said. Results go to
-experiments/results/transfer/<task>/<policy>.json (or `--record`) as each group is done;
-a shift already there for the same policy and episodes is not evaluated again (each keeps
-the code revision and device it was evaluated at).
+experiments/results/transfer/<task>/<name>.json (or `--record`; `record_name`) as each
+group is done; a shift already there for the same policy and episodes is not evaluated
+again (each keeps the code revision and device it was evaluated at).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -153,50 +154,85 @@ def shift_values(text: str) -> dict:
     return values
 
 
-def policy_act(env, policy):
-    """`act(states, key)` of `policy` on `env`: "scripted" (the task's own rule) or
-    (agent factory, params, obs stats) of a trained seed."""
+class TrainedSeeds(NamedTuple):
+    """A trained run's kept seeds: its agent factory, and their params and observation
+    statistics stacked on a leading seed axis (arguments of the compiled program, not
+    constants in it)."""
+
+    make_agent: Callable
+    params: Any
+    stats: Any
+
+
+def kept_seeds(run_dir: Path) -> list[int]:
+    """The seeds whose checkpoint the finished run `run_dir` holds."""
+    return sorted(int(p.name.removeprefix("seed_"))
+                  for p in (Path(run_dir) / "checkpoints").glob("seed_*"))
+
+
+def trained_seeds(run_dir: Path) -> TrainedSeeds:
+    """Every seed of the finished run `run_dir` whose checkpoint is there (a kept policy
+    may hold fewer seeds than it trained), stacked."""
+    import jax
+
+    from train.agent import Agent
+    from train.record import load_config, load_learnt
+
+    config = load_config(run_dir)
+    learnt = [load_learnt(run_dir, seed) for seed in kept_seeds(run_dir)]
+    stacked = jax.tree.map(lambda *leaves: jax.numpy.stack(leaves), *learnt)
+    return TrainedSeeds(lambda env: Agent(config, env), *stacked)
+
+
+def seed_success(env, policy, arrays, keys, config_ids):
+    """(seeds, episodes) success of `policy` on `env`: "scripted" (the task's own rule, one
+    row) or a `TrainedSeeds`' mode, each seed of `arrays` ((params, stats), stacked)."""
     import jax
 
     from train import ppo
 
     if policy == "scripted":
         step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
-        return lambda states, key: step(states)
-    make_agent, params, stats = policy
-    agent = make_agent(env)
-    return lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0]
+        return episode_success(env, lambda states, key: step(states), keys, config_ids)[None]
+    agent = policy.make_agent(env)
+
+    def one_seed(params, stats):
+        act = lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0]
+        return episode_success(env, act, keys, config_ids)
+
+    return jax.vmap(one_seed)(*arrays)
 
 
 def group_success(task: str, settings: dict, texts: list[str], policy, episodes: int):
-    """(S, episodes) success of `policy` under each fixed shift of `texts` on `task` with
-    `settings`, the shifts' values per env of one compiled program; `[""]` alone: the task
-    unshifted."""
+    """(S, seeds, episodes) success of `policy` ("scripted" or a `TrainedSeeds`) under each
+    fixed shift of `texts` on `task` with `settings`, the shifts' values per env and the
+    seeds in one compiled program; `[""]` alone: the task unshifted."""
     import jax
 
     import tasks
 
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
+    arrays = () if policy == "scripted" else (policy.params, policy.stats)
     if texts == [""]:  # the task as it is, no shift carried
         env = tasks.make(task, **settings)
         config_ids, _ = test_layout(env, episodes)
-        return np.asarray(jax.jit(lambda: episode_success(env, policy_act(env, policy), keys,
-                                                          config_ids))())[None]
+        run = jax.jit(lambda arrays: seed_success(env, policy, arrays, keys, config_ids))
+        return np.asarray(run(arrays))[None]
     env = tasks.make(task, **{**settings, "per_env_shift": True})
     config_ids, _ = test_layout(env, episodes)
 
     @jax.jit
-    @jax.vmap
-    def run(values):
-        shifted = WithShift(env, values)
-        return episode_success(shifted, policy_act(shifted, policy), keys, config_ids)
+    def run(values, arrays):
+        return jax.vmap(lambda v: seed_success(WithShift(env, v), policy, arrays, keys,
+                                               config_ids))(values)
 
     # Batches of at most MAX_BATCH episodes (XLA's CPU backend stalls on larger ones), the
     # last padded with nominal shifts so that every batch runs the one program.
-    per_batch = max(1, min(len(texts), MAX_BATCH // episodes))
+    seeds = 1 if policy == "scripted" else len(jax.tree.leaves(policy.params)[0])
+    per_batch = max(1, min(len(texts), MAX_BATCH // (episodes * seeds)))
     padded = texts + [""] * (-len(texts) % per_batch)
     batches = [run(jax.tree.map(lambda *v: jax.numpy.stack(v),
-                                *[shift_values(t) for t in padded[i:i + per_batch]]))
+                                *[shift_values(t) for t in padded[i:i + per_batch]]), arrays)
                for i in range(0, len(padded), per_batch)]
     return np.concatenate([np.asarray(b) for b in batches])[:len(texts)]
 
@@ -238,13 +274,13 @@ def applicable_shifts(names: list[str], usable: set[str]) -> tuple[list, dict]:
     return kept, skipped
 
 
-def evaluate(task: str, settings: dict, names: list[str], usable: set[str], seeds: list,
+def evaluate(task: str, settings: dict, names: list[str], usable: set[str], policy,
              episodes: int, saved: dict, write, log=print) -> dict:
-    """Each of `names` for every policy of `seeds` (one per seed: "scripted" or a trained
-    seed's triple), into `saved["shifts"]` (those there are kept), `write(saved)` after
-    each group: the per-env shifts in one program, each settings shift in its own. A
-    composite shift drops the parts outside `usable` (the shifts the task can feel). Each
-    row keeps the code revision and device it was evaluated at."""
+    """Each of `names` for `policy` ("scripted" or a `TrainedSeeds`, every seed), into
+    `saved["shifts"]` (those there are kept), `write(saved)` after each group: the per-env
+    shifts in one program, each settings shift in its own. A composite shift drops the
+    parts outside `usable` (the shifts the task can feel). Each row keeps the code
+    revision and device it was evaluated at."""
     import jax
 
     import tasks
@@ -260,8 +296,7 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], seed
         start = time.perf_counter()
         texts = [",".join(e for e in SHIFTS[n][0].split(",")
                           if e and e.split("=")[0] in usable) for n in group]
-        solved = np.stack([group_success(task, {**settings, **overrides}, texts, policy, episodes)
-                           for policy in seeds], axis=1)  # (S, seeds, episodes)
+        solved = group_success(task, {**settings, **overrides}, texts, policy, episodes)
         for name, text, rows in zip(group, texts, solved):
             saved["shifts"][name] = {"shift": text, "settings": overrides,
                                      **summary(rows, splits), "revision": code_revision(),
@@ -270,6 +305,13 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], seed
         log(f"({len(group)} shifts in {time.perf_counter() - start:.0f} s)")
         write(saved)
     return saved
+
+
+def record_name(task: str, run_dir: Path | None, policy: str) -> str:
+    """A record's file name (without .json): "scripted", or the trained run's folder name
+    less a leading "<task>_" (`policies/hexscrew_in-socket_exp-single`:
+    "in-socket_exp-single")."""
+    return policy if run_dir is None else Path(run_dir).name.removeprefix(f"{task}_")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -281,7 +323,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=TRIALS,
                         help=f"a shift, over the test configurations (default {TRIALS})")
     parser.add_argument("--record", type=Path,
-                        help="default experiments/results/transfer/TASK/POLICY.json")
+                        help="default experiments/results/transfer/TASK/NAME.json: NAME "
+                             "scripted, or the run's folder name less TASK_")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="a key of the scripted policy's task config")
     args = parser.parse_args(argv)
@@ -291,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     import tasks
     from tasks.base import has_hook
     from train.cli import experiment_task_settings
-    from train.record import load_config, load_learnt, write_json_atomic
+    from train.record import load_config, write_json_atomic
 
     try:
         tasks.spec(args.task)
@@ -307,18 +350,17 @@ def main(argv: list[str] | None = None) -> int:
         settings = experiment_task_settings(parser, args.task, args.overrides)
         if not has_hook(tasks.make(args.task, **settings), "scripted_policy"):
             parser.error(f"task {args.task} has no scripted policy")
-        label, seeds, run = "scripted", ["scripted"], None
+        name, policy, run = "scripted", "scripted", None
     else:
         if not (args.run / "results.json").exists():
             parser.error(f"--run {args.run}: no results.json (not a finished run)")
         config = load_config(args.run)
         if config.task != args.task:
             parser.error(f"--run is a {config.task} run, --task {args.task}")
-        from train.agent import Agent
-
-        settings, label = dict(config.task_settings), config.method
-        seeds = [(lambda env: Agent(config, env), *load_learnt(args.run, seed))
-                 for seed in range(config.seeds)]
+        if not kept_seeds(args.run):
+            parser.error(f"--run {args.run}: no seed's checkpoint under checkpoints/")
+        settings, name = dict(config.task_settings), config.method
+        policy = trained_seeds(args.run)
         run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
                                        for k in ("revision", "device", "final")}}
     usable = usable_shifts(args.task, settings)
@@ -327,9 +369,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         if name in skipped:
             print(f"{name}: n/a, {skipped[name]}")
-    path = args.record or RESULTS / args.task / f"{label}.json"
+    path = args.record or RESULTS / args.task / f"{record_name(args.task, args.run, name)}.json"
     saved = json.loads(path.read_text()) if path.exists() else {}
-    identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
+    identity = {"task": args.task, "policy": name, "run": run, "episodes": args.episodes,
                 "task_config": tasks.task_settings(args.task, **settings)}
     if saved:  # a task setting newer than the record counts as recorded at its default
         saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}
@@ -337,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
     saved["skipped"] = skipped
     path.parent.mkdir(parents=True, exist_ok=True)
-    evaluate(args.task, settings, kept, usable, seeds, args.episodes, saved,
+    evaluate(args.task, settings, kept, usable, policy, args.episodes, saved,
              lambda s: write_json_atomic(path, s))
     write_json_atomic(path, saved)
     print(f"wrote {path}")

@@ -48,6 +48,16 @@ SHIFTS = {
     "latency": (0.0, "control steps: a policy step's selection acts this many control "
                      "steps late; until then the previous step's last command holds"),
 }
+# The ranges of the sweep's `randomised` variant (`task.randomize`, drawn per env at its
+# reset): each spans the fixed shifts of the transfer evaluation (experiments.transfer) and
+# the parts of its proxy-real composite, so a randomised policy has met every value it is
+# tested at except the real-world impedance.
+TRAINING_RANGES = {
+    "friction": (0.5, 2.0), "mass": (0.8, 1.2), "joint_damping": (0.5, 2.0),
+    "armature": (0.5, 2.0), "torque_limit": (0.8, 1.0), "object_damping": (0.5, 2.0),
+    "position_noise": (0.0, 0.005), "angle_noise": (0.0, 0.0349), "force_noise": (0.0, 2.0),
+    "force_bias": (-5.0, 5.0), "latency": (0.0, 1.0),
+}
 SENSING = ("position_noise", "angle_noise", "force_noise", "force_bias")
 POSITIVE = ("friction", "mass", "torque_limit")  # the rest may be 0 (bias: any sign)
 OBSERVATION_KINDS = ("position", "angle", "quaternion", "force", "other")
@@ -93,6 +103,13 @@ def ranges_of(shift: str, randomize: str) -> dict[str, tuple[float, float]]:
         raise ValueError(f"shift and randomize both name {', '.join(both)}")
     nominal = {name: (value, value) for name, (value, _) in SHIFTS.items()}
     return {**nominal, **fixed, **drawn}
+
+
+def training_randomization(usable: set[str]) -> str:
+    """The `task.randomize` text of `TRAINING_RANGES` over the shifts in `usable` (those a
+    task's model can feel: `applicable`)."""
+    return ",".join(f"{name}={low:g}:{high:g}" for name, (low, high) in TRAINING_RANGES.items()
+                    if name in usable)
 
 
 def nominal_values() -> dict[str, jax.Array]:

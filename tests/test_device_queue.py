@@ -119,6 +119,7 @@ preset = "cpu"
 seeds = 1
 set = ["impl=jax", "num_envs=4", "num_steps=8", "num_minibatches=2", "total_env_steps=64",
        "eval_episodes=1"]
+keep_policies = ["ee-space"]
 round_s = 120
 why = "test"
 ''')
@@ -126,8 +127,12 @@ why = "test"
     summary = dq.run_queue(items, results, runs, 400, out)
     assert "reach1d ee-space finished" in summary and "the queue is done" in summary
     assert json.loads((results / "reach1d" / "cpu" / "ee-space.json").read_text())["code"]
+    kept = "experiments/results/policies/reach1d_cpu_ee-space"
     with tarfile.open(out / "results.tar.gz") as tar:
         assert "experiments/results/reach1d/cpu/ee-space.json" in tar.getnames()
+        names = tar.getnames()
+        assert f"{kept}/results.json" in names
+        assert any(n.startswith(f"{kept}/checkpoints/seed_0/") for n in names)
     assert "start check ok" in (out / "next.log").read_text()
     again = dq.run_queue(items, results, runs, 400, tmp_path / "again")
     assert again.startswith("did: nothing that fitted")
@@ -174,6 +179,37 @@ why = "test"
 '''
 
 
+@smoke
+def test_a_trained_transfer_item_waits_for_its_kept_policy_then_runs_it(tmp_path):
+    """A `transfer` item with a `policy` waits until that policy is kept under
+    `<results>/policies/`; then its unit runs experiments.transfer on it, without the
+    `exclude`d shifts, into the record named after it; `keep_policy` keeps the run's
+    record and its first seeds."""
+    from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
+
+    items = write_queue(tmp_path / "q.toml", TRANSFER + '''policy = "blockfit_gpu_exp-single"
+exclude = ["native MuJoCo"]
+''')
+    results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
+    state = dq.item_state(items[0], results, runs)
+    assert state.status == "waiting" and "blockfit_gpu_exp-single" in state.detail
+    run = tmp_path / "run"
+    for seed in range(6):
+        (run / "checkpoints" / f"seed_{seed}").mkdir(parents=True)
+    (run / "results.json").write_text("{}")
+    policy = dq.policy_dir(results, "blockfit", "gpu", "exp-single")
+    dq.keep_policy(run, policy)
+    assert sorted(p.name for p in (policy / "checkpoints").iterdir()) == [
+        f"seed_{seed}" for seed in range(dq.KEPT_POLICY_SEEDS)]
+    state = dq.item_state(items[0], results, runs)
+    kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}))
+    record = results / "transfer" / "blockfit" / "gpu_exp-single.json"
+    assert state.status == "waiting to run" and dq.transfer_path(results, items[0]) == record
+    assert state.units[0].command[2:] == (
+        "experiments.transfer", "--task", "blockfit", "--run", str(policy), "--episodes", "4",
+        "--record", str(record), "--shifts", ",".join(k for k in kept if k != "native MuJoCo"))
+
+
 def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp_path):
     """A `transfer` item's unit runs experiments.transfer on the task's scripted policy
     into `<results>/transfer/<task>/scripted.json`; the item is partial while a shift the
@@ -186,10 +222,11 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
     assert state.status == "waiting to run" and len(state.units) == 1
     command = state.units[0].command
     assert command[2:] == ("experiments.transfer", "--task", "blockfit", "--episodes", "4",
-                           "--record", str(dq.transfer_path(results, "blockfit")))
+                           "--record", str(dq.transfer_path(results, items[0])))
     kept, skipped = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}))
     assert "joint damping x2" in skipped and "nominal" in kept
-    path = dq.transfer_path(results, "blockfit")
+    path = dq.transfer_path(results, items[0])
+    assert path == results / "transfer" / "blockfit" / "scripted.json"
     path.parent.mkdir(parents=True)
     write = lambda names, episodes: path.write_text(json.dumps(
         {"episodes": episodes, "shifts": {name: {} for name in names}}))

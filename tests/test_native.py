@@ -94,7 +94,7 @@ def test_transfer_runs_its_native_row_in_a_program_of_its_own():
     recorded beside its success over the test configurations."""
     saved = {"shifts": {}}
     transfer.evaluate("blockfit", {}, ["native MuJoCo"], transfer.usable_shifts("blockfit", {}),
-                      ["scripted"], 8, saved, lambda s: None, log=lambda line: None)
+                      "scripted", 8, saved, lambda s: None, log=lambda line: None)
     row = saved["shifts"]["native MuJoCo"]
     assert row["settings"] == {"simulator": "native"} and row["shift"] == ""
     assert row["episodes"] == 8 and set(row["per_split"]) == {"test-small", "test-large"}

@@ -168,8 +168,9 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
 def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path):
     """Records of experiments.transfer under <results>/transfer/<task>/ become one table
     per task: a row per shift (n/a where the task has nothing it changes), a column per
-    policy with its interval, proxy-real's first 10 trials beside the paper's Real-World
-    row, each policy's task settings where they are not the defaults, and the picture."""
+    record with its interval (two of one method apart by their file names), proxy-real's
+    first 10 trials beside the paper's Real-World row, each policy's task settings where
+    they are not the defaults, and the picture."""
     results = tmp_path / "results"
     result = lambda p: {"success": p, "interval": [p - 0.05, p + 0.05], "first_trials": p,
                         "revision": "abc"}
@@ -180,18 +181,21 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
         "exp-single": {"policy": "exp-single", "device": "cpu", "episodes": 256,
                        "run": {"revision": "def"}, "skipped": {},
                        "task_config": {**tasks.task_settings("hexscrew"), "episode_length": 100},
-                       "shifts": {"nominal": result(0.8), "proxy-real": result(0.4)}}}
+                       "shifts": {"nominal": result(0.8), "proxy-real": result(0.4)}},
+        "gpu_randomised_exp-single": {"policy": "exp-single", "device": "H100", "episodes": 256,
+                                      "run": {"revision": "fed"}, "skipped": {},
+                                      "shifts": {"nominal": result(0.7)}}}
     (results / "transfer" / "hexscrew").mkdir(parents=True)
     for name, record in records.items():
         (results / "transfer" / "hexscrew" / f"{name}.json").write_text(json.dumps(record))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     section = (tmp_path / "out" / "report.md").read_text().split(
         "## Hex-Screw: success under shifts it never trained on", 1)[1].split("\n## ", 1)[0]
-    assert "| shift | scripted | 3-Exp-Single |" in section
-    assert "| nominal | 1.000 [0.95, 1.05] | 0.800 [0.75, 0.85] |" in section
-    assert "| torque limits x0.8 | n/a | - |" in section
-    assert "| proxy-real, first 10 trials | 0.9 | 0.4 |" in section
-    assert "| paper's Real-World (10 trials) | n/a | 0.9 |" in section
+    assert "| shift | scripted | 3-Exp-Single | 3-Exp-Single (gpu_randomised) |" in section
+    assert "| nominal | 1.000 [0.95, 1.05] | 0.800 [0.75, 0.85] | 0.700 [0.65, 0.75] |" in section
+    assert "| torque limits x0.8 | n/a | - | - |" in section
+    assert "| proxy-real, first 10 trials | 0.9 | 0.4 | - |" in section
+    assert "| paper's Real-World (10 trials) | n/a | 0.9 | 0.9 |" in section
     assert "trained at def, episode_length=100" in section  # a setting off the default
     assert "code abc, episode_length" not in section.split("3-Exp-Single:")[0]
     assert (tmp_path / "out" / "hexscrew_transfer.png").exists()

@@ -247,6 +247,23 @@ def test_randomised_values_differ_across_envs_and_hold_within_an_episode():
         assert np.array_equal(stepped.info["shift"][name], value), name
 
 
+@pytest.mark.smoke
+@pytest.mark.parametrize("task", ["blockfit", "blockpush", "door", "hexscrew"])
+def test_the_randomised_variant_spans_every_shift_the_transfer_tests(task):
+    """The sweep's `randomised` variant randomises every shift the task can feel and
+    nothing else, over ranges that hold each fixed shift of the transfer evaluation and of
+    its proxy-real composite."""
+    from experiments.sweep import variant_settings
+
+    usable = transfer.usable_shifts(task, {})
+    ranges = shifts.parse(variant_settings(task, "randomised")["task.randomize"], ranges=True)
+    assert set(ranges) == usable
+    for text, settings in transfer.SHIFTS.values():
+        for name, (value, _) in shifts.parse(text).items():
+            if name in usable:
+                assert ranges[name][0] <= value <= ranges[name][1], (name, value)
+
+
 # ---- the transfer evaluation ------------------------------------------------------------------
 def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit():
     """The transfer evaluation's nominal row gives the episodes that the unshifted env's
@@ -258,12 +275,41 @@ def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit():
     env = tasks.make("blockfit")
     config_ids, _ = transfer.test_layout(env, episodes)
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
+    step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
     plain = jax.jit(lambda: transfer.episode_success(
-        env, transfer.policy_act(env, "scripted"), keys, config_ids))()
-    assert solved.shape == (1, episodes) and shifted.shape == (2, episodes)
-    np.testing.assert_array_equal(solved[0], np.asarray(plain))
+        env, lambda states, key: step(states), keys, config_ids))()
+    assert solved.shape == (1, 1, episodes) and shifted.shape == (2, 1, episodes)
+    np.testing.assert_array_equal(solved[0, 0], np.asarray(plain))
     assert set(config_ids[:len(set(config_ids))]) == set(
         np.concatenate([env.split_ids("test-small"), env.split_ids("test-large")]))
+
+
+def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
+    """`--run`'s kept seeds, batched in one program, succeed episode for episode as each
+    seed's policy stepped alone does; a record is named after the run's folder."""
+    from train import ppo
+    from train import run as train_run
+    from train.record import load_policy
+
+    config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
+                         num_minibatches=2, total_env_steps=320, eval_episodes=2)
+    run_dir = tmp_path / "reach1d_tiny"
+    train_run.run(config, run_dir)
+    episodes = 8
+    solved = transfer.group_success("reach1d", {}, [""], transfer.trained_seeds(run_dir),
+                                    episodes)
+    assert solved.shape == (1, 2, episodes) and transfer.kept_seeds(run_dir) == [0, 1]
+    env = tasks.make("reach1d")
+    config_ids, _ = transfer.test_layout(env, episodes)
+    keys = jax.random.split(jax.random.PRNGKey(0), episodes)
+    for seed in range(2):
+        agent, params, stats = load_policy(run_dir, seed)
+        alone = jax.jit(lambda: transfer.episode_success(
+            env, lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0],
+            keys, config_ids))()
+        np.testing.assert_array_equal(solved[0, seed], np.asarray(alone))
+    assert transfer.record_name("reach1d", run_dir, "exp-single") == "tiny"
+    assert transfer.record_name("reach1d", None, "scripted") == "scripted"
 
 
 @pytest.mark.smoke

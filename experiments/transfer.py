@@ -250,11 +250,14 @@ def summary(solved: np.ndarray, splits: np.ndarray) -> dict:
 
 
 def usable_shifts(task: str, settings: dict) -> set[str]:
-    """The `tasks.shifts` names that `task`'s model with `settings` can feel."""
+    """The `tasks.shifts` names that `task`'s model with `settings` can feel (none for a
+    task without a MuJoCo scene)."""
     import tasks
     from tasks import shifts
 
     env = tasks.make(task, **settings)
+    if not hasattr(env, "scene_model"):
+        return set()
     return shifts.applicable(env.scene_model, env.shift_targets)
 
 
@@ -350,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
         settings = experiment_task_settings(parser, args.task, args.overrides)
         if not has_hook(tasks.make(args.task, **settings), "scripted_policy"):
             parser.error(f"task {args.task} has no scripted policy")
-        name, policy, run = "scripted", "scripted", None
+        label, policy, run = "scripted", "scripted", None
     else:
         if not (args.run / "results.json").exists():
             parser.error(f"--run {args.run}: no results.json (not a finished run)")
@@ -359,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--run is a {config.task} run, --task {args.task}")
         if not kept_seeds(args.run):
             parser.error(f"--run {args.run}: no seed's checkpoint under checkpoints/")
-        settings, name = dict(config.task_settings), config.method
+        settings, label = dict(config.task_settings), config.method
         policy = trained_seeds(args.run)
         run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
                                        for k in ("revision", "device", "final")}}
@@ -369,9 +372,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         if name in skipped:
             print(f"{name}: n/a, {skipped[name]}")
-    path = args.record or RESULTS / args.task / f"{record_name(args.task, args.run, name)}.json"
+    path = args.record or RESULTS / args.task / f"{record_name(args.task, args.run, label)}.json"
     saved = json.loads(path.read_text()) if path.exists() else {}
-    identity = {"task": args.task, "policy": name, "run": run, "episodes": args.episodes,
+    identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
                 "task_config": tasks.task_settings(args.task, **settings)}
     if saved:  # a task setting newer than the record counts as recorded at its default
         saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}

@@ -286,7 +286,8 @@ def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit():
 
 def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
     """`--run`'s kept seeds, batched in one program, succeed episode for episode as each
-    seed's policy stepped alone does; a record is named after the run's folder."""
+    seed's policy stepped alone does; a record is named after the run's folder and says
+    which method it holds."""
     from train import ppo
     from train import run as train_run
     from train.record import load_policy
@@ -310,6 +311,12 @@ def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
         np.testing.assert_array_equal(solved[0, seed], np.asarray(alone))
     assert transfer.record_name("reach1d", run_dir, "exp-single") == "tiny"
     assert transfer.record_name("reach1d", None, "scripted") == "scripted"
+    record = tmp_path / "record.json"
+    assert transfer.main(["--task", "reach1d", "--run", str(run_dir), "--shifts", "nominal",
+                          "--episodes", str(episodes), "--record", str(record)]) == 0
+    saved = json.loads(record.read_text())
+    assert saved["policy"] == "exp-single" and saved["run"]["dir"] == str(run_dir)
+    assert saved["shifts"]["nominal"]["per_seed"] == solved[0].mean(1).round(4).tolist()
 
 
 @pytest.mark.smoke

@@ -60,7 +60,8 @@ def start_keys(config_ids, starts: int, seed: int = 0) -> jax.Array:
     return keys.reshape(len(config_ids), starts, *keys.shape[1:])
 
 
-MAX_BATCH = 2048  # episodes of one program call: larger batches stall XLA's CPU backend
+MAX_BATCH = 2048  # episodes of one program call: larger ones hang XLA's CPU backend more
+#                   often (jaxlib's batched LAPACK Cholesky deadlocks in its thread pool)
 
 
 def success_per_config(env, starts: int, seed: int = 0, split: str | None = "train"

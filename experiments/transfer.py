@@ -226,7 +226,7 @@ def group_success(task: str, settings: dict, texts: list[str], policy, episodes:
         return jax.vmap(lambda v: seed_success(WithShift(env, v), policy, arrays, keys,
                                                config_ids))(values)
 
-    # Batches of at most MAX_BATCH episodes (XLA's CPU backend stalls on larger ones), the
+    # Batches of at most MAX_BATCH episodes (XLA's CPU backend hangs more on larger ones), the
     # last padded with nominal shifts so that every batch runs the one program.
     seeds = 1 if policy == "scripted" else len(jax.tree.leaves(policy.params)[0])
     per_batch = max(1, min(len(texts), MAX_BATCH // (episodes * seeds)))

@@ -267,12 +267,16 @@ def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> 
             shutil.copytree(source, target / "checkpoints" / source.name)
 
 
+def transfer_policy_dir(results: Path, item: dict) -> Path | None:
+    """A transfer item's kept policy folder; None for the task's scripted policy."""
+    return results / "policies" / item["policy"] if "policy" in item else None
+
+
 def transfer_path(results: Path, item: dict) -> Path:
     """A transfer item's record: its policy's (`experiments.transfer.record_name`)."""
     from experiments.transfer import record_name
 
-    run_dir = results / "policies" / item["policy"] if "policy" in item else None
-    name = record_name(item["task"], run_dir, "scripted")
+    name = record_name(item["task"], transfer_policy_dir(results, item), "scripted")
     return results / "transfer" / item["task"] / f"{name}.json"
 
 
@@ -291,9 +295,8 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
     detail = f"{len(done)} of {len(kept)} shifts"
     if done == set(kept):
         return State("done", detail)
-    policy = ()
-    if "policy" in item:
-        run_dir = results / "policies" / item["policy"]
+    policy, run_dir = (), transfer_policy_dir(results, item)
+    if run_dir is not None:
         if not (run_dir / "results.json").exists():
             return State("waiting", f"{detail}; needs the policy {run_dir.name} (a sweep "
                                     f"item's keep_policies)")

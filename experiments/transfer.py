@@ -203,10 +203,13 @@ def seed_success(env, policy, arrays, keys, config_ids):
     return jax.vmap(one_seed)(*arrays)
 
 
-def group_success(task: str, settings: dict, texts: list[str], policy, episodes: int):
-    """(S, seeds, episodes) success of `policy` ("scripted" or a `TrainedSeeds`) under each
-    fixed shift of `texts` on `task` with `settings`, the shifts' values per env and the
-    seeds in one compiled program; `[""]` alone: the task unshifted."""
+def shift_batches(task: str, settings: dict, texts: list[str], policy, episodes: int):
+    """Yields (the first of `texts` it covers, its (B, seeds, episodes) success) for each
+    batch of `texts`, the fixed shifts `policy` ("scripted" or a `TrainedSeeds`) is
+    evaluated under on `task` with `settings`: the shifts' values per env and the seeds in
+    one compiled program, batches of at most MAX_BATCH episodes (XLA's CPU backend hangs
+    more on larger ones), the last padded with nominal shifts so that every batch runs
+    the one program; `[""]` alone: the task unshifted, in its own program."""
     import jax
 
     import tasks
@@ -217,7 +220,8 @@ def group_success(task: str, settings: dict, texts: list[str], policy, episodes:
         env = tasks.make(task, **settings)
         config_ids, _ = test_layout(env, episodes)
         run = jax.jit(lambda arrays: seed_success(env, policy, arrays, keys, config_ids))
-        return np.asarray(run(arrays))[None]
+        yield 0, np.asarray(run(arrays))[None]
+        return
     env = tasks.make(task, **{**settings, "per_env_shift": True})
     config_ids, _ = test_layout(env, episodes)
 
@@ -226,15 +230,13 @@ def group_success(task: str, settings: dict, texts: list[str], policy, episodes:
         return jax.vmap(lambda v: seed_success(WithShift(env, v), policy, arrays, keys,
                                                config_ids))(values)
 
-    # Batches of at most MAX_BATCH episodes (XLA's CPU backend hangs more on larger ones), the
-    # last padded with nominal shifts so that every batch runs the one program.
     seeds = 1 if policy == "scripted" else len(jax.tree.leaves(policy.params)[0])
     per_batch = max(1, min(len(texts), MAX_BATCH // (episodes * seeds)))
     padded = texts + [""] * (-len(texts) % per_batch)
-    batches = [run(jax.tree.map(lambda *v: jax.numpy.stack(v),
-                                *[shift_values(t) for t in padded[i:i + per_batch]]), arrays)
-               for i in range(0, len(padded), per_batch)]
-    return np.concatenate([np.asarray(b) for b in batches])[:len(texts)]
+    for first in range(0, len(texts), per_batch):
+        values = jax.tree.map(lambda *v: jax.numpy.stack(v),
+                              *[shift_values(t) for t in padded[first:first + per_batch]])
+        yield first, np.asarray(run(values, arrays))[:len(texts) - first]
 
 
 def summary(solved: np.ndarray, splits: np.ndarray) -> dict:
@@ -280,7 +282,7 @@ def applicable_shifts(names: list[str], usable: set[str]) -> tuple[list, dict]:
 def evaluate(task: str, settings: dict, names: list[str], usable: set[str], policy,
              episodes: int, saved: dict, write, log=print) -> dict:
     """Each of `names` for `policy` ("scripted" or a `TrainedSeeds`, every seed), into
-    `saved["shifts"]` (those there are kept), `write(saved)` after each group: the per-env
+    `saved["shifts"]` (those there are kept), `write(saved)` after each batch: the per-env
     shifts in one program, each settings shift in its own. A composite shift drops the
     parts outside `usable` (the shifts the task can feel). Each row keeps the code
     revision and device it was evaluated at."""
@@ -299,14 +301,16 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], poli
         start = time.perf_counter()
         texts = [",".join(e for e in SHIFTS[n][0].split(",")
                           if e and e.split("=")[0] in usable) for n in group]
-        solved = group_success(task, {**settings, **overrides}, texts, policy, episodes)
-        for name, text, rows in zip(group, texts, solved):
-            saved["shifts"][name] = {"shift": text, "settings": overrides,
-                                     **summary(rows, splits), "revision": code_revision(),
-                                     "device": jax.devices()[0].device_kind}
-            log(f"{name}: success {rows.mean():.3f} {saved['shifts'][name]['interval']}")
-        log(f"({len(group)} shifts in {time.perf_counter() - start:.0f} s)")
-        write(saved)
+        for first, solved in shift_batches(task, {**settings, **overrides}, texts, policy,
+                                           episodes):
+            for name, text, rows in zip(group[first:], texts[first:], solved):
+                saved["shifts"][name] = {"shift": text, "settings": overrides,
+                                         **summary(rows, splits), "revision": code_revision(),
+                                         "device": jax.devices()[0].device_kind}
+                log(f"{name}: success {rows.mean():.3f} {saved['shifts'][name]['interval']}")
+            log(f"({first + len(solved)} of {len(group)} shifts in "
+                f"{time.perf_counter() - start:.0f} s)")
+            write(saved)
     return saved
 
 

@@ -265,20 +265,33 @@ def test_the_randomised_variant_spans_every_shift_the_transfer_tests(task):
 
 
 # ---- the transfer evaluation ------------------------------------------------------------------
-def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit():
+def success_of(task, texts, policy, episodes):
+    """The (S, seeds, episodes) success of every batch of `transfer.shift_batches`."""
+    return np.concatenate([s for _, s in transfer.shift_batches(task, {}, texts, policy,
+                                                                 episodes)])
+
+
+def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit(monkeypatch):
     """The transfer evaluation's nominal row gives the episodes that the unshifted env's
-    scripted policy gives on the same starts, and a shifted row beside it runs."""
+    scripted policy gives on the same starts; shifted rows beside it are written batch by
+    batch (an interrupted evaluation keeps every batch done)."""
     episodes = 16
-    solved = transfer.group_success("blockfit", {}, [""], "scripted", episodes)
-    shifted = transfer.group_success("blockfit", {}, ["latency=1", "mass=0.8"], "scripted",
-                                     episodes)
+    solved = success_of("blockfit", [""], "scripted", episodes)
+    monkeypatch.setattr(transfer, "MAX_BATCH", 2 * episodes)
+    names = ["latency 1 control step", "mass x0.8", "friction x2"]
+    saved, written = {"shifts": {}}, []
+    transfer.evaluate("blockfit", {}, names, transfer.usable_shifts("blockfit", {}),
+                      "scripted", episodes, saved, lambda s: written.append(list(s["shifts"])),
+                      log=lambda line: None)
+    assert written == [names[:2], names]
+    assert all(saved["shifts"][n]["episodes"] == episodes for n in names)
     env = tasks.make("blockfit")
     config_ids, _ = transfer.test_layout(env, episodes)
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
     step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
     plain = jax.jit(lambda: transfer.episode_success(
         env, lambda states, key: step(states), keys, config_ids))()
-    assert solved.shape == (1, 1, episodes) and shifted.shape == (2, 1, episodes)
+    assert solved.shape == (1, 1, episodes)
     np.testing.assert_array_equal(solved[0, 0], np.asarray(plain))
     assert set(config_ids[:len(set(config_ids))]) == set(
         np.concatenate([env.split_ids("test-small"), env.split_ids("test-large")]))
@@ -297,8 +310,7 @@ def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
     run_dir = tmp_path / "reach1d_tiny"
     train_run.run(config, run_dir)
     episodes = 8
-    solved = transfer.group_success("reach1d", {}, [""], transfer.trained_seeds(run_dir),
-                                    episodes)
+    solved = success_of("reach1d", [""], transfer.trained_seeds(run_dir), episodes)
     assert solved.shape == (1, 2, episodes) and transfer.kept_seeds(run_dir) == [0, 1]
     env = tasks.make("reach1d")
     config_ids, _ = transfer.test_layout(env, episodes)

@@ -2,7 +2,8 @@
 [--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's success
 survives a world it never trained in. The task's scripted policy (the reference: which
 shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run (its
-mode; the seeds batched in one program) is evaluated on the test configurations under
+mode; the seeds batched in one program; without the shifts it trained under, which its
+record's `run` names) is evaluated on the test configurations under
 each of `SHIFTS`, the named shifts of `tasks.shifts` (dynamics, sensing, timing) and of
 the settings (`real-impedance`, Table 4's real-world column; `proxy-real`, one stated
 composite, beside the paper's Real-World row; `native MuJoCo`, the C library's physics
@@ -162,6 +163,13 @@ class TrainedSeeds(NamedTuple):
     make_agent: Callable
     params: Any
     stats: Any
+
+
+def evaluated_settings(task_settings: dict) -> dict:
+    """A trained run's task settings as its policy is evaluated: without the shifts it
+    trained under (`shift`, `randomize`), so that each row is its own shift alone."""
+    return {key: value for key, value in task_settings.items()
+            if key not in ("shift", "randomize")}
 
 
 def kept_seeds(run_dir: Path) -> list[int]:
@@ -366,10 +374,13 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--run is a {config.task} run, --task {args.task}")
         if not kept_seeds(args.run):
             parser.error(f"--run {args.run}: no seed's checkpoint under checkpoints/")
-        settings, label = dict(config.task_settings), config.method
+        settings, label = evaluated_settings(config.task_settings), config.method
         policy = trained_seeds(args.run)
         run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
                                        for k in ("revision", "device", "final")}}
+        trained_under = {k: v for k, v in config.task_settings.items() if k not in settings}
+        if trained_under:  # the shifts it trained under, which its rows leave out
+            run["trained_under"] = trained_under
     usable = usable_shifts(args.task, settings)
     _, skipped = applicable_shifts(list(SHIFTS), usable)  # the record names every one
     kept = [n for n in names if n not in skipped]

@@ -297,6 +297,21 @@ def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit(monkeypat
         np.concatenate([env.split_ids("test-small"), env.split_ids("test-large")]))
 
 
+def test_a_randomised_policy_is_evaluated_without_its_training_randomisation():
+    """A run trained with `task.randomize` is evaluated on the task without it (each row's
+    shift alone), its other task settings kept."""
+    from experiments.sweep import variant_settings
+
+    config = make_config("blockfit", "exp-single", "cpu",
+                         {**variant_settings("blockfit", "randomised"),
+                          "task.episode_length": "7"})
+    assert config.task_settings["randomize"]
+    settings = transfer.evaluated_settings(config.task_settings)
+    assert settings == {"episode_length": 7}
+    env = tasks.make("blockfit", **settings)
+    assert not env.settings.carries_shift and not env.settings.randomize
+
+
 def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
     """`--run`'s kept seeds, batched in one program, succeed episode for episode as each
     seed's policy stepped alone does; a record is named after the run's folder and says

@@ -320,6 +320,8 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
                    + ", ".join(sorted({v["revision"] for v in r["shifts"].values()}))
                    + (f", trained at {r['run']['revision']}" if r.get("run") else "")
                    + "".join(f", {k}={v}" for k, v in changed_settings(task, r).items())
+                   + "".join(f", trained with {k}={v}"
+                             for k, v in (r.get("run") or {}).get("trained_under", {}).items())
                 for p, r in records.items()}
         plot_transfer(task, records, policies, out_dir / f"{task}_transfer.png")
         lines += [f"## {paper.TASK_NAMES.get(task, task)}: success under shifts it never trained "

@@ -3,11 +3,11 @@
 survives a world it never trained in. The task's scripted policy (the reference: which
 shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run (its
 mode; the seeds batched in one program; without the shifts it trained under, which its
-record's `run` names) is evaluated on the test configurations under
-each of `SHIFTS`, the named shifts of `tasks.shifts` (dynamics, sensing, timing) and of
-the settings (`real-impedance`, Table 4's real-world column; `proxy-real`, one stated
-composite, beside the paper's Real-World row; `native MuJoCo`, the C library's physics
-with its default solver settings in place of MJX's, `tasks.native`).
+record's `run` names) is evaluated on the test configurations under each of `SHIFTS`,
+the named shifts of `tasks.shifts` (dynamics, sensing, timing) and of the settings
+(`real-impedance`, Table 4's real-world column; `proxy-real`, one stated composite,
+beside the paper's Real-World row; `native MuJoCo`, the C library's physics with its
+default solver settings in place of MJX's, `tasks.native`).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
 configurations, so the first 10 episodes are 10 trials spread over them, as the paper's

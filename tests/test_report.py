@@ -170,7 +170,7 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     per task: a row per shift (n/a where the task has nothing it changes), a column per
     record with its interval (two of one method apart by their file names), proxy-real's
     first 10 trials beside the paper's Real-World row, each policy's task settings where
-    they are not the defaults, and the picture."""
+    they are not the defaults and the shifts it trained under, and the picture."""
     results = tmp_path / "results"
     result = lambda p: {"success": p, "interval": [p - 0.05, p + 0.05], "first_trials": p,
                         "revision": "abc"}
@@ -183,7 +183,8 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
                        "task_config": {**tasks.task_settings("hexscrew"), "episode_length": 100},
                        "shifts": {"nominal": result(0.8), "proxy-real": result(0.4)}},
         "gpu_randomised_exp-single": {"policy": "exp-single", "device": "H100", "episodes": 256,
-                                      "run": {"revision": "fed"}, "skipped": {},
+                                      "run": {"revision": "fed", "trained_under":
+                                              {"randomize": "mass=0.8:1.2"}}, "skipped": {},
                                       "shifts": {"nominal": result(0.7)}}}
     (results / "transfer" / "hexscrew").mkdir(parents=True)
     for name, record in records.items():
@@ -198,4 +199,5 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     assert "| paper's Real-World (10 trials) | n/a | 0.9 | 0.9 |" in section
     assert "trained at def, episode_length=100" in section  # a setting off the default
     assert "code abc, episode_length" not in section.split("3-Exp-Single:")[0]
+    assert "trained at fed, trained with randomize=mass=0.8:1.2" in section
     assert (tmp_path / "out" / "hexscrew_transfer.png").exists()

@@ -30,8 +30,7 @@ from experiments import paper
 from tasks import spec as task_spec
 from tasks import task_settings
 from tasks.base import SPLITS
-from experiments.sweep import (RESULTS_DIR, TASK_VARIANTS, VARIANTS, record_group,
-                               variant_settings)
+from experiments.sweep import RESULTS_DIR, VARIANTS, record_group, variant_settings
 from train.config import METHODS
 
 REPORT_DIR = Path(__file__).resolve().parent / "report"
@@ -193,8 +192,8 @@ def variant_tables(results_dir: Path, preset: str) -> list[str]:
     changes, then each task's per-split table, ours / the paper's Table 1 (its T = 10)."""
     lines = []
     for variant in VARIANTS:
-        if variant in TASK_VARIANTS:
-            continue  # each task's own: `budget_tables`
+        if variant == "budget":
+            continue  # its own section: `budget_tables`
         records = load_records(results_dir, record_group(preset, variant))
         if not records:
             continue

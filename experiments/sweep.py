@@ -35,7 +35,7 @@ from pathlib import Path
 
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
 from train.config import METHODS, ConfigError, TrainConfig, make_config, task_spec
-from tasks import task_settings
+from tasks import shifts, task_settings
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
@@ -56,30 +56,31 @@ VARIANTS = {
     "budget": {},
     "budget-blind": {},
     "budget-blind-hiding": {},
-    "randomised": {},  # task.randomize: tasks.shifts.TRAINING_RANGES over what the task feels
+    "budget-randomised": {},
+    "randomised": {"task.randomize": shifts.TRAINING},
 }
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
 # 3-Exp-Features policies that experiments.unseen_controllers evaluates on other banks.
-TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding")
+TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised")
 
 
 def variant_settings(task: str, variant: str | None) -> dict[str, str]:
-    """The --set texts of `variant` for `task`: the generic ones, then the task's own; a
-    ConfigError for a per-task variant the task does not define."""
+    """The --set texts of `variant` for `task`: the generic ones, then the task's own, a
+    `task.randomize` of `tasks.shifts.TRAINING` written out as the ranges it stands for;
+    a ConfigError for a per-task variant the task does not define."""
     if variant is None:
         return {}
     own = task_spec(task).variants.get(variant)
     if own is None and variant in TASK_VARIANTS:
         raise ConfigError(f"task {task!r} defines no {variant!r} variant "
                           f"(tasks.TaskSpec.variants)")
-    generic = dict(VARIANTS[variant])
-    if variant == "randomised":
+    settings = {**VARIANTS[variant], **(own or {})}
+    if settings.get("task.randomize") == shifts.TRAINING:
         from experiments.transfer import usable_shifts
-        from tasks import shifts
 
-        generic["task.randomize"] = shifts.training_randomization(usable_shifts(task, {}))
-    return {**generic, **(own or {})}
+        settings["task.randomize"] = shifts.training_randomization(usable_shifts(task, {}))
+    return settings
 
 
 def record_group(preset: str, variant: str | None) -> str:

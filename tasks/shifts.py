@@ -58,6 +58,9 @@ TRAINING_RANGES = {
     "position_noise": (0.0, 0.005), "angle_noise": (0.0, 0.0349), "force_noise": (0.0, 2.0),
     "force_bias": (-5.0, 5.0), "latency": (0.0, 1.0),
 }
+# A variant's `task.randomize` that stands for `TRAINING_RANGES` over what the task can
+# feel (`training_randomization`), put in before a config is made.
+TRAINING = "training"
 SENSING = ("position_noise", "angle_noise", "force_noise", "force_bias")
 POSITIVE = ("friction", "mass", "torque_limit")  # the rest may be 0 (bias: any sign)
 OBSERVATION_KINDS = ("position", "angle", "quaternion", "force", "other")

@@ -264,6 +264,17 @@ def test_the_randomised_variant_spans_every_shift_the_transfer_tests(task):
                 assert ranges[name][0] <= value <= ranges[name][1], (name, value)
 
 
+def test_block_fits_randomised_budget_is_its_budget_over_the_training_ranges():
+    """`budget-randomised` is Block Fit's `budget` run (the same seeds, env steps and
+    learning settings) with the `randomised` variant's ranges written out."""
+    from experiments.sweep import variant_settings
+
+    randomised = variant_settings("blockfit", "budget-randomised")
+    assert randomised == {**variant_settings("blockfit", "budget"),
+                          **variant_settings("blockfit", "randomised")}
+    assert shifts.parse(randomised["task.randomize"], ranges=True)  # ranges, not the marker
+
+
 # ---- the transfer evaluation ------------------------------------------------------------------
 def success_of(task, texts, policy, episodes):
     """The (S, seeds, episodes) success of every batch of `transfer.shift_batches`."""

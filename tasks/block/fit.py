@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from brax.envs.base import State
 
-from tasks import TaskSpec
+from tasks import TaskSpec, shifts
 from tasks.bank import size_variants
 from tasks.block.base import BlockSettings, BlockEnv, maker, wall_variants
 from tasks.block.layouts import square_angle_error
@@ -63,12 +63,14 @@ class BlockFit(BlockEnv):
 
 
 def _budget_variants(budget: dict) -> dict:
-    """The CPU `budget` variant, and it with the walls out of the observation
-    (`budget-blind`) and with controllers hidden in training as well
-    (`budget-blind-hiding`): the 3-Exp-Features policies that take other banks."""
+    """The CPU `budget` variant; it with the walls out of the observation (`budget-blind`)
+    and with controllers hidden in training as well (`budget-blind-hiding`): the
+    3-Exp-Features policies that take other banks; and it trained over the shifts'
+    training ranges (`budget-randomised`), for the transfer evaluation."""
     blind = {**budget, "task.observe_walls": "false"}
     return {"budget": budget, "budget-blind": blind,
-            "budget-blind-hiding": {**blind, "hide_controllers": "0.3"}}
+            "budget-blind-hiding": {**blind, "hide_controllers": "0.3"},
+            "budget-randomised": {**budget, "task.randomize": shifts.TRAINING}}
 
 
 # Table 5's column, and our GPU preset: the paper gives no number of envs. On a GPU

@@ -30,7 +30,8 @@ from experiments import paper
 from tasks import spec as task_spec
 from tasks import task_settings
 from tasks.base import SPLITS
-from experiments.sweep import RESULTS_DIR, VARIANTS, record_group, variant_settings
+from experiments.sweep import (RESULTS_DIR, TASK_VARIANTS, VARIANTS, record_group,
+                               variant_settings)
 from train.config import METHODS
 
 REPORT_DIR = Path(__file__).resolve().parent / "report"
@@ -194,7 +195,8 @@ def variant_tables(results_dir: Path, preset: str) -> list[str]:
     for variant in VARIANTS:
         if variant == "budget":
             continue  # its own section: `budget_tables`
-        records = load_records(results_dir, record_group(preset, variant))
+        on = "cpu" if variant in TASK_VARIANTS else preset  # a task's own: CPU-sized runs
+        records = load_records(results_dir, record_group(on, variant))
         if not records:
             continue
         texts = {task: ", ".join(f"{k}={v}" for k, v in variant_settings(task, variant).items())

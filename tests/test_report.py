@@ -49,6 +49,10 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     horizon.parent.mkdir()
     horizon.write_text(json.dumps(record("blockfit", "ee-space", {
         "train": (0.9, 0.1), "test-small": (0.8, 0.1), "test-large": (0.4, 0.2)})))
+    randomised = results / "blockfit" / "cpu_budget-randomised" / "exp-single.json"
+    randomised.parent.mkdir()
+    randomised.write_text(json.dumps(record("blockfit", "exp-single", {
+        "train": (0.85, 0.1), "test-small": (0.8, 0.1), "test-large": (0.75, 0.1)})))
     tuning = results / "train" / "blockpush_exp-multi_256envs.json"
     tuning.parent.mkdir(parents=True)
     tuning.write_text(json.dumps(record("blockpush", "exp-multi", {
@@ -76,7 +80,10 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     assert paper.PER_SPLIT["blockpush"]["test-large"]["exp-multi"] == (0.788, 0.132)
     variant = text.split("## Variant `paper-horizon` (task.episode_length=120,", 1)[1]
     assert "| Block Fit | test-large | 0.400 (0.200) / 0.371 (0.246) |" in variant
-    assert text.count("| Block Fit | test-large |") == 3  # mode, samples, the variant
+    randomised = text.split("## Variant `budget-randomised` (seeds=3,", 1)[1].split("\n## ")[0]
+    assert "task.randomize=friction=0.5:2" in randomised  # the ranges, written out
+    assert "0.750 (0.100) / 0.974 (0.048)" in randomised  # 3-Exp-Single's test-large
+    assert text.count("| Block Fit | test-large |") == 4  # mode, samples, both variants
 
 
 def test_report_rewrites_only_the_readme_results_section(tmp_path):

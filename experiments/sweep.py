@@ -61,7 +61,8 @@ VARIANTS = {
 }
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
-# 3-Exp-Features policies that experiments.unseen_controllers evaluates on other banks.
+# 3-Exp-Features policies that experiments.unseen_controllers evaluates on other banks;
+# `budget-randomised` trains over the shifts' training ranges, for experiments.transfer.
 TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised")
 
 

@@ -76,6 +76,30 @@ def test_tool_wrench_recovers_a_wrench_on_the_tip(env, reset):
         jnp.einsum("bij,bi->bj", jacobian, dropped)[:, free[0]], torques[:, free[0]], atol=0.02)
 
 
+def test_tool_wrench_stays_the_least_norm_fit_where_the_free_joints_lose_rank(env):
+    """Door's pull can press joint 6 to its limit with joint 2 at 0, where joints 1 and 3
+    share an axis: the free joints' Jacobian is singular. The wrench is still the least-
+    norm fit of their torques (finite, no larger than the true wrench, reproducing their
+    torques), and the limit's torque on joint 6 is left out."""
+    model = env.mj_model_for(0)
+    data = mujoco.MjData(model)
+    joints = [model.joint(f"joint{i + 1}") for i in range(panda.NUM_JOINTS)]
+    q = np.array([-0.12, 0.0, -0.107, -2.238, -0.402, LIMITS[5, 1], -1.974])
+    data.qpos[[int(j.qposadr[0]) for j in joints]] = q
+    mujoco.mj_kinematics(model, data)
+    ids = [j.id for j in joints]
+    jacobian = panda.hinge_jacobian(*(jnp.asarray(x, jnp.float32) for x in (
+        data.xanchor[ids], data.xaxis[ids], data.site_xpos[model.site("tip").id])))
+    wrench = jnp.array([20.0, -10.0, 30.0, 1.0, -0.5, 0.8])
+    torques = (jacobian.T @ wrench).at[5].add(40.0)  # joint 6's limit pushes back
+    free = panda.off_limits(jnp.asarray(q, jnp.float32), jnp.asarray(LIMITS, jnp.float32))
+    assert np.array_equal(free, np.arange(panda.NUM_JOINTS) != 5)
+    fitted = panda.tool_wrench(jacobian, torques, free)
+    assert jnp.isfinite(fitted).all()
+    assert jnp.linalg.norm(fitted) <= jnp.linalg.norm(wrench) * 1.001
+    np.testing.assert_allclose((jacobian.T @ fitted)[free], torques[free], atol=0.02)
+
+
 def _vertical_quat(yaw):
     """The tip frame pointing down (x along the world's x turned by yaw about z)."""
     return geometry.quat_mul(jnp.array([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)]),

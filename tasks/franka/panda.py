@@ -114,20 +114,25 @@ def off_limits(qpos: jax.Array, joint_range: jax.Array, margin: float = LIMIT_MA
     return (qpos > joint_range[:, 0] + margin) & (qpos < joint_range[:, 1] - margin)
 
 
+WRENCH_RTOL = 1e-3  # singular values of J below this fraction of its largest fix no w
+
+
 def tool_wrench(jacobian: jax.Array, joint_constraint_force: jax.Array, free: jax.Array,
-                regularisation: float = 1e-9) -> jax.Array:
+                rtol: float = WRENCH_RTOL) -> jax.Array:
     """The wrench (force, torque about the tool point) that the world exerts on the tool,
     from the constraint forces on the arm's joints: the least-squares w of J^T w = qfrc
-    over the joints `free` of their limits (`off_limits`).
+    over the joints `free` of their limits (`off_limits`), its least-norm part where
+    those equations do not fix it.
 
     Every contact on the tool maps to the joints as J^T w, so w is exact while the arm
     touches the world only with its tool. A joint at its limit also carries the limit's
-    constraint force, so its equation is left out: w then meets the other joints'
-    equations, the least-norm such w where they no longer fix it (near HOME, joints 1 and
-    3 share an axis)."""
+    constraint force, so its equation is left out. The remaining Jacobian can be singular
+    (joint 6 at its limit with joint 2 near 0, where joints 1 and 3 share an axis: its
+    smallest singular value 1e-4), so w comes from J's pseudo-inverse cut at `rtol` of
+    its largest singular value, not from the normal equations, whose float32 square of
+    such a J returns kilonewtons of rounding and NaN."""
     jacobian = jacobian * free[None, :]
-    normal = jacobian @ jacobian.T + regularisation * jnp.eye(6)
-    return jnp.linalg.solve(normal, jacobian @ (joint_constraint_force * free))
+    return jnp.linalg.pinv(jacobian.T, rtol=rtol) @ (joint_constraint_force * free)
 
 
 DISTRACTORS = ("distractor-tilt", "distractor-push")

@@ -22,7 +22,7 @@ DH = ((0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
       (0.088, 0.0, np.pi / 2), (0.0, 0.107, 0.0))
 LIMITS = np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
                    [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]])
-SCRIPTED_STEPS = 80  # of the task's 250: the scripted policy needs about 40
+SCRIPTED_STEPS = 150  # of the task's 250: the scripted policy needs 40-130
 BATCH = 8  # envs of every batched program here (one compiled reset)
 
 

@@ -299,10 +299,13 @@ class HexScrew(panda.PandaTask):
 
     def scripted_policy(self, state: State) -> jax.Array:
         """A hand-written selection: above the screw, vertical (pos-error, keep-vertical);
-        centred within 0.3 mm, press the key in (force-down, pos-error, keep-vertical), or
-        back to the approach where the key sits on the socket's rim; once the screw is
-        free, turn it clockwise while pressing (force-down, keep-vertical, rotate-cw), and
-        press without turning within a degree of its target."""
+        centred within 0.3 mm, press the key in (force-down, pos-error, keep-vertical) and
+        go on pressing while within 1.5 mm of the axis, inside the socket or coming down
+        to it; back to the approach where the key sits on the socket's rim, until centred
+        again (a key lifted off the rim is rising, so it does not fall straight back onto
+        the rim); once the screw is free, turn it clockwise while pressing (force-down,
+        keep-vertical, rotate-cw), and press without turning within a degree of its
+        target."""
         data, config_id = state.pipeline_state, state.info["config"]
         ee = self.end_effector(data)
         i = self.controller_index
@@ -315,7 +318,10 @@ class HexScrew(panda.PandaTask):
         inserted = self.lock_conditions(data, ee).all()
         on_rim = (-ee.force[2] > 5.0) & (ee.position[2] > top[2] - 0.002)
         ready = (offset < 3e-4) & (state.metrics["tilt"] < np.radians(2.0)) & ~on_rim
-        descending = (ee.position[2] < top[2] + 0.01) & (offset < 0.0015) & ~on_rim
+        rising = (self.tip_jacobian(data)[2] @ data.qvel[self._arm_dofs]) > 0.0
+        inside = ee.position[2] < top[2]
+        descending = ((ee.position[2] < top[2] + 0.01) & (offset < 0.0015) & ~on_rim
+                      & (inside | ~rising))
         near = state.metrics["screw_angle_error"] < np.radians(1.0)
         return jnp.where(inserted, jnp.where(near, hold, turn),
                          jnp.where(ready | descending, insert, approach))

@@ -284,8 +284,9 @@ def unseen_tables(results_dir: Path) -> list[str]:
 def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     """A section per task with records of experiments.transfer under
     `<results>/transfer/<task>/`: each policy's success on the test configurations under
-    every shift, with its 95% interval, the proxy-real row's first 10 trials beside the
-    paper's Real-World row, and one picture (success per shift, one marker per policy)."""
+    every shift, with its 95% interval (and the episodes that went non-finite, if any),
+    the proxy-real row's first 10 trials beside the paper's Real-World row, and one
+    picture (success per shift, one marker per policy)."""
     from experiments.transfer import PAPER_TRIALS, SHIFTS
 
     lines = []
@@ -306,7 +307,9 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
                 skipped = records[policy].get("skipped", {}).get(shift)
                 cells.append("n/a" if skipped else "-" if result is None else
                              f"{result['success']:.3f} [{result['interval'][0]:.2f}, "
-                             f"{result['interval'][1]:.2f}]")
+                             f"{result['interval'][1]:.2f}]"
+                             + (f", {result['nonfinite']} non-finite"
+                                if result.get("nonfinite") else ""))
             rows.append(f"| {shift} | " + " | ".join(cells) + " |")
         first = [records[p]["shifts"].get("proxy-real", {}).get("first_trials") for p in policies]
         rows.append(f"| proxy-real, first {PAPER_TRIALS} trials | " + " | ".join(

@@ -34,21 +34,25 @@ from train.record import code_revision
 
 def rollout_success(env, policy, keys: jax.Array, config_ids: jax.Array):
     """(whether each episode, one per key and configuration id, ends in success, whether it
-    ran out of the physics' contact room: `tasks.physics`)."""
+    ran out of the physics' contact room: `tasks.physics`, whether an observation or reward
+    went non-finite before its end)."""
 
     def episode(key, config_id):
         state = env.reset_to(key, config_id)
 
         def step(carry, _):
-            state, alive, solved = carry
+            state, alive, solved, nonfinite = carry
             state = env.step_selection(state, policy(state))
             solved = solved | (alive & (state.metrics["success"] > 0))
+            finite = jnp.all(jnp.isfinite(state.obs)) & jnp.isfinite(state.reward)
+            nonfinite = nonfinite | (alive & ~finite)
             alive = alive & (state.done == 0)
-            return (state, alive, solved), None
+            return (state, alive, solved, nonfinite), None
 
-        (state, _, solved), _ = jax.lax.scan(step, (state, jnp.bool_(True), jnp.bool_(False)),
-                                             None, length=env.episode_length)
-        return solved, state.metrics["overflow"]
+        no = jnp.bool_(False)
+        (state, _, solved, nonfinite), _ = jax.lax.scan(step, (state, ~no, no, no), None,
+                                                        length=env.episode_length)
+        return solved, state.metrics["overflow"], nonfinite
 
     return jax.vmap(episode)(keys, config_ids)
 
@@ -67,9 +71,10 @@ MAX_BATCH = 2048  # episodes of one program call: larger ones hang XLA's CPU bac
 def success_per_config(env, starts: int, seed: int = 0, split: str | None = "train"
                        ) -> dict[str, float]:
     """Success rate of the task's scripted policy on each configuration of `split` (every
-    configuration where None); an episode that ran out of contact room raises instead of
-    counting. The configurations' episodes run as one batch through one compiled program
-    where they number MAX_BATCH or fewer, else one configuration a batch."""
+    configuration where None); an episode that ran out of contact room or went non-finite
+    raises instead of counting. The configurations' episodes run as one batch through one
+    compiled program where they number MAX_BATCH or fewer, else one configuration a
+    batch."""
     run = jax.jit(lambda k, c: rollout_success(env, env.scripted_policy, k, c))
     config_ids = (np.arange(len(env.config_names)) if split is None
                   else np.asarray(env.split_ids(split)))
@@ -78,11 +83,14 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
               else [np.array([i]) for i in range(len(config_ids))])
     rates = {}
     for group in groups:
-        solved, overflowed = run(keys[group].reshape(-1, *keys.shape[2:]),
-                                 jnp.repeat(jnp.asarray(config_ids[group]), starts))
+        solved, overflowed, nonfinite = run(keys[group].reshape(-1, *keys.shape[2:]),
+                                            jnp.repeat(jnp.asarray(config_ids[group]), starts))
         if jnp.any(overflowed > 0):
             raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
                                f"room under impl={env.impl}; raise contacts_per_world")
+        if jnp.any(nonfinite):
+            raise RuntimeError(f"{int(nonfinite.sum())} scripted episodes went non-finite "
+                               f"under impl={env.impl} (physics or controllers blew up)")
         for config_id, rate in zip(config_ids[group], np.asarray(solved).reshape(-1, starts)):
             rates[env.config_names[config_id]] = float(rate.mean())
     return rates

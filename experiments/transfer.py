@@ -110,8 +110,17 @@ def test_layout(env, episodes: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array([i for i, _ in order]), np.array([s for _, s in order])
 
 
-def episode_success(env, act, keys, config_ids):
-    """Whether each episode (batched: one key and configuration id each) succeeds, with
+class Episodes(NamedTuple):
+    """What became of a batch of episodes: each solved (success before its end), and each
+    gone non-finite (an observation or reward not finite before its end: its physics or
+    controllers blew up, a failure to report rather than count silently)."""
+
+    solved: Any
+    nonfinite: Any
+
+
+def episode_success(env, act, keys, config_ids) -> Episodes:
+    """The `Episodes` of a batch (one key and configuration id each), with
     `act(states, key) -> states` stepping the batch once a policy step."""
     import jax
     import jax.numpy as jnp
@@ -119,15 +128,17 @@ def episode_success(env, act, keys, config_ids):
     states = jax.vmap(env.reset_to)(keys, config_ids)
 
     def step(carry, key):
-        states, alive, solved = carry
+        states, alive, solved, nonfinite = carry
         states = act(states, key)
         solved = solved | (alive & (states.metrics["success"] > 0))
-        return (states, alive & (states.done == 0), solved), None
+        finite = jnp.all(jnp.isfinite(states.obs), axis=-1) & jnp.isfinite(states.reward)
+        return (states, alive & (states.done == 0), solved, nonfinite | (alive & ~finite)), None
 
-    start = (states, jnp.ones(len(config_ids), bool), jnp.zeros(len(config_ids), bool))
-    (_, _, solved), _ = jax.lax.scan(step, start, jax.random.split(jax.random.PRNGKey(1),
-                                                                   env.episode_length))
-    return solved
+    none = jnp.zeros(len(config_ids), bool)
+    start = (states, ~none, none, none)
+    (_, _, solved, nonfinite), _ = jax.lax.scan(
+        step, start, jax.random.split(jax.random.PRNGKey(1), env.episode_length))
+    return Episodes(solved, nonfinite)
 
 
 class WithShift:
@@ -192,16 +203,18 @@ def trained_seeds(run_dir: Path) -> TrainedSeeds:
     return TrainedSeeds(lambda env: Agent(config, env), *stacked)
 
 
-def seed_success(env, policy, arrays, keys, config_ids):
-    """(seeds, episodes) success of `policy` on `env`: "scripted" (the task's own rule, one
-    row) or a `TrainedSeeds`' mode, each seed of `arrays` ((params, stats), stacked)."""
+def seed_success(env, policy, arrays, keys, config_ids) -> Episodes:
+    """The (seeds, episodes) `Episodes` of `policy` on `env`: "scripted" (the task's own
+    rule, one row) or a `TrainedSeeds`' mode, each seed of `arrays` ((params, stats),
+    stacked)."""
     import jax
 
     from train import ppo
 
     if policy == "scripted":
         step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
-        return episode_success(env, lambda states, key: step(states), keys, config_ids)[None]
+        episodes = episode_success(env, lambda states, key: step(states), keys, config_ids)
+        return jax.tree.map(lambda x: x[None], episodes)
     agent = policy.make_agent(env)
 
     def one_seed(params, stats):
@@ -212,7 +225,7 @@ def seed_success(env, policy, arrays, keys, config_ids):
 
 
 def shift_batches(task: str, settings: dict, texts: list[str], policy, episodes: int):
-    """Yields (the first of `texts` it covers, its (B, seeds, episodes) success) for each
+    """Yields (the first of `texts` it covers, its (B, seeds, episodes) `Episodes`) for each
     batch of `texts`, the fixed shifts `policy` ("scripted" or a `TrainedSeeds`) is
     evaluated under on `task` with `settings`: the shifts' values per env and the seeds in
     one compiled program, batches of at most MAX_BATCH episodes (XLA's CPU backend hangs
@@ -228,7 +241,7 @@ def shift_batches(task: str, settings: dict, texts: list[str], policy, episodes:
         env = tasks.make(task, **settings)
         config_ids, _ = test_layout(env, episodes)
         run = jax.jit(lambda arrays: seed_success(env, policy, arrays, keys, config_ids))
-        yield 0, np.asarray(run(arrays))[None]
+        yield 0, jax.tree.map(lambda x: np.asarray(x)[None], run(arrays))
         return
     env = tasks.make(task, **{**settings, "per_env_shift": True})
     config_ids, _ = test_layout(env, episodes)
@@ -244,7 +257,8 @@ def shift_batches(task: str, settings: dict, texts: list[str], policy, episodes:
     for first in range(0, len(texts), per_batch):
         values = jax.tree.map(lambda *v: jax.numpy.stack(v),
                               *[shift_values(t) for t in padded[first:first + per_batch]])
-        yield first, np.asarray(run(values, arrays))[:len(texts) - first]
+        yield first, jax.tree.map(lambda x: np.asarray(x)[:len(texts) - first],
+                                  run(values, arrays))
 
 
 def summary(solved: np.ndarray, splits: np.ndarray) -> dict:
@@ -309,14 +323,18 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], poli
         start = time.perf_counter()
         texts = [",".join(e for e in SHIFTS[n][0].split(",")
                           if e and e.split("=")[0] in usable) for n in group]
-        for first, solved in shift_batches(task, {**settings, **overrides}, texts, policy,
-                                           episodes):
-            for name, text, rows in zip(group[first:], texts[first:], solved):
+        for first, batch in shift_batches(task, {**settings, **overrides}, texts, policy,
+                                          episodes):
+            for name, text, solved, nonfinite in zip(group[first:], texts[first:], *batch):
                 saved["shifts"][name] = {"shift": text, "settings": overrides,
-                                         **summary(rows, splits), "revision": code_revision(),
+                                         **summary(solved, splits),
+                                         "nonfinite": int(nonfinite.sum()),
+                                         "revision": code_revision(),
                                          "device": jax.devices()[0].device_kind}
-                log(f"{name}: success {rows.mean():.3f} {saved['shifts'][name]['interval']}")
-            log(f"({first + len(solved)} of {len(group)} shifts in "
+                log(f"{name}: success {solved.mean():.3f} {saved['shifts'][name]['interval']}"
+                    + (f", {int(nonfinite.sum())} episodes went non-finite"
+                       if nonfinite.any() else ""))
+            log(f"({first + len(batch.solved)} of {len(group)} shifts in "
                 f"{time.perf_counter() - start:.0f} s)")
             write(saved)
     return saved

@@ -281,8 +281,8 @@ def test_block_fits_randomised_budget_is_its_budget_over_the_training_ranges():
 # ---- the transfer evaluation ------------------------------------------------------------------
 def success_of(task, texts, policy, episodes):
     """The (S, seeds, episodes) success of every batch of `transfer.shift_batches`."""
-    return np.concatenate([s for _, s in transfer.shift_batches(task, {}, texts, policy,
-                                                                 episodes)])
+    return np.concatenate([e.solved for _, e in transfer.shift_batches(task, {}, texts, policy,
+                                                                       episodes)])
 
 
 def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit(monkeypatch):
@@ -304,11 +304,27 @@ def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit(monkeypat
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
     step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
     plain = jax.jit(lambda: transfer.episode_success(
-        env, lambda states, key: step(states), keys, config_ids))()
+        env, lambda states, key: step(states), keys, config_ids).solved)()
     assert solved.shape == (1, 1, episodes)
     np.testing.assert_array_equal(solved[0, 0], np.asarray(plain))
     assert set(config_ids[:len(set(config_ids))]) == set(
         np.concatenate([env.split_ids("test-small"), env.split_ids("test-large")]))
+
+
+def test_an_episode_gone_non_finite_is_reported_not_only_failed():
+    """An episode whose observation turns NaN is flagged as gone non-finite, the others
+    not (the evaluation reports such episodes instead of counting them as failures)."""
+    env = tasks.make("reach1d")
+    config_ids, _ = transfer.test_layout(env, 4)
+    keys = jax.random.split(jax.random.PRNGKey(0), 4)
+    zeros = jnp.zeros((4, env.action_size))
+
+    def act(states, key):  # the first env's observation turns NaN after its first step
+        states = jax.vmap(env.step)(states, zeros)
+        return states.replace(obs=states.obs.at[0].set(jnp.nan))
+
+    episodes = jax.jit(lambda: transfer.episode_success(env, act, keys, config_ids))()
+    np.testing.assert_array_equal(episodes.nonfinite, [True, False, False, False])
 
 
 def test_a_randomised_policy_is_evaluated_without_its_training_randomisation():
@@ -348,7 +364,7 @@ def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
         agent, params, stats = load_policy(run_dir, seed)
         alone = jax.jit(lambda: transfer.episode_success(
             env, lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0],
-            keys, config_ids))()
+            keys, config_ids).solved)()
         np.testing.assert_array_equal(solved[0, seed], np.asarray(alone))
     assert transfer.record_name("reach1d", run_dir, "exp-single") == "tiny"
     assert transfer.record_name("reach1d", None, "scripted") == "scripted"

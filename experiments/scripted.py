@@ -27,7 +27,7 @@ import numpy as np
 
 import tasks
 from tasks import physics
-from tasks.base import has_hook
+from tasks.base import finite_step, has_hook
 from train.cli import experiment_task_settings
 from train.record import code_revision
 
@@ -44,8 +44,7 @@ def rollout_success(env, policy, keys: jax.Array, config_ids: jax.Array):
             state, alive, solved, nonfinite = carry
             state = env.step_selection(state, policy(state))
             solved = solved | (alive & (state.metrics["success"] > 0))
-            finite = jnp.all(jnp.isfinite(state.obs)) & jnp.isfinite(state.reward)
-            nonfinite = nonfinite | (alive & ~finite)
+            nonfinite = nonfinite | (alive & ~finite_step(state))
             alive = alive & (state.done == 0)
             return (state, alive, solved, nonfinite), None
 

@@ -125,14 +125,16 @@ def episode_success(env, act, keys, config_ids) -> Episodes:
     import jax
     import jax.numpy as jnp
 
+    from tasks.base import finite_step
+
     states = jax.vmap(env.reset_to)(keys, config_ids)
 
     def step(carry, key):
         states, alive, solved, nonfinite = carry
         states = act(states, key)
         solved = solved | (alive & (states.metrics["success"] > 0))
-        finite = jnp.all(jnp.isfinite(states.obs), axis=-1) & jnp.isfinite(states.reward)
-        return (states, alive & (states.done == 0), solved, nonfinite | (alive & ~finite)), None
+        nonfinite = nonfinite | (alive & ~finite_step(states))
+        return (states, alive & (states.done == 0), solved, nonfinite), None
 
     none = jnp.zeros(len(config_ids), bool)
     start = (states, ~none, none, none)

@@ -520,6 +520,11 @@ class Adapted(Wrapper):
         raise ValueError("this env has no controllers: train it with method ee-space")
 
 
+def finite_step(state: State) -> jax.Array:
+    """Whether a step's (or each of a batch's) observation and reward are all finite."""
+    return jnp.all(jnp.isfinite(state.obs), axis=-1) & jnp.isfinite(state.reward)
+
+
 def has_hook(env, name: str) -> bool:
     """Whether `env` gives the experiments' hook `name` (a `Task` method it overrides)."""
     own = getattr(type(env), name, None)

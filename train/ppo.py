@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import optax
 
 from objctrl.compose import NUM_SLOTS
-from tasks.base import evaluation_ids
+from tasks.base import evaluation_ids, finite_step
 from train.agent import Agent
 from train.config import TrainConfig
 from train.envs import hiding_controllers, reset_done
@@ -166,7 +166,7 @@ def end_nonfinite_steps(states):
     and metrics zeroed; the rollout resets it like any finished env), and a flag per env
     saying which did. So one env's blown-up physics never reaches the observation
     statistics, the advantages or the gradients."""
-    bad = ~(jnp.all(jnp.isfinite(states.obs), axis=-1) & jnp.isfinite(states.reward))
+    bad = ~finite_step(states)
     clean = lambda x: jnp.where(bad.reshape(bad.shape + (1,) * (x.ndim - 1)),
                                 jnp.zeros_like(x), x)
     return states.replace(obs=clean(states.obs), reward=clean(states.reward),

@@ -292,7 +292,10 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     lines = []
     for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
         task = task_dir.name
-        records = {p.stem: json.loads(p.read_text()) for p in sorted(task_dir.glob("*.json"))}
+        records = {p.stem: record for p in sorted(task_dir.glob("*.json"))
+                   if (record := json.loads(p.read_text()))["shifts"]}  # none: no row yet
+        if not records:
+            continue
         order = ["scripted", *METHODS]
         rank = lambda n: (order.index(records[n]["policy"]) if records[n]["policy"] in order
                           else len(order), n)

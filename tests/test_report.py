@@ -177,7 +177,8 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     per task: a row per shift (n/a where the task has nothing it changes), a column per
     record with its interval (two of one method apart by their file names), proxy-real's
     first 10 trials beside the paper's Real-World row, each policy's task settings where
-    they are not the defaults and the shifts it trained under, and the picture."""
+    they are not the defaults and the shifts it trained under, episodes gone non-finite
+    where there are any, and the picture; a record with no row yet is left out."""
     results = tmp_path / "results"
     result = lambda p: {"success": p, "interval": [p - 0.05, p + 0.05], "first_trials": p,
                         "revision": "abc"}
@@ -192,7 +193,9 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
         "gpu_randomised_exp-single": {"policy": "exp-single", "device": "H100", "episodes": 256,
                                       "run": {"revision": "fed", "trained_under":
                                               {"randomize": "mass=0.8:1.2"}}, "skipped": {},
-                                      "shifts": {"nominal": result(0.7)}}}
+                                      "shifts": {"nominal": {**result(0.7), "nonfinite": 2}}},
+        "in-socket_ee-space": {"policy": "ee-space", "device": "cpu", "episodes": 32,
+                               "run": {"revision": "123"}, "skipped": {}, "shifts": {}}}
     (results / "transfer" / "hexscrew").mkdir(parents=True)
     for name, record in records.items():
         (results / "transfer" / "hexscrew" / f"{name}.json").write_text(json.dumps(record))
@@ -200,7 +203,8 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     section = (tmp_path / "out" / "report.md").read_text().split(
         "## Hex-Screw: success under shifts it never trained on", 1)[1].split("\n## ", 1)[0]
     assert "| shift | scripted | 3-Exp-Single | 3-Exp-Single (gpu_randomised) |" in section
-    assert "| nominal | 1.000 [0.95, 1.05] | 0.800 [0.75, 0.85] | 0.700 [0.65, 0.75] |" in section
+    assert ("| nominal | 1.000 [0.95, 1.05] | 0.800 [0.75, 0.85] | 0.700 [0.65, 0.75], "
+            "2 non-finite |") in section
     assert "| torque limits x0.8 | n/a | - | - |" in section
     assert "| proxy-real, first 10 trials | 0.9 | 0.4 | - |" in section
     assert "| paper's Real-World (10 trials) | n/a | 0.9 | 0.9 |" in section

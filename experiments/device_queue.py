@@ -11,12 +11,13 @@ run in the background on a CPU across sessions.
 
 Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
 - `sweep`: `task`, `methods`, `jobs` (methods trained at once), optional `preset` (default
-  gpu), `variant`, `seeds` (8), `set` (KEY=VALUE texts for every method) and `round_s` (the
-  seconds one round of `jobs` methods takes, compile included). Done when every method has
-  its record with this config (`experiments.sweep.finished`). A method whose config
-  checkpoints (`checkpoint_every`) may start in any time left: cut off, its learner
-  checkpoint comes back under `<results>/resume/` and the next call goes on from it; the
-  checkpoint is removed once the method's record lands. `keep_policies` (methods) keeps
+  gpu), `variant`, `seeds` (8), `set` (KEY=VALUE texts for every method), `round_s` (the
+  seconds one round of `jobs` methods takes, compile included) and `checkpoint_s`. Done
+  when every method has its record with this config (`experiments.sweep.finished`). A
+  round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
+  seconds to its first checkpoint, compile included; `round_s` where not given) are left:
+  cut off, its learner checkpoints come back under `<results>/resume/` and the next call
+  goes on from them; a checkpoint is removed once its method's record lands. `keep_policies` (methods) keeps
   those methods' trained policies, their first `KEPT_POLICY_SEEDS` seeds, as
   `<results>/policies/<task>_<group>_<method>/` for the transfer items.
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
@@ -75,7 +76,7 @@ KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
          "unseen": ("task", "set", "unit_s"),
          "transfer": ("task", "episodes", "unit_s"),
          "waiting": ("needs",)}
-OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies"),
+OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "checkpoint_s"),
             "scripted": ("set",), "bench": (), "unseen": ("seeds",),
             "transfer": ("set", "policy", "exclude"), "waiting": ()}
 KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 650 kB for a block method, and 4 seeds x 64
@@ -89,13 +90,15 @@ class QueueError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class Unit:
-    """One command of an item: what it runs, how long it takes, whether a cut is safe."""
+    """One command of an item: what it runs, how long it takes and the least time left in
+    which it may start (`seconds`, or less where a cut-off unit goes on from a checkpoint
+    next time)."""
 
     item: str
     label: str
     command: tuple[str, ...]
     seconds: float
-    resumable: bool  # cut off, it goes on from a checkpoint next time
+    start_s: float
     methods: tuple[str, ...] = ()  # a sweep unit's methods (for its checkpoints)
 
 
@@ -176,8 +179,10 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
                    "--results", str(results), "--runs", str(runs),
                    *(["--variant", variant] if variant else []),
                    *(f"--set={pair}" for pair in item.get("set", [])))
+        checkpointed = all(c.checkpoint_every for c in batch)
+        start_s = item.get("checkpoint_s", item["round_s"]) if checkpointed else item["round_s"]
         units.append(Unit(item["id"], f"{item['task']} {','.join(methods)}", command,
-                          item["round_s"], all(c.checkpoint_every for c in batch), methods))
+                          item["round_s"], start_s, methods))
     done = len(configs) - len(todo)
     detail = f"{done} of {len(configs)} records" + (f"; {', '.join(notes)}" if notes else "")
     return State("partial" if done or notes else "waiting to run", detail, units)
@@ -199,7 +204,7 @@ def scripted_state(item: dict, results: Path, runs: Path) -> State:
                    "--split", split, "--starts", str(item["starts"]), "--impls", *item["impls"],
                    "--out", str(path), *(f"--set={pair}" for pair in item.get("set", [])))
         units.append(Unit(item["id"], f"{item['task']} {split} scripted", command,
-                          item["split_s"], False))
+                          item["split_s"], item["split_s"]))
     detail = f"{done} of {len(item['splits'])} splits"
     if not units:
         return State("done", detail)
@@ -219,7 +224,7 @@ def bench_state(item: dict, results: Path, runs: Path) -> State:
                "--out", str(results / "bench"), "--tag", item["id"])
     return State("waiting to run", "no rows yet",
                  [Unit(item["id"], f"bench {' '.join(item['args'])}", command, item["unit_s"],
-                       False)])
+                       item["unit_s"])])
 
 
 def unseen_path(results: Path, item: dict) -> Path:
@@ -247,7 +252,7 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
     detail = f"{len(set(variants) & set(evaluated))} of {len(variants)} bank variants"
     return State("partial" if evaluated else "waiting to run", detail,
                  [Unit(item["id"], f"{item['task']} exp-features on other banks",
-                       ("bash", "-c", script), item["unit_s"], False)])
+                       ("bash", "-c", script), item["unit_s"], item["unit_s"])])
 
 
 def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
@@ -307,7 +312,7 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
                *(f"--set={pair}" for pair in item.get("set", [])))
     label = f"{item['task']} {item.get('policy', 'scripted')} transfer"
     return State("partial" if done else "waiting to run", detail,
-                 [Unit(item["id"], label, command, item["unit_s"], False)])
+                 [Unit(item["id"], label, command, item["unit_s"], item["unit_s"])])
 
 
 def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -> State:
@@ -321,13 +326,14 @@ def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -
 
 def next_unit(items: list[dict], results: Path, runs: Path, seconds_left: float,
               tried: set[str]) -> Unit | None:
-    """The first unit, in queue order, not yet tried in this call that fits `seconds_left`
-    (or is resumable); an item whose first unit does not fit lets later ones go first."""
+    """The first unit, in queue order, not yet tried in this call that may start in
+    `seconds_left` (its `start_s`); an item whose first unit may not lets later ones go
+    first."""
     for item in items:
         for unit in item_state(item, results, runs).units:
             if unit.label in tried:
                 continue
-            if unit.resumable or unit.seconds <= seconds_left:
+            if unit.start_s <= seconds_left:
                 return unit
             break  # the item's later units wait for this one
     return None

@@ -68,7 +68,7 @@ def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
 
 @smoke
 def test_a_unit_past_its_time_is_cut_off():
-    unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, False)
+    unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, 1)
     assert dq.run_unit(unit, 1, io.StringIO()) == 124
 
 
@@ -84,7 +84,7 @@ def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_pa
     record.parent.mkdir(parents=True)
     record.write_text("{}")
     item = {"task": "hexscrew", "preset": "gpu"}
-    unit = dq.Unit("x", "hexscrew exp-single", (), 1, True, ("exp-single",))
+    unit = dq.Unit("x", "hexscrew exp-single", (), 1, 1, ("exp-single",))
     dq.keep_checkpoints(unit, item, results, runs)
     out = tmp_path / "out"
     out.mkdir()
@@ -105,6 +105,37 @@ def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_pa
     done.write_text("{}")
     assert any("removed" in line for line in dq.unpack(tmp_path / "empty", here))
     assert not kept.exists()
+
+
+SWEEP = '''
+[[item]]
+id = "reach"
+kind = "sweep"
+task = "reach1d"
+methods = ["ee-space"]
+jobs = 1
+preset = "cpu"
+seeds = 1
+set = ["impl=jax", "num_envs=4", "num_steps=8", "num_minibatches=2", "total_env_steps=64"{extra}]
+round_s = 400
+{checkpoint_s}
+why = "test"
+'''
+
+
+@smoke
+@pytest.mark.parametrize("checkpoint_every, checkpoint_s, least_start", [
+    (0, "checkpoint_s = 250", 400),  # no checkpoint: a cut-off round loses everything
+    (1, "checkpoint_s = 250", 250),  # cut off after its first checkpoint, it goes on
+    (1, "", 400),  # the first checkpoint's time unstated: the whole round's
+])
+def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
+        tmp_path, checkpoint_every, checkpoint_s, least_start):
+    extra = f', "checkpoint_every={checkpoint_every}"' if checkpoint_every else ""
+    items = write_queue(tmp_path / "q.toml", SWEEP.format(extra=extra, checkpoint_s=checkpoint_s))
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    assert dq.next_unit(items, results, runs, least_start, set()).item == "reach"
+    assert dq.next_unit(items, results, runs, least_start - 1, set()) is None
 
 
 def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):

@@ -20,6 +20,7 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -32,28 +33,42 @@ from train.cli import experiment_task_settings
 from train.record import code_revision
 
 
-def rollout_success(env, policy, keys: jax.Array, config_ids: jax.Array):
-    """(whether each episode, one per key and configuration id, ends in success, whether it
-    ran out of the physics' contact room: `tasks.physics`, whether an observation or reward
-    went non-finite before its end)."""
+class Episodes(NamedTuple):
+    """What became of a batch of episodes: each solved (success before its end), each gone
+    non-finite (an observation or reward not finite before its end: its physics or
+    controllers blew up, a failure to report rather than count silently), and each run
+    out of the physics' contact room before its end (`tasks.physics`)."""
 
-    def episode(key, config_id):
-        state = env.reset_to(key, config_id)
+    solved: jax.Array
+    nonfinite: jax.Array
+    overflowed: jax.Array
 
-        def step(carry, _):
-            state, alive, solved, nonfinite = carry
-            state = env.step_selection(state, policy(state))
-            solved = solved | (alive & (state.metrics["success"] > 0))
-            nonfinite = nonfinite | (alive & ~finite_step(state))
-            alive = alive & (state.done == 0)
-            return (state, alive, solved, nonfinite), None
 
-        no = jnp.bool_(False)
-        (state, _, solved, nonfinite), _ = jax.lax.scan(step, (state, ~no, no, no), None,
-                                                        length=env.episode_length)
-        return solved, state.metrics["overflow"], nonfinite
+def episode_outcomes(env, act, keys: jax.Array, config_ids: jax.Array) -> Episodes:
+    """The `Episodes` of a batch (one reset key and configuration id each), with
+    `act(states, key) -> states` stepping the whole batch once a policy step; an episode
+    counts until its first `done`."""
+    states = jax.vmap(env.reset_to)(keys, config_ids)
 
-    return jax.vmap(episode)(keys, config_ids)
+    def step(carry, key):
+        states, alive, outcomes = carry
+        states = act(states, key)
+        now = Episodes(states.metrics["success"] > 0, ~finite_step(states),
+                       states.metrics["overflow"] > 0)
+        outcomes = jax.tree.map(lambda seen, new: seen | (alive & new), outcomes, now)
+        return (states, alive & (states.done == 0), outcomes), None
+
+    none = jnp.zeros(len(config_ids), bool)
+    (_, _, outcomes), _ = jax.lax.scan(step, (states, ~none, Episodes(none, none, none)),
+                                       jax.random.split(jax.random.PRNGKey(1),
+                                                        env.episode_length))
+    return outcomes
+
+
+def scripted_act(env):
+    """`episode_outcomes`' `act` for the task's scripted policy."""
+    step = jax.vmap(lambda state: env.step_selection(state, env.scripted_policy(state)))
+    return lambda states, key: step(states)
 
 
 def start_keys(config_ids, starts: int, seed: int = 0) -> jax.Array:
@@ -74,7 +89,7 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
     raises instead of counting. The configurations' episodes run as one batch through one
     compiled program where they number MAX_BATCH or fewer, else one configuration a
     batch."""
-    run = jax.jit(lambda k, c: rollout_success(env, env.scripted_policy, k, c))
+    run = jax.jit(lambda k, c: episode_outcomes(env, scripted_act(env), k, c))
     config_ids = (np.arange(len(env.config_names)) if split is None
                   else np.asarray(env.split_ids(split)))
     keys = start_keys(config_ids, starts, seed)
@@ -82,9 +97,9 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
               else [np.array([i]) for i in range(len(config_ids))])
     rates = {}
     for group in groups:
-        solved, overflowed, nonfinite = run(keys[group].reshape(-1, *keys.shape[2:]),
+        solved, nonfinite, overflowed = run(keys[group].reshape(-1, *keys.shape[2:]),
                                             jnp.repeat(jnp.asarray(config_ids[group]), starts))
-        if jnp.any(overflowed > 0):
+        if jnp.any(overflowed):
             raise RuntimeError(f"{int(overflowed.sum())} scripted episodes ran out of contact "
                                f"room under impl={env.impl}; raise contacts_per_world")
         if jnp.any(nonfinite):

@@ -110,39 +110,6 @@ def test_layout(env, episodes: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array([i for i, _ in order]), np.array([s for _, s in order])
 
 
-class Episodes(NamedTuple):
-    """What became of a batch of episodes: each solved (success before its end), and each
-    gone non-finite (an observation or reward not finite before its end: its physics or
-    controllers blew up, a failure to report rather than count silently)."""
-
-    solved: Any
-    nonfinite: Any
-
-
-def episode_success(env, act, keys, config_ids) -> Episodes:
-    """The `Episodes` of a batch (one key and configuration id each), with
-    `act(states, key) -> states` stepping the batch once a policy step."""
-    import jax
-    import jax.numpy as jnp
-
-    from tasks.base import finite_step
-
-    states = jax.vmap(env.reset_to)(keys, config_ids)
-
-    def step(carry, key):
-        states, alive, solved, nonfinite = carry
-        states = act(states, key)
-        solved = solved | (alive & (states.metrics["success"] > 0))
-        nonfinite = nonfinite | (alive & ~finite_step(states))
-        return (states, alive & (states.done == 0), solved, nonfinite), None
-
-    none = jnp.zeros(len(config_ids), bool)
-    start = (states, ~none, none, none)
-    (_, _, solved, nonfinite), _ = jax.lax.scan(
-        step, start, jax.random.split(jax.random.PRNGKey(1), env.episode_length))
-    return Episodes(solved, nonfinite)
-
-
 class WithShift:
     """`env` (its settings carrying shifts) whose resets give every env the shift values
     `values`; everything else is `env`'s."""
@@ -205,23 +172,23 @@ def trained_seeds(run_dir: Path) -> TrainedSeeds:
     return TrainedSeeds(lambda env: Agent(config, env), *stacked)
 
 
-def seed_success(env, policy, arrays, keys, config_ids) -> Episodes:
-    """The (seeds, episodes) `Episodes` of `policy` on `env`: "scripted" (the task's own
-    rule, one row) or a `TrainedSeeds`' mode, each seed of `arrays` ((params, stats),
-    stacked)."""
+def seed_success(env, policy, arrays, keys, config_ids):
+    """The (seeds, episodes) `experiments.scripted.Episodes` of `policy` on `env`:
+    "scripted" (the task's own rule, one row) or a `TrainedSeeds`' mode, each seed of
+    `arrays` ((params, stats), stacked)."""
     import jax
 
+    from experiments.scripted import episode_outcomes, scripted_act
     from train import ppo
 
     if policy == "scripted":
-        step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
-        episodes = episode_success(env, lambda states, key: step(states), keys, config_ids)
+        episodes = episode_outcomes(env, scripted_act(env), keys, config_ids)
         return jax.tree.map(lambda x: x[None], episodes)
     agent = policy.make_agent(env)
 
     def one_seed(params, stats):
         act = lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0]
-        return episode_success(env, act, keys, config_ids)
+        return episode_outcomes(env, act, keys, config_ids)
 
     return jax.vmap(one_seed)(*arrays)
 
@@ -327,7 +294,11 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], poli
                           if e and e.split("=")[0] in usable) for n in group]
         for first, batch in shift_batches(task, {**settings, **overrides}, texts, policy,
                                           episodes):
-            for name, text, solved, nonfinite in zip(group[first:], texts[first:], *batch):
+            if batch.overflowed.any():
+                raise RuntimeError(f"{int(batch.overflowed.sum())} episodes of {task} under "
+                                   f"{', '.join(group[first:])} ran out of contact room; "
+                                   "raise contacts_per_world")
+            for name, text, solved, nonfinite, _ in zip(group[first:], texts[first:], *batch):
                 saved["shifts"][name] = {"shift": text, "settings": overrides,
                                          **summary(solved, splits),
                                          "nonfinite": int(nonfinite.sum()),

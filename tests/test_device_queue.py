@@ -117,43 +117,30 @@ jobs = 1
 preset = "cpu"
 seeds = 1
 set = ["impl=jax", "num_envs=4", "num_steps=8", "num_minibatches=2", "total_env_steps=64"{extra}]
-round_s = 400
-{checkpoint_s}
+{lines}
 why = "test"
 '''
 
 
 @smoke
 @pytest.mark.parametrize("checkpoint_every, checkpoint_s, least_start", [
-    (0, "checkpoint_s = 250", 400),  # no checkpoint: a cut-off round loses everything
-    (1, "checkpoint_s = 250", 250),  # cut off after its first checkpoint, it goes on
+    (0, "\ncheckpoint_s = 250", 400),  # no checkpoint: a cut-off round loses everything
+    (1, "\ncheckpoint_s = 250", 250),  # cut off after its first checkpoint, it goes on
     (1, "", 400),  # the first checkpoint's time unstated: the whole round's
 ])
 def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
         tmp_path, checkpoint_every, checkpoint_s, least_start):
     extra = f', "checkpoint_every={checkpoint_every}"' if checkpoint_every else ""
-    items = write_queue(tmp_path / "q.toml", SWEEP.format(extra=extra, checkpoint_s=checkpoint_s))
+    items = write_queue(tmp_path / "q.toml",
+                        SWEEP.format(extra=extra, lines=f"round_s = 400{checkpoint_s}"))
     results, runs = tmp_path / "results", tmp_path / "runs"
     assert dq.next_unit(items, results, runs, least_start, set()).item == "reach"
     assert dq.next_unit(items, results, runs, least_start - 1, set()) is None
 
 
 def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):
-    items = write_queue(tmp_path / "q.toml", '''
-[[item]]
-id = "reach"
-kind = "sweep"
-task = "reach1d"
-methods = ["ee-space"]
-jobs = 1
-preset = "cpu"
-seeds = 1
-set = ["impl=jax", "num_envs=4", "num_steps=8", "num_minibatches=2", "total_env_steps=64",
-       "eval_episodes=1"]
-keep_policies = ["ee-space"]
-round_s = 120
-why = "test"
-''')
+    items = write_queue(tmp_path / "q.toml", SWEEP.format(
+        extra=', "eval_episodes=1"', lines='keep_policies = ["ee-space"]\nround_s = 120'))
     results, runs, out = tmp_path / "experiments" / "results", tmp_path / "runs", tmp_path / "out"
     summary = dq.run_queue(items, results, runs, 400, out)
     assert "reach1d ee-space finished" in summary and "the queue is done" in summary

@@ -13,7 +13,7 @@ import pytest
 from mujoco.mjx.warp import types as warp_types
 
 import tasks
-from experiments import transfer
+from experiments import scripted, transfer
 from tasks import shifts
 from train.config import ConfigError, make_config
 
@@ -302,29 +302,31 @@ def test_transfer_nominal_is_the_plain_scripted_evaluation_bit_for_bit(monkeypat
     env = tasks.make("blockfit")
     config_ids, _ = transfer.test_layout(env, episodes)
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
-    step = jax.vmap(lambda s: env.step_selection(s, env.scripted_policy(s)))
-    plain = jax.jit(lambda: transfer.episode_success(
-        env, lambda states, key: step(states), keys, config_ids).solved)()
+    plain = jax.jit(lambda: scripted.episode_outcomes(
+        env, scripted.scripted_act(env), keys, config_ids).solved)()
     assert solved.shape == (1, 1, episodes)
     np.testing.assert_array_equal(solved[0, 0], np.asarray(plain))
     assert set(config_ids[:len(set(config_ids))]) == set(
         np.concatenate([env.split_ids("test-small"), env.split_ids("test-large")]))
 
 
-def test_an_episode_gone_non_finite_is_reported_not_only_failed():
-    """An episode whose observation turns NaN is flagged as gone non-finite, the others
-    not (the evaluation reports such episodes instead of counting them as failures)."""
+def test_an_episode_gone_non_finite_or_out_of_contact_room_is_reported_not_only_failed():
+    """An episode whose observation turns NaN is flagged as gone non-finite, one whose
+    physics ran out of contact room as overflowed, the others neither (the evaluations
+    report such episodes instead of counting them as failures)."""
     env = tasks.make("reach1d")
     config_ids, _ = transfer.test_layout(env, 4)
     keys = jax.random.split(jax.random.PRNGKey(0), 4)
     zeros = jnp.zeros((4, env.action_size))
 
-    def act(states, key):  # the first env's observation turns NaN after its first step
+    def act(states, key):  # after its first step: env 0's observation NaN, env 1 overflowed
         states = jax.vmap(env.step)(states, zeros)
-        return states.replace(obs=states.obs.at[0].set(jnp.nan))
+        metrics = {**states.metrics, "overflow": states.metrics["overflow"].at[1].set(1.0)}
+        return states.replace(obs=states.obs.at[0].set(jnp.nan), metrics=metrics)
 
-    episodes = jax.jit(lambda: transfer.episode_success(env, act, keys, config_ids))()
+    episodes = jax.jit(lambda: scripted.episode_outcomes(env, act, keys, config_ids))()
     np.testing.assert_array_equal(episodes.nonfinite, [True, False, False, False])
+    np.testing.assert_array_equal(episodes.overflowed, [False, True, False, False])
 
 
 def test_a_randomised_policy_is_evaluated_without_its_training_randomisation():
@@ -362,7 +364,7 @@ def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
     for seed in range(2):
         agent, params, stats = load_policy(run_dir, seed)
-        alone = jax.jit(lambda: transfer.episode_success(
+        alone = jax.jit(lambda: scripted.episode_outcomes(
             env, lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0],
             keys, config_ids).solved)()
         np.testing.assert_array_equal(solved[0, seed], np.asarray(alone))

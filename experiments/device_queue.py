@@ -17,9 +17,10 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
   seconds to its first checkpoint, compile included; `round_s` where not given) are left:
   cut off, its learner checkpoints come back under `<results>/resume/` and the next call
-  goes on from them; a checkpoint is removed once its method's record lands. `keep_policies` (methods) keeps
-  those methods' trained policies, their first `KEPT_POLICY_SEEDS` seeds, as
-  `<results>/policies/<task>_<group>_<method>/` for the transfer items.
+  goes on from them; a checkpoint is removed once its method's record lands.
+  `keep_policies` (methods) keeps those methods' trained policies, their first
+  `KEPT_POLICY_SEEDS` seeds, as `<results>/policies/<task>_<group>_<method>/` for the
+  transfer items.
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.

@@ -58,16 +58,3 @@ def repeat_mask(selected: jax.Array, filled: int, num_controllers: int) -> jax.A
     selections."""
     chosen = single_hot(selected, filled, num_controllers) > 0
     return chosen.at[NULL_INDEX].set(False)
-
-
-FEATURE_TWIN_TOLERANCE = 1e-6  # feature rows this close are one controller to a policy
-
-
-def feature_twin_mask(features: jax.Array, selected: jax.Array, filled: int) -> jax.Array:
-    """(N,) True where a controller's features (N, F) equal, to FEATURE_TWIN_TOLERANCE,
-    those of a non-null controller among the first `filled` selections: to a policy that
-    sees controllers only through their features (3-Exp-Features), a repeat. The null
-    controller is never masked."""
-    chosen = repeat_mask(selected, filled, features.shape[0])
-    same = jnp.all(jnp.abs(features[:, None] - features[None]) <= FEATURE_TWIN_TOLERANCE, -1)
-    return jnp.any(same & chosen[None, :], -1).at[NULL_INDEX].set(False)

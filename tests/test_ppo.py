@@ -105,19 +105,6 @@ def test_action_adapters():
     np.testing.assert_array_equal(actions.repeat_mask(selected, 2, 4), [False, False, True, False])
 
 
-@pytest.mark.smoke
-def test_feature_twins_of_a_selection_are_masked_as_repeats_and_null_never():
-    """Under `repeats=mask-features` a controller whose features equal a selected one's
-    (to rounding) is masked with it; a row differing in one feature is not, nor is the
-    null controller, even where its features equal another's."""
-    features = jnp.array([[1.0, 0, 0], [0, 1, 2], [0, 1, 2 + 1e-7], [0, 1, 2.1], [1.0, 0, 0]])
-    for filled, masked in ((0, [False] * 5), (1, [False, True, True, False, False]),
-                           (2, [False, True, True, False, False])):  # a null 2nd selection
-        np.testing.assert_array_equal(
-            actions.feature_twin_mask(features, jnp.array([2, 0, 0]), filled), masked)
-    assert not actions.feature_twin_mask(features, jnp.array([4, 1, 0]), 2)[0]
-
-
 def test_bad_config_is_a_one_line_error_before_compiling(capsys):
     with pytest.raises(ConfigError, match="unknown method"):
         make_config("blockfit", "4-combo", "cpu")
@@ -131,8 +118,6 @@ def test_bad_config_is_a_one_line_error_before_compiling(capsys):
         make_config("blockfit", "exp-single", "cpu", {"clip_decay_every": "minibatch"})
     with pytest.raises(ConfigError, match="features_pool must be one of"):
         make_config("blockfit", "exp-features", "cpu", {"features_pool": "max"})
-    with pytest.raises(ConfigError, match="mask-features is 3-Exp-Features'"):
-        make_config("blockfit", "exp-single", "cpu", {"repeats": "mask-features"})
     assert cli(["--task", "hexagon", "--method", "exp-single", "--preset", "cpu"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown task") and "\n" not in err

@@ -61,9 +61,8 @@ class Agent:
     def policy_input(self, obs: jax.Array, state, selected: jax.Array, filled: int):
         """(network input, valid-action mask or None) at Expanded-MDP sub-step `filled` (0
         for the other methods): the normalised observation `obs` plus the method's encoding
-        of the selections made so far. The repeat-masking rules mask actions ("mask-features"
-        also the controllers whose features equal a selected one's), and so do the
-        controllers an episode hides (`state.info[AVAILABLE]`, 3-Exp-Features under
+        of the selections made so far. The repeat-masking rule masks actions, and so do
+        the controllers an episode hides (`state.info[AVAILABLE]`, 3-Exp-Features under
         `train.envs.HidingControllers`; a state without it shows the whole bank)."""
         n, available = self.env.num_controllers, None
         if self.method == "exp-single":
@@ -79,11 +78,9 @@ class Agent:
         else:
             inputs = obs
         mask = available
-        if self.expanded and self.config.repeats != "penalty":
-            repeated = actions.repeat_mask(selected, filled, n)
-            if self.config.repeats == "mask-features":
-                repeated = repeated | actions.feature_twin_mask(features, selected, filled)
-            mask = ~repeated if available is None else ~repeated & available
+        if self.expanded and self.config.repeats == "mask":
+            unrepeated = ~actions.repeat_mask(selected, filled, n)
+            mask = unrepeated if available is None else unrepeated & available
         return inputs, mask
 
     def distribution(self, params, inputs, mask):

@@ -17,7 +17,7 @@ from train.networks import FEATURE_POOLS
 METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi",
            "exp-features")
 EXPANDED_METHODS = ("exp-single", "exp-multi", "exp-features")
-REPEAT_RULES = ("mask", "mask-features", "penalty")
+REPEAT_RULES = ("mask", "penalty")
 CLIP_DECAY_STEPS = ("epoch", "update")  # what "every epoch" of appendix C.1 counts
 VALUE_CLIPS = ("policy", "off")
 # How max_grad_norm clips: the whole loss's gradient (PPO2's), or the policy's part
@@ -107,8 +107,7 @@ class TrainConfig:
     clip_decay_every: str = "epoch"
     value_clip: str = "policy"
     hidden: int = 256  # two hidden layers of this width, policy and value (appendix C.2)
-    repeats: str = "mask"  # "mask" repeats out, "mask-features" also their feature twins
-    #                         (3-Exp-Features), or "penalty" (the original's -0.1)
+    repeats: str = "mask"  # "mask" repeats out, or "penalty" (the original's -0.1)
     repeat_penalty: float = 0.1
     eval_episodes: int = 16  # per configuration, deterministic policy
     impl: str = "jax"
@@ -155,10 +154,6 @@ class TrainConfig:
                               f"({self.num_envs * self.num_steps} env steps)")
         if not 0 <= self.hide_controllers < 1:
             raise ConfigError(f"hide_controllers must be in [0, 1), got {self.hide_controllers}")
-        if self.repeats == "mask-features" and self.method != "exp-features":
-            raise ConfigError(f"repeats=mask-features is 3-Exp-Features' (the policy that sees "
-                              f"controllers only through their features); method "
-                              f"{self.method} sees their indices")
         if self.hide_controllers and self.method != "exp-features":
             raise ConfigError(f"hide_controllers is 3-Exp-Features' (its policy takes any bank); "
                               f"method {self.method} has a fixed one")

@@ -329,6 +329,23 @@ def test_an_episode_gone_non_finite_or_out_of_contact_room_is_reported_not_only_
     np.testing.assert_array_equal(episodes.overflowed, [False, True, False, False])
 
 
+@pytest.mark.smoke
+def test_a_transfer_batch_out_of_contact_room_raises_and_writes_no_row(monkeypatch):
+    """A batch in which an episode ran out of contact room stops the evaluation with the
+    fix to make, before any of its rows is written (as the scripted check does)."""
+    episodes = 4
+    overflowed = np.zeros((1, 1, episodes), bool)
+    overflowed[0, 0, 2] = True
+    batch = scripted.Episodes(np.ones_like(overflowed), np.zeros_like(overflowed), overflowed)
+    monkeypatch.setattr(transfer, "shift_batches", lambda *args: iter([(0, batch)]))
+    saved, written = {"shifts": {}}, []
+    with pytest.raises(RuntimeError, match="1 episodes of reach1d under nominal ran out of "
+                                           "contact room; raise contacts_per_world"):
+        transfer.evaluate("reach1d", {}, ["nominal"], set(), "scripted", episodes, saved,
+                          written.append, log=lambda line: None)
+    assert saved == {"shifts": {}} and written == []
+
+
 def test_a_randomised_policy_is_evaluated_without_its_training_randomisation():
     """A run trained with `task.randomize` is evaluated on the task without it (each row's
     shift alone), its other task settings kept."""

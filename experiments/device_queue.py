@@ -83,6 +83,7 @@ OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "che
 KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 650 kB for a block method, and 4 seeds x 64
 #                        episodes give a transfer row's interval from 256 episodes
 PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
+CALL_S = 540  # a device call's seconds for work and packing (next.sh's NEXT_S default)
 
 
 class QueueError(ValueError):
@@ -547,7 +548,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--queue", type=Path, default=QUEUE_FILE)
     parser.add_argument("--results", type=Path, default=RESULTS_DIR)
     parser.add_argument("--runs", type=Path, default=RUNS_DIR)
-    parser.add_argument("--seconds", type=float, default=540,
+    parser.add_argument("--seconds", type=float, default=CALL_S,
                         help="run: the call's time for work and packing")
     parser.add_argument("--out", type=Path, default=Path(os.environ.get("OUT", "/tmp/out")))
     args = parser.parse_args(argv)

@@ -50,7 +50,7 @@ DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of 
 # settings, sized so that one method trains in well under an hour on 2 CPU cores.
 VARIANTS = {
     "paper-horizon": {"task.episode_length": "120", "num_steps": "120",
-                      "total_env_steps": "10080000", "checkpoint_every": "21"},
+                      "total_env_steps": "10080000", "checkpoint_every": "12"},
     "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
             "total_env_steps": "300000"},
     "budget": {},

@@ -319,7 +319,9 @@ def merge_files(paths: list[Path], out: Path) -> list[Path]:
                               if target.exists() else [])
             merged[target] = {**record, "results": before[target]}
         measured = [r for r in record["results"] if r not in before[target]]
+        finished = sorted({*merged[target].get("finished", []), *record.get("finished", [])})
         merged[target] = {**merged[target], "peak_bytes_in_use": record.get("peak_bytes_in_use"),
+                          "finished": finished,
                           "results": merge_rows(merged[target]["results"], measured)}
     for target, record in merged.items():
         target.write_text(json.dumps(record, indent=1))
@@ -410,18 +412,22 @@ def main() -> None:
     device = jax.devices()[0]
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"{device.device_kind.replace(' ', '_')}.json"
-    earlier = json.loads(path.read_text())["results"] if path.exists() else []
+    earlier = json.loads(path.read_text()) if path.exists() else {}
     revision = code_revision()
 
-    def save(results: list) -> None:
+    def save(results: list, complete: bool = False) -> None:
         """Merge this run's rows over the file's (a row per task, impl, batch and program)
         and rewrite it and its Markdown table after every measurement, so a bench cut off,
-        or split over several calls, keeps every row it measured."""
+        or split over several calls, keeps every row it measured; once `complete`, the
+        run's tag joins the file's `finished` tags."""
         memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
         tag = {"queue_item": args.tag} if args.tag else {}
-        rows = merge_rows(earlier, [{**r, "revision": revision, **tag} for r in results])
+        rows = merge_rows(earlier.get("results", []),
+                          [{**r, "revision": revision, **tag} for r in results])
+        finished = sorted({*earlier.get("finished", []), *([args.tag] if complete and args.tag
+                                                           else [])})
         record = {"device": device.device_kind, "platform": device.platform,
-                  "peak_bytes_in_use": memory, "results": rows}
+                  "peak_bytes_in_use": memory, "finished": finished, "results": rows}
         path.write_text(json.dumps(record, indent=1))
         path.with_suffix(".md").write_text(markdown(record))
 
@@ -473,7 +479,7 @@ def main() -> None:
               flush=True)
         if peer["brax"]["device_put_replicated_shim"]:
             print("brax ran with the jax.device_put_replicated shim (experiments/brax_peer.py)")
-    save(results)
+    save(results, complete=True)
     memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
     if memory is not None:
         print(f"peak device memory {memory / 2**30:.2f} GiB", flush=True)

@@ -25,7 +25,7 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.
 - `bench`: `args` (of `python -m experiments.bench`) and `unit_s`. Done when a GPU bench
-  file under `<results>/bench/` has a row tagged with the item's id.
+  file under `<results>/bench/` lists the item's id among its `finished` runs.
 - `unseen`: `task`, `set` (`python -m train` KEY=VALUE texts), optional `seeds` (8),
   `unit_s`: a 3-Exp-Features run trained at the GPU preset and evaluated, in the same
   unit, on every bank variant of its task (`experiments.unseen_controllers`; the run's
@@ -216,11 +216,11 @@ def scripted_state(item: dict, results: Path, runs: Path) -> State:
 
 
 def bench_state(item: dict, results: Path, runs: Path) -> State:
-    """Done once a GPU bench file holds a row tagged with this item's id."""
+    """Done once a GPU bench file lists this item's id among its `finished` runs (a run cut
+    off keeps its rows there, tagged with the id, and runs again)."""
     for path in sorted((results / "bench").glob("*.json")):
         record = json.loads(path.read_text())
-        if record.get("platform") == "gpu" and any(
-                row.get("queue_item") == item["id"] for row in record["results"]):
+        if record.get("platform") == "gpu" and item["id"] in record.get("finished", []):
             return State("done", f"rows in {path.name}")
     command = (sys.executable, "-m", "experiments.bench", *item["args"],
                "--out", str(results / "bench"), "--tag", item["id"])

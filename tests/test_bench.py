@@ -16,9 +16,12 @@ def test_merge_keeps_each_rows_latest_measurement_not_the_trees_copy(tmp_path):
     committed = [row("fit-env", 1.0, "old"), row("push-env", 2.0, "old")]
     (tmp_path / "GPU_X.json").write_text(json.dumps({**device, "results": committed}))
     first, second = tmp_path / "first.json", tmp_path / "second.json"
-    first.write_text(json.dumps({**device, "results": [committed[0], row("push-env", 3.0, "new")]}))
-    second.write_text(json.dumps({**device, "results": committed + [row("fit-env", 4.0, "new")]}))
+    first.write_text(json.dumps({**device, "finished": ["a"],
+                                 "results": [committed[0], row("push-env", 3.0, "new")]}))
+    second.write_text(json.dumps({**device, "finished": ["b"],
+                                  "results": committed + [row("fit-env", 4.0, "new")]}))
     [written] = merge_files([first, second], tmp_path)
     rates = {r["name"]: r["env_steps_per_s"] for r in json.loads(written.read_text())["results"]}
     assert rates == {"fit-env": 4.0, "push-env": 3.0}
+    assert json.loads(written.read_text())["finished"] == ["a", "b"]  # both calls' runs ended
     assert "| fit | jax | 4096 |" in written.with_suffix(".md").read_text()

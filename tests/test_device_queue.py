@@ -30,6 +30,14 @@ def test_committed_queue_builds_every_config(queue):
 
 
 @smoke
+def test_every_unit_of_the_committed_queue_may_start_in_one_call():
+    room = dq.CALL_S - dq.PACK_MARGIN_S
+    late = [(unit.item, unit.start_s) for item in dq.load_queue()
+            for unit in dq.item_state(item).units if unit.start_s > room]
+    assert not late, f"these never start in a call of {dq.CALL_S} s"
+
+
+@smoke
 def test_malformed_queue_is_refused(tmp_path):
     with pytest.raises(dq.QueueError, match="missing"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\nwhy = "x"\n')
@@ -64,6 +72,21 @@ def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"success": {"jax": {}}}))
     assert dq.item_state(items[1], results, runs).status == "done"
+
+
+@smoke
+def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
+    [item] = write_queue(tmp_path / "q.toml", '[[item]]\nid = "bench-x"\nkind = "bench"\n'
+                         'args = ["--tasks", "reach1d"]\nunit_s = 60\nwhy = "test"\n')
+    results = tmp_path / "results"
+    (results / "bench").mkdir(parents=True)
+    rows = [{"name": "reach1d-env", "queue_item": "bench-x"}]
+    record = {"device": "GPU X", "platform": "gpu", "finished": [], "results": rows}
+    (results / "bench" / "GPU_X.json").write_text(json.dumps(record))
+    assert dq.item_state(item, results, tmp_path).status == "waiting to run"
+    record["finished"] = ["bench-x"]
+    (results / "bench" / "GPU_X.json").write_text(json.dumps(record))
+    assert dq.item_state(item, results, tmp_path).status == "done"
 
 
 @smoke

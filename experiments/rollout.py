@@ -1,13 +1,15 @@
 """python -m experiments.rollout --task blockfit [--run DIR [--seed K]] [--config A]
-[--start S] [--out DIR]
+[--start S] [--set KEY=VALUE] [--trace] [--out DIR]
 
-One episode of a block task from a fixed start, by the hand-written policy
+One episode of a task from a fixed start, by the hand-written policy
 (`Task.scripted_policy`) or, with `--run`, by a trained checkpoint (`train.record.load_policy`),
-jitted as one `lax.scan`. Draws the controller-selection picture of the paper's appendix
-(the trajectory over the walls, and which controller held each priority at each policy
-step) and, unless --no-frames, a strip of frames rendered by MuJoCo's renderer
-(MUJOCO_GL=egl where there is no display). Writes <task>_<config>_<policy>_selections.png
-and _frames.png into DIR (default experiments/report).
+jitted as one `lax.scan`, in the task's settings (the run's) changed by `--set`. Draws the
+controller-selection picture of the paper's appendix (the trajectory over the walls where
+the task draws one, and which controller held each priority at each policy step) and,
+unless --no-frames, a strip of frames rendered by MuJoCo's renderer (MUJOCO_GL=egl where
+there is no display); `--trace` prints the task's metrics at every policy step. Writes
+<task>_<config>_<policy>_selections.png and _frames.png into DIR (default
+experiments/report).
 """
 
 from __future__ import annotations
@@ -65,15 +67,17 @@ def trained_advance(agent, params, stats, deterministic: bool = True) -> Callabl
 
 def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
     """One episode of `env.episode_length` policy steps from `env.reset_to(key, config_id)`:
-    the simulation's qpos (T+1, nq), selections (T, N_c), success and done (T,). Steps
-    after the episode ends are recorded as they come (no reset)."""
+    the simulation's qpos (T+1, nq), selections (T, N_c), success and done (T,) and the
+    task's metrics (each (T,)). Steps after the episode ends are recorded as they come (no
+    reset)."""
     reset_key, key = jax.random.split(key)
     start = env.reset_to(reset_key, config_id)
 
     def step(state, key):
         state, order = advance(state, key)
         return state, {"qpos": state.pipeline_state.qpos, "selection": order,
-                       "success": state.metrics["success"], "done": state.done}
+                       "success": state.metrics["success"], "done": state.done,
+                       "metrics": state.metrics}
 
     _, steps = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
     steps["qpos"] = jnp.concatenate([start.pipeline_state.qpos[None], steps["qpos"]])
@@ -98,6 +102,16 @@ def outcome(episode: dict) -> str:
     end = episode_end(episode)
     solved = bool(np.asarray(episode["success"])[:end].max() > 0)
     return f"{'solved' if solved else 'not solved'} in {end} steps"
+
+
+def trace_lines(episode: dict) -> list[str]:
+    """The episode's metrics, a line per policy step up to its end."""
+    metrics = {name: np.asarray(values) for name, values in episode["metrics"].items()}
+    names = sorted(name for name, values in metrics.items() if values.ndim == 1)
+    lines = ["step " + " ".join(names)]
+    for t in range(episode_end(episode)):
+        lines.append(f"{t + 1:4d} " + " ".join(f"{metrics[name][t]:.4g}" for name in names))
+    return lines
 
 
 def plot_selections(env, episode: dict, config_id: int, title: str, path: Path):
@@ -163,19 +177,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "report")
     parser.add_argument("--frames", action=argparse.BooleanOptionalAction, default=True,
                         help="also render the MuJoCo frame strip (needs an OpenGL context)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="a key of the task's settings (the run's)")
+    parser.add_argument("--trace", action="store_true",
+                        help="print the task's metrics at every policy step")
     args = parser.parse_args(argv)
+    from train.cli import experiment_task_settings
+
     if args.run is None:
-        env = tasks.make(args.task)
+        env = tasks.make(args.task, **experiment_task_settings(parser, args.task,
+                                                               args.overrides))
         if not has_hook(env, "scripted_policy"):
             print(f"error: task {args.task!r} has no scripted policy: pass --run DIR",
                   file=sys.stderr)
             return 2
         advance, policy = scripted_advance(env), "scripted"
     else:
-        from train.record import load_policy
+        from train.record import load_config, load_policy
 
-        agent, params, stats = load_policy(args.run, args.seed)
-        env = agent.env  # the run's task, with the task settings it trained on
+        trained = load_config(args.run).task_settings
+        agent, params, stats = load_policy(args.run, args.seed, experiment_task_settings(
+            parser, args.task, args.overrides, trained))
+        env = agent.env  # the run's task, with the task settings it trained on and --set's
         advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
     name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:
@@ -194,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
                     Path(f"{stem}_selections.png"))
     if args.frames:
         render_frames(env, episode, config_id, Path(f"{stem}_frames.png"))
+    if args.trace:
+        print("\n".join(trace_lines(episode)))
     print(f"{stem}_selections.png{f', {stem}_frames.png' if args.frames else ''}: "
           f"{outcome(episode)}")
     return 0

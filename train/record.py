@@ -190,8 +190,9 @@ def load_learnt(run_dir: Path, seed: int = 0) -> tuple:
     return state["params"], RunningStats(**state["obs_stats"])
 
 
-def load_policy(run_dir: Path, seed: int = 0):
-    """(agent, params, obs_stats) of one seed of a finished run, for `ppo.policy_step`."""
+def load_policy(run_dir: Path, seed: int = 0, task_settings: dict | None = None):
+    """(agent, params, obs_stats) of one seed of a finished run, for `ppo.policy_step`, in
+    its task with the run's settings or, given, `task_settings` instead."""
     config = load_config(run_dir)
-    return (Agent(config, make_env(config.task, **config.task_settings)),
-            *load_learnt(run_dir, seed))
+    settings = config.task_settings if task_settings is None else task_settings
+    return Agent(config, make_env(config.task, **settings)), *load_learnt(run_dir, seed)

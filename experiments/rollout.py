@@ -67,17 +67,16 @@ def trained_advance(agent, params, stats, deterministic: bool = True) -> Callabl
 
 def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
     """One episode of `env.episode_length` policy steps from `env.reset_to(key, config_id)`:
-    the simulation's qpos (T+1, nq), selections (T, N_c), success and done (T,) and the
-    task's metrics (each (T,)). Steps after the episode ends are recorded as they come (no
-    reset)."""
+    the simulation's qpos (T+1, nq), selections (T, N_c), done (T,) and the task's metrics,
+    success among them (each (T,)). Steps after the episode ends are recorded as they come
+    (no reset)."""
     reset_key, key = jax.random.split(key)
     start = env.reset_to(reset_key, config_id)
 
     def step(state, key):
         state, order = advance(state, key)
         return state, {"qpos": state.pipeline_state.qpos, "selection": order,
-                       "success": state.metrics["success"], "done": state.done,
-                       "metrics": state.metrics}
+                       "done": state.done, "metrics": state.metrics}
 
     _, steps = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
     steps["qpos"] = jnp.concatenate([start.pipeline_state.qpos[None], steps["qpos"]])
@@ -100,7 +99,7 @@ def episode_end(episode: dict) -> int:
 def outcome(episode: dict) -> str:
     """"solved in N steps" or "not solved in N steps": the episode up to its end."""
     end = episode_end(episode)
-    solved = bool(np.asarray(episode["success"])[:end].max() > 0)
+    solved = bool(np.asarray(episode["metrics"]["success"])[:end].max() > 0)
     return f"{'solved' if solved else 'not solved'} in {end} steps"
 
 

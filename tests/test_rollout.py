@@ -20,7 +20,7 @@ def test_a_bad_setting_is_a_one_line_error_before_compiling(tmp_path, capsys):
 
 def test_the_trace_has_a_line_per_step_until_the_episode_ends():
     done = np.array([0.0, 0.0, 1.0, 0.0, 0.0])
-    episode = {"done": done, "success": done,
+    episode = {"done": done,
                "metrics": {"success": done, "panel_angle": np.arange(5.0) / 10,
                            "wrench": np.zeros((5, 6))}}  # not a scalar a step: left out
     header, *steps = rollout.trace_lines(episode)

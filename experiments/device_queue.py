@@ -83,7 +83,7 @@ OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "che
 KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 650 kB for a block method, and 4 seeds x 64
 #                        episodes give a transfer row's interval from 256 episodes
 PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
-CALL_S = 540  # a device call's seconds for work and packing (next.sh's NEXT_S default)
+CALL_S = 540  # a device call's seconds for work and packing, where next.sh's NEXT_S is unset
 
 
 class QueueError(ValueError):

@@ -19,8 +19,8 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   cut off, its learner checkpoints come back under `<results>/resume/` and the next call
   goes on from them; a checkpoint is removed once its method's record lands.
   `keep_policies` (methods) keeps those methods' trained policies, their first
-  `KEPT_POLICY_SEEDS` seeds, as `<results>/policies/<task>_<group>_<method>/` for the
-  transfer items.
+  `KEPT_POLICY_SEEDS` seeds without their value networks, as
+  `<results>/policies/<task>_<group>_<method>/` for the transfer items.
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.
@@ -52,6 +52,7 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 import argparse
 import contextlib
 import dataclasses
+import functools
 import importlib.util
 import io
 import json
@@ -62,6 +63,7 @@ import signal
 import subprocess
 import sys
 import tarfile
+import tempfile
 import threading
 import time
 import tomllib
@@ -80,10 +82,13 @@ KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
 OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "checkpoint_s"),
             "scripted": ("set",), "bench": (), "unseen": ("seeds",),
             "transfer": ("set", "policy", "exclude"), "waiting": ()}
-KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 650 kB for a block method, and 4 seeds x 64
+KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 350 kB for a block method, and 4 seeds x 64
 #                        episodes give a transfer row's interval from 256 episodes
 PACK_MARGIN_S = 30  # seconds kept at the end of a call for packing and the summary
 CALL_S = 540  # a device call's seconds for work and packing, where next.sh's NEXT_S is unset
+CARRY_MIB = 64.0  # what a device call may carry: the tree that travels and its carried paths
+WHEELS_MIB = 12.0  # .whl as experiments/device/wheels.sh builds it (11.7 MiB, MuJoCo 4.1.0)
+RETURN_FILE_BYTES = 15 * 2**20  # under the 16 MiB a call returns of one file
 
 
 class QueueError(ValueError):
@@ -143,16 +148,50 @@ def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
     return results / "resume" / task / group / method
 
 
+def sweep_configs(item: dict) -> list:
+    """A sweep item's TrainConfig of each method, as its sweep makes them."""
+    from experiments.sweep import plan, variant_settings
+    from train.cli import parse_overrides
+
+    overrides = {**variant_settings(item["task"], item.get("variant")),
+                 **parse_overrides(item.get("set", []))}
+    return plan(item["task"], item["methods"], item.get("seeds", 8), item.get("preset", "gpu"),
+                overrides)
+
+
+def resume_mib(config) -> float:
+    """MiB of one method's resume checkpoint: every seed's network parameters and Adam's
+    two moments of them, float32, from the network's shapes (`jax.eval_shape`: nothing
+    compiles)."""
+    import jax
+
+    from train.agent import Agent
+
+    env, state = abstract_reset(config.task, json.dumps(config.task_settings, sort_keys=True))
+    params = jax.eval_shape(Agent(config, env).init, jax.random.PRNGKey(0), state)
+    return 3 * 4 * sum(x.size for x in jax.tree.leaves(params)) * config.seeds / 2**20
+
+
+@functools.cache
+def abstract_reset(task: str, settings: str) -> tuple:
+    """(env, the shapes of its reset state) of `task` with the task settings `settings`
+    (JSON), built once a process."""
+    import jax
+
+    from train.envs import make_env
+
+    env = make_env(task, **json.loads(settings))
+    return env, jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+
+
 def sweep_state(item: dict, results: Path, runs: Path) -> State:
     """Which of a sweep item's methods have their records; units of `jobs` methods each."""
-    from experiments.sweep import finished, plan, record_group, record_path, variant_settings
-    from train.cli import parse_overrides
+    from experiments.sweep import finished, record_group, record_path
     from train.config import ConfigError
 
     preset, variant = item.get("preset", "gpu"), item.get("variant")
     group = record_group(preset, variant)
-    overrides = {**variant_settings(item["task"], variant), **parse_overrides(item.get("set", []))}
-    configs = plan(item["task"], item["methods"], item.get("seeds", 8), preset, overrides)
+    configs = sweep_configs(item)
     todo, notes = [], []
     for config in configs:
         try:
@@ -263,15 +302,54 @@ def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
 
 
 def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> None:
-    """The finished run `run_dir`'s record and its first `seeds` seeds' checkpoints (what
-    `experiments.transfer --run` reads) as `target`, in place of what was there."""
+    """The finished run `run_dir`'s record and its first `seeds` seeds' policies (what
+    `experiments.transfer --run` reads) as `target`, in place of what was there: each
+    seed's checkpoint with the parameters its action distribution does not read set to
+    zero (`policy_only`), which orbax's compressed store keeps in next to no bytes (half a
+    kept MLP policy is its value network, and every kept policy travels in each call)."""
+    import orbax.checkpoint as ocp
+
+    from train.record import load_learnt, load_policy
+
     shutil.rmtree(target, ignore_errors=True)
     (target / "checkpoints").mkdir(parents=True)
     shutil.copy2(run_dir / "results.json", target / "results.json")
+    checkpointer, agent = ocp.StandardCheckpointer(), None
     for seed in range(seeds):
-        source = run_dir / "checkpoints" / f"seed_{seed}"
-        if source.exists():
-            shutil.copytree(source, target / "checkpoints" / source.name)
+        if not (run_dir / "checkpoints" / f"seed_{seed}").exists():
+            continue
+        if agent is None:
+            agent, params, stats = load_policy(run_dir, seed)
+        else:
+            params, stats = load_learnt(run_dir, seed)
+        state = {"params": policy_only(agent, params), "obs_stats": stats._asdict()}
+        checkpointer.save((target / "checkpoints" / f"seed_{seed}").resolve(), state)
+    checkpointer.wait_until_finished()
+
+
+def policy_only(agent, params):
+    """`params` with every leaf that `agent`'s action distribution does not read (the
+    value network's) set to zero: a leaf is read where setting it to NaN turns the
+    distribution at a zero input NaN. Actions from the result equal those from `params`."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from objctrl.compose import NUM_SLOTS
+
+    state = jax.eval_shape(agent.env.reset, jax.random.PRNGKey(0))
+    shapes = jax.eval_shape(lambda s: agent.policy_input(
+        s.obs, s, jnp.zeros(NUM_SLOTS, jnp.int32), 0)[0], state)
+    inputs = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+    leaves, tree = jax.tree.flatten(params)
+
+    def read(index: int) -> bool:
+        probe = [jnp.full_like(x, jnp.nan) if i == index else x for i, x in enumerate(leaves)]
+        dist, _ = agent.distribution(jax.tree.unflatten(tree, probe), inputs, None)
+        return any(bool(jnp.isnan(x).any()) for x in jax.tree.leaves(dist))
+
+    return jax.tree.unflatten(tree, [x if read(i) else np.zeros_like(x)
+                                     for i, x in enumerate(leaves)])
 
 
 def transfer_policy_dir(results: Path, item: dict) -> Path | None:
@@ -431,10 +509,12 @@ def restore_checkpoints(results: Path, runs: Path) -> None:
             shutil.copytree(kept, target)
 
 
-def pack(results: Path, since: float, out: Path) -> list[Path]:
+def pack(results: Path, since: float, out: Path, part_bytes: int = RETURN_FILE_BYTES
+         ) -> list[Path]:
     """Every file under `results` changed since `since` (epoch s), as
-    `out/results.tar.gz`, and each kept checkpoint as its own archive (a call returns at
-    most 8 files of 16 MiB each); paths inside are relative to the repository root."""
+    `out/results.tar.gz`, and each kept checkpoint as its own archive, paths inside
+    relative to the repository root; an archive over `part_bytes` (what one returned file
+    may hold) is cut into parts `NAME.partK-of-N` that `unpack` joins."""
     root = results.resolve().parents[1]
     changed = [p for p in results.rglob("*") if p.is_file() and p.stat().st_mtime >= since
                and "resume" not in p.relative_to(results).parts[:1]]
@@ -446,7 +526,7 @@ def pack(results: Path, since: float, out: Path) -> list[Path]:
             with tarfile.open(path, "w:gz") as tar:
                 for p in paths:
                     tar.add(p.resolve(), arcname=str(p.resolve().relative_to(root)))
-            written.append(path)
+            written.extend(split_file(path, part_bytes))
 
     archive("results.tar.gz", changed)
     for kept in sorted((results / "resume").glob("*/*/*")):
@@ -455,6 +535,39 @@ def pack(results: Path, since: float, out: Path) -> list[Path]:
             archive(f"resume_{'_'.join(kept.relative_to(results / 'resume').parts)}.tar.gz",
                     files)
     return written
+
+
+def split_file(path: Path, part_bytes: int) -> list[Path]:
+    """`path` itself if it holds at most `part_bytes`; else its bytes in order as
+    `path.part1-of-N` ... `path.partN-of-N` of at most `part_bytes` each, `path` removed."""
+    size = path.stat().st_size
+    if size <= part_bytes:
+        return [path]
+    count = -(-size // part_bytes)
+    parts = [path.with_name(f"{path.name}.part{k}-of-{count}") for k in range(1, count + 1)]
+    with path.open("rb") as source:
+        for part in parts:
+            part.write_bytes(source.read(part_bytes))
+    path.unlink()
+    return parts
+
+
+def joined_archives(folder: Path, scratch: Path) -> list[Path]:
+    """The archives in `folder` (a call's returned files), those that came in parts
+    joined under `scratch`; a QueueError naming any part that did not come back."""
+    archives = list(folder.glob("*.tar.gz"))
+    for first in sorted(folder.glob("*.tar.gz.part1-of-*")):
+        name, count = first.name.split(".part1-of-")
+        parts = [folder / f"{name}.part{k}-of-{count}" for k in range(1, int(count) + 1)]
+        missing = [part.name for part in parts if not part.exists()]
+        if missing:
+            raise QueueError(f"{name}: {', '.join(missing)} did not come back")
+        joined = scratch / name
+        with joined.open("wb") as out:
+            for part in parts:
+                out.write(part.read_bytes())
+        archives.append(joined)
+    return sorted(archives, key=lambda path: path.name)
 
 
 def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out: Path,
@@ -518,18 +631,20 @@ class _Relay:
 
 
 def unpack(folder: Path, root: Path = RESULTS_DIR.parents[1]) -> list[str]:
-    """Lay a call's returned archives into the tree at `root` and drop the kept
-    checkpoint of every method whose record came back; the names of what landed."""
+    """Lay a call's returned archives (those cut in parts joined) into the tree at `root`
+    and drop the kept checkpoint of every method whose record came back; the names of
+    what landed."""
     landed = []
-    for archive in sorted(Path(folder).glob("*.tar.gz")):
-        if archive.name.startswith("resume_"):
+    with tempfile.TemporaryDirectory() as scratch:
+        for archive in joined_archives(Path(folder), Path(scratch)):
+            if archive.name.startswith("resume_"):
+                with tarfile.open(archive) as tar:
+                    first = Path(tar.getnames()[0])
+                kept = root / Path(*first.parts[:first.parts.index("resume") + 4])
+                shutil.rmtree(kept, ignore_errors=True)
             with tarfile.open(archive) as tar:
-                first = Path(tar.getnames()[0])
-            kept = root / Path(*first.parts[:first.parts.index("resume") + 4])
-            shutil.rmtree(kept, ignore_errors=True)
-        with tarfile.open(archive) as tar:
-            tar.extractall(root, filter="data")
-            landed += tar.getnames()
+                tar.extractall(root, filter="data")
+                landed += tar.getnames()
     results = root / RESULTS_DIR.relative_to(RESULTS_DIR.parents[1])
     for kept in sorted((results / "resume").glob("*/*/*")):
         task, group, method = kept.relative_to(results / "resume").parts

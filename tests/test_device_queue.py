@@ -29,6 +29,30 @@ def test_committed_queue_builds_every_config(queue):
     assert all("impl=jax" in item["set"] for item in sweeps)  # the same config anywhere
 
 
+
+def test_every_checkpointed_unit_of_the_committed_queue_carries_its_learners_in_one_call():
+    """A cut-off unit's learners travel in the next call beside the tracked tree and the
+    wheels: for each checkpointed sweep item, its `jobs` largest learners (`resume_mib`)
+    fit what one call carries."""
+    import subprocess
+    from pathlib import Path
+
+    root = Path(dq.__file__).resolve().parents[1]
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=root, capture_output=True,
+                            check=True).stdout.decode().split("\0")
+    tree = sum((root / name).stat().st_size for name in listed
+               if name and not name.startswith("experiments/results/resume/")
+               and (root / name).is_file()) / 2**20
+    over = []
+    for item in dq.load_queue():
+        if item["kind"] == "sweep" and "checkpoint_s" in item:
+            sizes = sorted(dq.resume_mib(config) for config in dq.sweep_configs(item))
+            need = tree + dq.WHEELS_MIB + sum(sizes[-item["jobs"]:])
+            if need > dq.CARRY_MIB:
+                over.append(f"{item['id']}: {need:.1f} MiB")
+    assert not over, f"over the {dq.CARRY_MIB} MiB of a call (tree {tree:.1f} MiB): {over}"
+
+
 @smoke
 def test_every_unit_of_the_committed_queue_may_start_in_one_call():
     room = dq.CALL_S - dq.PACK_MARGIN_S
@@ -93,6 +117,33 @@ def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
 def test_a_unit_past_its_time_is_cut_off():
     unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, 1)
     assert dq.run_unit(unit, 1, io.StringIO()) == 124
+
+
+
+@smoke
+def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_path):
+    """A checkpoint larger than one returned file comes back as parts of at most that
+    size, and lands as it was; a part that did not come back is named, nothing lands."""
+    import os
+
+    results = tmp_path / "device" / "experiments" / "results"
+    kept = results / "resume" / "door" / "gpu" / "3-combo"
+    kept.mkdir(parents=True)
+    weights = os.urandom(5000)  # incompressible, as trained weights are
+    (kept / "weights").write_bytes(weights)
+    out = tmp_path / "out"
+    out.mkdir()
+    parts = dq.pack(results, 0, out, part_bytes=2000)
+    assert [p.name for p in parts] == [f"resume_door_gpu_3-combo.tar.gz.part{k}-of-3"
+                                       for k in (1, 2, 3)]
+    assert all(p.stat().st_size <= 2000 for p in parts)
+    here = tmp_path / "here"
+    dq.unpack(out, here)
+    assert (here / "experiments/results/resume/door/gpu/3-combo/weights").read_bytes() == weights
+    parts[1].unlink()
+    with pytest.raises(dq.QueueError, match="part2-of-3 did not come back"):
+        dq.unpack(out, tmp_path / "again")
+    assert not (tmp_path / "again").exists()
 
 
 @smoke
@@ -177,6 +228,31 @@ def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):
     assert "start check ok" in (out / "next.log").read_text()
     again = dq.run_queue(items, results, runs, 400, tmp_path / "again")
     assert again.startswith("did: nothing that fitted")
+    assert_kept_policy_acts_as_its_run(runs / "reach1d" / "cpu" / "ee-space",
+                                       tmp_path / kept)
+
+
+def assert_kept_policy_acts_as_its_run(run, kept):
+    """The kept policy's action distribution equals the run's at random inputs (an
+    EE-Space Gaussian: the mean's network and the log std), and its value network is
+    zero."""
+    import jax
+    import numpy as np
+
+    from train.record import load_policy
+
+    assert [seed.name for seed in (kept / "checkpoints").iterdir()] == ["seed_0"]
+    agent, params, stats = load_policy(run)
+    _, kept_params, kept_stats = load_policy(kept)
+    assert np.array_equal(stats.mean, kept_stats.mean)
+    inputs = jax.random.normal(jax.random.PRNGKey(0), (32, stats.mean.shape[0]))
+    act = lambda p: jax.vmap(lambda x: agent.distribution(p, x, None)[0])(inputs)
+    for ours, theirs in zip(jax.tree.leaves(act(kept_params)), jax.tree.leaves(act(params))):
+        np.testing.assert_array_equal(ours, theirs)
+    values = jax.vmap(lambda x: agent.distribution(kept_params, x, None)[1])(inputs)
+    zeroed = [x for x, y in zip(jax.tree.leaves(kept_params), jax.tree.leaves(params))
+              if not np.array_equal(x, y)]
+    assert zeroed and all(not np.any(x) for x in zeroed) and not np.any(values)
 
 
 UNSEEN = '''
@@ -224,8 +300,7 @@ why = "test"
 def test_a_trained_transfer_item_waits_for_its_kept_policy_then_runs_it(tmp_path):
     """A `transfer` item with a `policy` waits until that policy is kept under
     `<results>/policies/`; then its unit runs experiments.transfer on it, without the
-    `exclude`d shifts, into the record named after it; `keep_policy` keeps the run's
-    record and its first seeds."""
+    `exclude`d shifts, into the record named after it."""
     from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
 
     items = write_queue(tmp_path / "q.toml", TRANSFER + '''policy = "blockfit_gpu_exp-single"
@@ -234,14 +309,9 @@ exclude = ["native MuJoCo"]
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
     state = dq.item_state(items[0], results, runs)
     assert state.status == "waiting" and "blockfit_gpu_exp-single" in state.detail
-    run = tmp_path / "run"
-    for seed in range(6):
-        (run / "checkpoints" / f"seed_{seed}").mkdir(parents=True)
-    (run / "results.json").write_text("{}")
     policy = dq.policy_dir(results, "blockfit", "gpu", "exp-single")
-    dq.keep_policy(run, policy)
-    assert sorted(p.name for p in (policy / "checkpoints").iterdir()) == [
-        f"seed_{seed}" for seed in range(dq.KEPT_POLICY_SEEDS)]
+    (policy / "checkpoints" / "seed_0").mkdir(parents=True)
+    (policy / "results.json").write_text("{}")
     state = dq.item_state(items[0], results, runs)
     kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}))
     record = results / "transfer" / "blockfit" / "gpu_exp-single.json"

@@ -2,8 +2,9 @@
 [--start S] [--set KEY=VALUE] [--trace] [--out DIR]
 
 One episode of a task from a fixed start, by the hand-written policy
-(`Task.scripted_policy`) or, with `--run`, by a trained checkpoint (`train.record.load_policy`),
-jitted as one `lax.scan`, in the task's settings (the run's) changed by `--set`. Draws the
+(`Task.scripted_policy`) or, with `--run`, by a trained checkpoint: a finished run's
+(`train.record.load_policy`) or, where DIR holds a `state.json`, the learner of a run cut
+off at a checkpoint (`train.checkpoint`, e.g. the queue's `experiments/results/resume/...`), jitted as one `lax.scan`, in the task's settings (the run's) changed by `--set`. Draws the
 controller-selection picture of the paper's appendix (the trajectory over the walls where
 the task draws one, and which controller held each priority at each policy step) and,
 unless --no-frames, a strip of frames rendered by MuJoCo's renderer (MUJOCO_GL=egl where
@@ -81,6 +82,35 @@ def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
     _, steps = jax.lax.scan(step, start, jax.random.split(key, env.episode_length))
     steps["qpos"] = jnp.concatenate([start.pipeline_state.qpos[None], steps["qpos"]])
     return steps
+
+
+def resumed_config(checkpoint: Path):
+    """The TrainConfig of the run that left the resume checkpoint `checkpoint`."""
+    import json
+
+    from train.config import TrainConfig
+
+    return TrainConfig(**json.loads((checkpoint / "state.json").read_text())["config"])
+
+
+def resumed_policy(checkpoint: Path, seed: int, task_settings: dict):
+    """(agent, params, obs_stats) of one seed of the learner in the resume checkpoint
+    `checkpoint` (the policy where its run was cut off), its env built with
+    `task_settings`."""
+    import json
+
+    import orbax.checkpoint as ocp
+
+    from train.agent import Agent
+    from train.envs import make_env
+    from train.ppo import RunningStats
+
+    config = resumed_config(checkpoint)
+    name = json.loads((checkpoint / "state.json").read_text())["name"]
+    learner = ocp.StandardCheckpointer().restore((checkpoint / name).resolve())
+    one = lambda tree: jax.tree.map(lambda x: x[seed], tree)
+    return (Agent(config, make_env(config.task, **task_settings)), one(learner["params"]),
+            RunningStats(**one(learner["obs_stats"])))
 
 
 def rollout(env, advance: Callable, config_id: int, start: int = 0) -> dict:
@@ -194,8 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     else:
         from train.record import load_config, load_policy
 
-        trained = load_config(args.run).task_settings
-        agent, params, stats = load_policy(args.run, args.seed, experiment_task_settings(
+        resumed = (args.run / "state.json").exists()
+        trained = (resumed_config(args.run) if resumed else load_config(args.run)).task_settings
+        load = resumed_policy if resumed else load_policy
+        agent, params, stats = load(args.run, args.seed, experiment_task_settings(
             parser, args.task, args.overrides, trained))
         env = agent.env  # the run's task, with the task settings it trained on and --set's
         advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"

@@ -319,6 +319,37 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
                 "--resume"]) == 2
 
 
+def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path,
+                                                                         monkeypatch):
+    """`experiments.rollout.resumed_policy` (what `--run` on a resume checkpoint rolls
+    out) loads the learner a checkpoint holds: cut off at its last checkpoint, a run's
+    seeds are the finished run's config, parameters and observation statistics, bit for
+    bit."""
+    from experiments import rollout
+
+    config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
+                         num_minibatches=2, total_env_steps=160, eval_episodes=1,
+                         checkpoint_every=1)
+    train_run.run(config, tmp_path / "whole")
+    save = train_run.save_segment
+
+    def save_then_die_at_the_end(*args):
+        save(*args)
+        if args[4] == config.num_updates:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_run, "save_segment", save_then_die_at_the_end)
+    with pytest.raises(KeyboardInterrupt):
+        train_run.run(config, tmp_path / "cut")
+    checkpoint = tmp_path / "cut" / "resume"
+    for seed in range(2):
+        agent, *learnt = rollout.resumed_policy(checkpoint, seed, config.task_settings)
+        assert agent.config == config
+        for a, b in zip(jax.tree.leaves(learnt),
+                        jax.tree.leaves(load_policy(tmp_path / "whole", seed)[1:])):
+            np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.smoke
 def test_explained_variance_scores_the_critic_against_the_returns():
     """1 for a critic that predicts every return, 0 for one that predicts their mean, below

@@ -27,4 +27,3 @@ def test_the_trace_has_a_line_per_step_until_the_episode_ends():
     assert header.split() == ["step", "panel_angle", "success"]
     assert [line.split() for line in steps] == [["1", "0", "0"], ["2", "0.1", "0"],
                                                 ["3", "0.2", "1"]]
-

@@ -29,7 +29,6 @@ def test_committed_queue_builds_every_config(queue):
     assert all("impl=jax" in item["set"] for item in sweeps)  # the same config anywhere
 
 
-
 def test_every_checkpointed_unit_of_the_committed_queue_carries_its_learners_in_one_call():
     """A cut-off unit's learners travel in the next call beside the tracked tree and the
     wheels: for each checkpointed sweep item, its `jobs` largest learners (`resume_mib`)
@@ -117,7 +116,6 @@ def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
 def test_a_unit_past_its_time_is_cut_off():
     unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, 1)
     assert dq.run_unit(unit, 1, io.StringIO()) == 124
-
 
 
 @smoke

@@ -1,7 +1,8 @@
 """`python -m experiments.random_selections --task hexscrew [--envs 32] [--set key=value]
 [--fix SLOT=CONTROLLER]`: what uniformly random controller selections reach in one
 episode, the exploration a selection policy starts from: the share of episodes that
-succeed, and each of the task's metrics at the start and at its best (lowest and highest)
+succeed, their mean return (the rewards up to each episode's end), and each of the task's
+metrics at the start and at its best (lowest and highest)
 over the episode, as means over the envs (train configurations in turn). `--fix 0=NAME`
 holds priority slot 0 (the highest) at controller NAME at every step, the other slots
 random: what a policy that has learnt that much of a selection reaches.
@@ -27,10 +28,12 @@ from train.cli import experiment_task_settings
 
 
 def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None = None
-                   ) -> tuple[dict, dict]:
-    """(metrics after reset, metrics after every policy step, stacked) of `envs` episodes
-    of uniformly random selections on the train configurations, one jitted scan; `fixed`
-    maps priority slots to the controller index each holds throughout."""
+                   ) -> tuple[dict, dict, np.ndarray]:
+    """(metrics after reset, metrics after every policy step, stacked, each episode's
+    return) of `envs` episodes of uniformly random selections on the train
+    configurations, one jitted scan; `fixed` maps priority slots to the controller index
+    each holds throughout. An episode's return sums its rewards up to the step that ends
+    it (success or failure; the steps after it are not part of the episode)."""
     reset_key, order_key = jax.random.split(key)
     ids = jnp.asarray(env.split_ids("train"))[jnp.arange(envs) % len(env.split_ids("train"))]
     orders = jax.random.randint(order_key, (env.episode_length, envs, NUM_SLOTS), 0,
@@ -42,8 +45,10 @@ def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None 
     def episode(states, orders):
         def body(states, order):
             states = step(states, order)
-            return states, states.metrics
-        return states.metrics, jax.lax.scan(body, states, orders)[1]
+            return states, (states.metrics, states.reward, states.done)
+        metrics, rewards, dones = jax.lax.scan(body, states, orders)[1]
+        ended_before = jnp.cumsum(dones, axis=0) - dones > 0
+        return states.metrics, metrics, jnp.where(ended_before, 0.0, rewards).sum(0)
 
     states = jax.vmap(env.reset_to)(jax.random.split(reset_key, envs), ids)
     return jax.device_get(jax.jit(episode)(states, orders))
@@ -80,10 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(fixed, str):
         parser.error(fixed)
     began = time.perf_counter()
-    start, steps = random_episode(env, args.envs, jax.random.PRNGKey(args.seed), fixed)
+    start, steps, returns = random_episode(env, args.envs, jax.random.PRNGKey(args.seed), fixed)
     print(f"{args.task}: {args.envs} episodes of {env.episode_length} random selections "
           f"({time.perf_counter() - began:.0f} s): success in "
-          f"{np.mean(steps['success'].max(0) > 0):.3f} of them")
+          f"{np.mean(steps['success'].max(0) > 0):.3f} of them, return {np.mean(returns):.4g}"
+          f" (sd {np.std(returns):.3g})")
     for name in sorted(steps):
         if name in ("success", "overflow"):
             continue

@@ -65,6 +65,22 @@ def test_a_fixed_top_slot_holds_its_controller_at_every_step(capsys):
     assert "--fix '3=pos-to-goal': expected SLOT=CONTROLLER" in capsys.readouterr().err
 
 
+def test_a_random_episode_returns_the_rewards_up_to_its_end():
+    """Reach1D with the goal's attractor held at the top: every episode reaches its goal,
+    and its return is the progress made, the alive penalty of the steps taken and one
+    success bonus; the steps after the episode ends add nothing."""
+    from experiments.random_selections import random_episode
+
+    env = tasks.make("reach1d")
+    fixed = {0: env.controller_names.index("pos-to-goal")}
+    start, steps, returns = random_episode(env, 8, jax.random.PRNGKey(0), fixed)
+    ended = np.argmax(steps["success"] > 0, axis=0)
+    assert steps["success"].max(0).all() and (ended < env.episode_length - 1).all()
+    final = steps["goal_distance"][ended, np.arange(8)]
+    expected = 10.0 * (start["goal_distance"] - final) - 0.1 * (ended + 1) + 10.0
+    np.testing.assert_allclose(returns, expected, rtol=1e-5)
+
+
 def test_experiment_hooks_a_task_lacks_are_refused_in_one_line(capsys, tmp_path):
     from experiments import rollout
 

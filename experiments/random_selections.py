@@ -2,10 +2,10 @@
 [--fix SLOT=CONTROLLER]`: what uniformly random controller selections reach in one
 episode, the exploration a selection policy starts from: the share of episodes that
 succeed, their mean return (the rewards up to each episode's end), and each of the task's
-metrics at the start and at its best (lowest and highest)
-over the episode, as means over the envs (train configurations in turn). `--fix 0=NAME`
-holds priority slot 0 (the highest) at controller NAME at every step, the other slots
-random: what a policy that has learnt that much of a selection reaches.
+metrics at the start and at its best (lowest and highest) over the episode, as means over
+the envs (train configurations in turn). `--fix 0=NAME` holds priority slot 0 (the
+highest) at controller NAME at every step, the other slots random: what a policy that has
+learnt that much of a selection reaches.
 """
 
 from __future__ import annotations
@@ -43,12 +43,14 @@ def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None 
     step = jax.vmap(env.step_selection)
 
     def episode(states, orders):
-        def body(states, order):
+        def body(carry, order):  # the return as train.ppo.evaluate sums it
+            states, alive, total = carry
             states = step(states, order)
-            return states, (states.metrics, states.reward, states.done)
-        metrics, rewards, dones = jax.lax.scan(body, states, orders)[1]
-        ended_before = jnp.cumsum(dones, axis=0) - dones > 0
-        return states.metrics, metrics, jnp.where(ended_before, 0.0, rewards).sum(0)
+            total = total + jnp.where(alive, states.reward, 0.0)
+            return (states, alive & (states.done == 0), total), states.metrics
+        start = (states, jnp.ones(envs, bool), jnp.zeros(envs))
+        (_, _, total), metrics = jax.lax.scan(body, start, orders)
+        return states.metrics, metrics, total
 
     states = jax.vmap(env.reset_to)(jax.random.split(reset_key, envs), ids)
     return jax.device_get(jax.jit(episode)(states, orders))

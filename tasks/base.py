@@ -285,18 +285,29 @@ class ControlledTask(Task):
         return {**self.metrics(data, config_id, ee),
                 "overflow": physics.overflowed(data, self.impl)}
 
+    def training_initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple:
+        """`initial_data` for a training episode (`reset`): where a task gives a curriculum
+        of easier starts, they come here, and evaluation (`reset_to`) never sees them."""
+        return self.initial_data(rng, config_id)
+
     def reset_to(self, rng: jax.Array, config_id: jax.Array) -> State:
         """A fresh episode of configuration `config_id` from `initial_data`; where the
         settings carry shifts, with values drawn from their ranges (`tasks.shifts`)."""
-        if not self.settings.carries_shift:
-            return self.reset_shifted(rng, config_id, None)
-        key = jax.random.fold_in(rng, shifts.KEY_STREAM)
-        return self.reset_shifted(rng, config_id, shifts.draw(key, self.shift_ranges))
+        return self._fresh_episode(rng, config_id, self.initial_data)
 
-    def reset_shifted(self, rng: jax.Array, config_id: jax.Array, shift: dict | None) -> State:
+    def _fresh_episode(self, rng: jax.Array, config_id: jax.Array, start: Callable) -> State:
+        """`reset_to` from `start` (`initial_data` or `training_initial_data`)."""
+        if not self.settings.carries_shift:
+            return self.reset_shifted(rng, config_id, None, start)
+        key = jax.random.fold_in(rng, shifts.KEY_STREAM)
+        return self.reset_shifted(rng, config_id, shifts.draw(key, self.shift_ranges), start)
+
+    def reset_shifted(self, rng: jax.Array, config_id: jax.Array, shift: dict | None,
+                      start: Callable | None = None) -> State:
         """`reset_to` with the env's shift values `shift` (None: a task whose settings
-        carry none); its starts are `reset_to`'s for the same `rng`."""
-        data, task_info = self.initial_data(rng, config_id)
+        carry none), from `start` (default `initial_data`); its starts are `reset_to`'s for
+        the same `rng`."""
+        data, task_info = (start or self.initial_data)(rng, config_id)
         ee = self.end_effector(data)
         metrics = self.episode_metrics(data, config_id, ee)
         info = {"config": jnp.asarray(config_id, jnp.int32), "steps": jnp.int32(0),
@@ -392,11 +403,12 @@ class ControlledTask(Task):
         return self.settings.episode_length
 
     def reset(self, rng: jax.Array) -> State:
-        """A random configuration of the settings' split (`config_ids`) and a random start
-        in it (`reset_to`)."""
+        """A training episode: a random configuration of the settings' split (`config_ids`)
+        and a random start in it (`reset_to`'s, from `training_initial_data`)."""
         config_key, rng = jax.random.split(rng)
         ids = jnp.asarray(self.config_ids)
-        return self.reset_to(rng, ids[jax.random.randint(config_key, (), 0, len(ids))])
+        return self._fresh_episode(rng, ids[jax.random.randint(config_key, (), 0, len(ids))],
+                                   self.training_initial_data)
 
     @property
     def physics_steps_per_step(self) -> int:

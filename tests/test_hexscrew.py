@@ -253,6 +253,44 @@ def test_a_noisy_start_in_the_socket_leaves_the_key_clear_of_its_walls():
         assert data.ncon == 0, inside.config_names[config_id]
 
 
+def test_the_curriculum_starts_training_episodes_on_the_axis_and_evaluation_at_home():
+    """curriculum_share = 0.5 from the paper's start: about half the training resets
+    (`reset`) put the tip on the socket's axis at a height within [curriculum_low,
+    curriculum_high] above its top, the key pointing down and clear of the walls (MuJoCo's
+    contacts: none); the others, and every evaluation reset (`reset_to`), are the paper's
+    start, the same as without the curriculum for the same key."""
+    settings = dict(curriculum_share=0.5, curriculum_low=-0.006, curriculum_high=0.02)
+    env, plain = tasks.make("hexscrew", **settings), tasks.make("hexscrew")
+    keys = jax.random.split(jax.random.PRNGKey(6), 32)
+    configs = jnp.arange(32) % len(env.config_names)
+    training = jax.jit(jax.vmap(env.training_initial_data))(keys, configs)[0]
+    paper = jax.jit(jax.vmap(plain.initial_data))(keys, configs)[0]
+    tips = np.asarray(training.site_xpos[:, env._tip_site])
+    offsets = tips - np.asarray(env._socket_top)[np.asarray(configs)]
+    easier = np.linalg.norm(tips - np.asarray(paper.site_xpos[:, env._tip_site]), axis=1) > 1e-6
+    assert 8 <= easier.sum() <= 24
+    np.testing.assert_allclose(offsets[easier, :2], 0.0, atol=1e-5)
+    assert np.all((offsets[easier, 2] > -0.006 - 1e-5) & (offsets[easier, 2] < 0.02 + 1e-5))
+    assert offsets[easier, 2].min() < 0.0 < offsets[easier, 2].max()  # in and above the socket
+    axes = np.asarray(training.site_xmat[:, env._tip_site]).reshape(-1, 3, 3)[:, :, 2]
+    np.testing.assert_allclose(axes[easier], np.tile([0.0, 0.0, -1.0], (easier.sum(), 1)),
+                               atol=0.02)
+    np.testing.assert_array_equal(np.asarray(training.qpos)[~easier],
+                                  np.asarray(paper.qpos)[~easier])
+    for config_id, qpos in zip(np.asarray(configs)[easier], np.asarray(training.qpos)[easier]):
+        model = env.mj_model_for(int(config_id))
+        data = mujoco.MjData(model)
+        data.qpos[:] = qpos
+        mujoco.mj_forward(model, data)
+        assert data.ncon == 0, env.config_names[config_id]
+    evaluation = jax.jit(jax.vmap(env.reset_to))(keys, configs).pipeline_state
+    np.testing.assert_array_equal(np.asarray(evaluation.qpos), np.asarray(paper.qpos))
+    with pytest.raises(ValueError, match="in \\[0, 1\\]"):
+        hexscrew.HexScrewSettings(curriculum_share=1.5)
+    with pytest.raises(ValueError, match="curriculum_low must keep the tip above"):
+        hexscrew.HexScrewSettings(curriculum_low=-0.0065)
+
+
 def test_the_key_turns_in_its_socket_only_within_the_clearance_free_play():
     """`hexscrew.key_free_play_deg`: no turn in a socket that fits the key exactly, a free
     half-turn of the hexagon's 60 deg where the socket's apothem reaches the key's

@@ -48,6 +48,7 @@ CONTROLLERS = ("null", "pos-vertical", "pos-error", "no-vertical-move", "force-d
 FLOOR = 0.003  # thickness of the socket's floor (m)
 KEY_TOP = 0.09  # where the key leaves the hand, along the hand's z (m)
 START_TIP_STEPS = 2  # bring a declared easier start's tip back to its point
+CURRICULUM_STREAM = 0x6375  # folded into a training reset's key for its curriculum draws
 
 
 
@@ -95,6 +96,14 @@ class HexScrewSettings(panda.PandaSettings):
     # learning check; pair it with a small start_joint_noise).
     start_above_socket: float = 0.0
     start_yaw_noise_deg: float = 3.0  # the key's turn off the socket's at a reset
+    # A reverse curriculum (`training_initial_data`; evaluation keeps the start above): this
+    # share of training episodes starts with the tip at a height drawn uniformly from
+    # [curriculum_low, curriculum_high] above the socket's top (m; in it where negative),
+    # centred on its axis and pointing down, joints 1-6 moved by curriculum_joint_noise.
+    curriculum_share: float = 0.0
+    curriculum_low: float = -0.006
+    curriculum_high: float = 0.02
+    curriculum_joint_noise: float = 0.005  # rad
     approach_weight: float = 400.0
     angle_weight: float = 10.0
     alive_penalty: float = 1.0
@@ -104,9 +113,15 @@ class HexScrewSettings(panda.PandaSettings):
     def __post_init__(self):
         super().__post_init__()
         deepest = min(min(scales) for scales in SPLIT_SCALES.values()) * self.socket_depth
-        if self.start_above_socket <= self.lock_depth - deepest:
-            raise ValueError(f"start_above_socket must keep the tip above the lock's depth in "
-                             f"the shallowest socket (above {self.lock_depth - deepest:.4g} m)")
+        for name in ("start_above_socket", "curriculum_low"):
+            if getattr(self, name) <= self.lock_depth - deepest:
+                raise ValueError(f"{name} must keep the tip above the lock's depth in the "
+                                 f"shallowest socket (above {self.lock_depth - deepest:.4g} m)")
+        if not 0.0 <= self.curriculum_share <= 1.0:
+            raise ValueError(f"curriculum_share is a share of episodes, in [0, 1], not "
+                             f"{self.curriculum_share}")
+        if self.curriculum_high < self.curriculum_low:
+            raise ValueError("curriculum_high must be at least curriculum_low")
         if self.key_contact_timeconst < 2 * self.timestep:
             raise ValueError("key_contact_timeconst must be at least 2 timesteps (MuJoCo "
                              f"raises a shorter one to {2 * self.timestep:g} s)")
@@ -186,12 +201,11 @@ def mj_model(settings: HexScrewSettings, scale: float) -> mujoco.MjModel:
     return scene_spec(settings, scale).compile()
 
 
-def start_posture(model: mujoco.MjModel, socket_top: np.ndarray,
-                  settings: HexScrewSettings) -> np.ndarray:
-    """The joint angles that hold the key's tip `start_above_socket` above `socket_top`,
-    pointing down, its x along the world's (the socket's flats)."""
+def start_posture(model: mujoco.MjModel, socket_top: np.ndarray, height: float) -> np.ndarray:
+    """The joint angles that hold the key's tip `height` above `socket_top`, pointing down,
+    its x along the world's (the socket's flats)."""
     down = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
-    return panda.solve_ik(model, socket_top + [0.0, 0.0, settings.start_above_socket], down)
+    return panda.solve_ik(model, socket_top + [0.0, 0.0, height], down)
 
 
 class HexScrew(panda.PandaTask):
@@ -221,9 +235,16 @@ class HexScrew(panda.PandaTask):
         self._socket_floor = jnp.asarray(m.body("screw").pos + [0.0, 0.0, FLOOR], jnp.float32)
         depth = jnp.asarray(settings.socket_depth * np.asarray(self.scales), jnp.float32)
         self._socket_top = jnp.tile(self._socket_floor, (len(self.scales), 1)).at[:, 2].add(depth)
-        self._start_postures = None if settings.start_above_socket == 0.0 else jnp.asarray(
-            np.array([start_posture(model, np.asarray(top), settings)
-                      for model, top in zip(self._mj_models, self._socket_top)]), jnp.float32)
+        self._start_postures = None if settings.start_above_socket == 0.0 else self._postures(
+            [settings.start_above_socket])[:, 0]
+        self._curriculum_postures = None if settings.curriculum_share == 0.0 else self._postures(
+            [settings.curriculum_low, settings.curriculum_high])
+
+    def _postures(self, heights) -> jax.Array:
+        """(configurations, heights, 7): `start_posture` of each size at each height."""
+        return jnp.asarray(np.array([[start_posture(model, np.asarray(top), h) for h in heights]
+                                     for model, top in zip(self._mj_models, self._socket_top)]),
+                           jnp.float32)
 
     # ---- Brax Env interface -------------------------------------------------------------
     @property
@@ -241,12 +262,36 @@ class HexScrew(panda.PandaTask):
         its point (`START_TIP_STEPS` Gauss-Newton steps on the tip's position), so the noise
         varies the arm's posture, not where the key starts: in the socket, a tip moved
         sideways by the noise (millimetres) would start inside the socket's walls."""
+        return self._start(rng, config_id, None)
+
+    def training_initial_data(self, rng: jax.Array, config_id: jax.Array
+                              ) -> tuple[mjx.Data, dict]:
+        """`initial_data`, but for a `curriculum_share` of episodes the tip starts at a
+        height drawn uniformly from [curriculum_low, curriculum_high] above the socket's top,
+        on its axis, the key pointing down (a reverse curriculum: starts nearer the goal,
+        so that turning and inserting are met before the approach reaches them). The other
+        episodes' starts are `initial_data`'s for the same `rng`."""
+        c = self.settings
+        if c.curriculum_share == 0.0:
+            return self.initial_data(rng, config_id)
+        share_key, height_key = jax.random.split(jax.random.fold_in(rng, CURRICULUM_STREAM))
+        easier = jax.random.bernoulli(share_key, c.curriculum_share)
+        fraction = jax.random.uniform(height_key, ())
+        return self._start(rng, config_id, (easier, fraction))
+
+    def _start(self, rng: jax.Array, config_id: jax.Array,
+               curriculum: tuple[jax.Array, jax.Array] | None) -> tuple[mjx.Data, dict]:
+        """`initial_data`, or where `curriculum` = (easier, fraction) has `easier`, the
+        curriculum's start at `fraction` of the way from curriculum_low to curriculum_high
+        (joint angles between the two heights' postures, then the tip brought onto its
+        point)."""
         c = self.settings
         joint_key, yaw_key = jax.random.split(rng)
         noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
+        noise = noise.at[6].set(0.0)
         start = (jnp.asarray(panda.HOME, jnp.float32) if self._start_postures is None
                  else self._start_postures[config_id])  # the paper's start, or the easier one
-        arm = start + c.start_joint_noise * noise.at[6].set(0.0)
+        arm = start + c.start_joint_noise * noise
         model = self.model_for(config_id)
 
         def posed(arm):
@@ -254,11 +299,22 @@ class HexScrew(panda.PandaTask):
                 qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm)))
 
         data = posed(arm)
-        if self._start_postures is not None:
-            target = self._socket_top[config_id].at[2].add(c.start_above_socket)
+        top = self._socket_top[config_id]
+        # where the tip is brought back to; the tip itself (no step) at the paper's start
+        point = (data.site_xpos[self._tip_site] if self._start_postures is None
+                 else top.at[2].add(c.start_above_socket))
+        if curriculum is not None:
+            easier, fraction = curriculum
+            low, high = self._curriculum_postures[config_id]
+            arm = jnp.where(easier, low + fraction * (high - low)
+                            + c.curriculum_joint_noise * noise, arm)
+            height = c.curriculum_low + fraction * (c.curriculum_high - c.curriculum_low)
+            point = jnp.where(easier, top.at[2].add(height), point)
+            data = posed(arm)
+        if self._start_postures is not None or curriculum is not None:
             for _ in range(START_TIP_STEPS):
                 arm = arm + panda.position_step(self.tip_jacobian(data)[:3],
-                                                target - data.site_xpos[self._tip_site])
+                                                point - data.site_xpos[self._tip_site])
                 data = posed(arm)
         yaw = self.key_yaw(data)
         wanted = np.radians(c.start_yaw_noise_deg) * jax.random.uniform(

@@ -2,7 +2,7 @@
 [--variants NAME,...] [--record PATH]`: a trained 3-Exp-Features policy, with no
 retraining, on every bank variant of its task (`tasks.bank`, the task's `bank_variants`:
 its own bank, controllers removed, duplicated, distractors added), the success of its
-mode per split against the bank's size, every seed of the run. Appendix C.3 says the
+mode and of its samples per split against the bank's size, every seed of the run. Appendix C.3 says the
 policy "allows the policy to operate on a variable number of controllers" and that this
 was not tested.
 
@@ -34,9 +34,9 @@ RECORD = "unseen_controllers.json"
 
 def variant_success(run_dir: Path, config, observed: int, variant: str, episodes: int) -> dict:
     """Success of every seed of `run_dir`'s policy (its TrainConfig `config`, observations
-    of size `observed`; its mode) on bank variant `variant` of its task, `episodes`
-    episodes a configuration from PRNGKey(0)'s starts: `train.record.success_summary` plus
-    the bank's size."""
+    of size `observed`) on bank variant `variant` of its task, `episodes` episodes a
+    configuration from PRNGKey(0)'s starts: `train.record.success_summary` of its mode,
+    the same of its samples on the same starts ("sampled"), and the bank's size."""
     import jax
 
     from tasks.bank import make_variant
@@ -50,11 +50,13 @@ def variant_success(run_dir: Path, config, observed: int, variant: str, episodes
                 "skipped": f"its observation has {env.observation_size} numbers, the run's "
                            f"{observed} (a block task's run that observes the walls)"}
     agent = Agent(config, env)
-    evaluate = jax.jit(lambda params, stats: ppo.evaluate(
-        agent, params, stats, jax.random.PRNGKey(0), episodes)[0])
-    success = np.stack([np.asarray(evaluate(*load_learnt(run_dir, seed)))
-                        for seed in range(config.seeds)])
-    return {"controllers": env.num_controllers, **success_summary(env, success)}
+    evaluate = jax.jit(lambda params, stats: [ppo.evaluate(
+        agent, params, stats, jax.random.PRNGKey(0), episodes, deterministic)[0]
+        for deterministic in (True, False)])
+    mode, sampled = np.swapaxes([jax.device_get(evaluate(*load_learnt(run_dir, seed)))
+                                 for seed in range(config.seeds)], 0, 1)
+    return {"controllers": env.num_controllers, **success_summary(env, mode),
+            "sampled": success_summary(env, sampled)}
 
 
 def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path | None = None,
@@ -69,7 +71,8 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
     path = path or run_dir / RECORD
     saved = json.loads(path.read_text()) if path.exists() else {}
     record = json.loads((run_dir / "results.json").read_text())
-    run = {key: record[key] for key in ("config", "task_config", "revision", "device", "final")}
+    run = {key: record[key] for key in ("config", "task_config", "revision", "device", "final",
+                                        "final_sampled")}
     if saved.get("episodes") != episodes or saved.get("run") != run:  # another run's
         saved = {"episodes": episodes, "variants": {}, "run": run}
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -84,29 +87,35 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
                                       "seconds": round(time.perf_counter() - start, 1)}
         write_json_atomic(path, saved)
         outcome = result.get("skipped") or ", ".join(
-            f"{split} {summary['mean']:.3f}" for split, summary in result["per_split"].items())
-        log(f"{variant}: {result['controllers']} controllers, {outcome} "
+            f"{split} {summary['mean']:.3f} / {result['sampled']['per_split'][split]['mean']:.3f}"
+            for split, summary in result["per_split"].items())
+        log(f"{variant}: {result['controllers']} controllers, mode / samples {outcome} "
             f"({time.perf_counter() - start:.0f} s)")
     return {name: saved["variants"][name] for name in variants}
 
 
 def table(results: dict, beside: dict | None, method: str, beside_method: str) -> str:
     """A markdown table: one row per variant, the bank's size and each split's success (mean
-    over seeds) of the run, and of the `beside` run on the task's own bank."""
+    over seeds) of the run's mode and samples ("mode / samples"; the mode alone in a
+    record without samples), and of the `beside` run on the task's own bank."""
     evaluated = [r["per_split"] for r in results.values() if "per_split" in r]
     splits = list(evaluated[0]) if evaluated else []
     header = ["bank", "controllers"] + [f"{method} {s}" for s in splits]
     if beside is not None:
         header += [f"{beside_method} {s}" for s in splits]
+
+    def cells(result: dict) -> list[str]:
+        sampled = result.get("sampled", {}).get("per_split")
+        return [f"{result['per_split'][s]['mean']:.3f}"
+                + (f" / {sampled[s]['mean']:.3f}" if sampled else "") for s in splits]
+
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for name, result in sorted(results.items(), key=lambda item: item[1]["controllers"]):
-        cells = [name, str(result["controllers"])]
-        cells += ([f"{result['per_split'][s]['mean']:.3f}" for s in splits]
-                  if "per_split" in result else ["n/a"] * len(splits))
+        row = [name, str(result["controllers"])]
+        row += cells(result) if "per_split" in result else ["n/a"] * len(splits)
         if beside is not None:
-            cells += ([f"{beside['per_split'][s]['mean']:.3f}" for s in splits] if name == OWN
-                      else ["-"] * len(splits))
-        lines.append("| " + " | ".join(cells) + " |")
+            row += cells(beside) if name == OWN else ["-"] * len(splits)
+        lines.append("| " + " | ".join(row) + " |")
     for name, result in results.items():
         if "skipped" in result:
             lines.append(f"\n{name}: n/a, {result['skipped']}.")

@@ -280,6 +280,7 @@ def test_an_unseen_item_trains_and_evaluates_in_one_unit_then_is_done(tmp_path):
     record = json.loads(dq.unseen_path(results, items[0]).read_text())
     assert set(record["variants"]) == set(tasks.spec("reach1d").bank_variants)
     assert record["run"]["config"]["method"] == "exp-features"
+    assert {"per_split", "sampled"} <= set(record["variants"]["own"])  # mode and samples
     assert dq.item_state(items[0], results, runs).status == "done"
 
 

@@ -145,8 +145,8 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
 
 def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_path):
     """A record of experiments.unseen_controllers under <results>/unseen/ becomes a section:
-    the run's settings, a row per bank in order of size (n/a where it was skipped), and
-    the paper's sentence that the claim was not tested."""
+    the run's settings, a row per bank in order of size (mode / samples; n/a where it was
+    skipped), and the paper's sentence that the claim was not tested."""
     results = tmp_path / "results"
     split = lambda m: {s: {"mean": m, "std": 0.0, "per_seed": [m, m]} for s in SPLITS}
     unseen = {"episodes": 4, "run": {
@@ -154,7 +154,8 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
         "task_config": {"observe_walls": False}, "device": "NVIDIA H100", "revision": "abc",
         "final": {}}, "variants": {
             "with-1-duplicate": {"controllers": 27, "per_split": split(0.5)},
-            "own": {"controllers": 26, "per_split": split(0.75)},
+            "own": {"controllers": 26, "per_split": split(0.75),
+                    "sampled": {"per_split": split(0.875)}},
             "distractor-wall": {"controllers": 31, "skipped": "its observation differs"}}}
     (results / "unseen").mkdir(parents=True)
     (results / "unseen" / "blockfit-unseen.json").write_text(json.dumps(unseen))
@@ -169,7 +170,9 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
             if line.startswith("| ") and "bank" not in line and "---" not in line]
     assert [row.split(" | ")[0] for row in rows[:3]] == ["| own", "| with-1-duplicate",
                                                          "| distractor-wall"]
-    assert "| own | 26 | 0.750 | 0.750 | 0.750 |" in section and "n/a" in section
+    assert "| own | 26 | 0.750 / 0.875 | 0.750 / 0.875 | 0.750 / 0.875 |" in section
+    assert "| with-1-duplicate | 27 | 0.500 | 0.500 | 0.500 |" in section  # mode alone
+    assert "n/a" in section
 
 
 def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path):

@@ -61,6 +61,7 @@ VARIANTS = {
     # half the training episodes from a task's reverse curriculum of starts nearer the goal
     # (Hex-Screw's `curriculum_share`), evaluated from the task's own start
     "curriculum": {"task.curriculum_share": "0.5"},
+    "curriculum-randomised": {"task.curriculum_share": "0.5", "task.randomize": shifts.TRAINING},
 }
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the

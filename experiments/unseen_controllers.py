@@ -2,9 +2,9 @@
 [--variants NAME,...] [--record PATH]`: a trained 3-Exp-Features policy, with no
 retraining, on every bank variant of its task (`tasks.bank`, the task's `bank_variants`:
 its own bank, controllers removed, duplicated, distractors added), the success of its
-mode and of its samples per split against the bank's size, every seed of the run. Appendix C.3 says the
-policy "allows the policy to operate on a variable number of controllers" and that this
-was not tested.
+mode and of its samples per split against the bank's size, every seed of the run.
+Appendix C.3 says the policy "allows the policy to operate on a variable number of
+controllers" and that this was not tested.
 
 `--beside RUN` puts a fixed-bank run of the same task (3-Exp-Single, say) beside it: its
 input is one-hot over exactly the k controllers it trained with, so it gets a cell on its

@@ -285,6 +285,11 @@ def test_the_curriculum_starts_training_episodes_on_the_axis_and_evaluation_at_h
         assert data.ncon == 0, env.config_names[config_id]
     evaluation = jax.jit(jax.vmap(env.reset_to))(keys, configs).pipeline_state
     np.testing.assert_array_equal(np.asarray(evaluation.qpos), np.asarray(paper.qpos))
+    trained = jax.jit(jax.vmap(env.reset))(keys)  # what PPO's rollouts restart from
+    axis = np.asarray(env._socket_top)[np.asarray(trained.info["config"]), :2]
+    on_axis = np.linalg.norm(np.asarray(trained.pipeline_state.site_xpos[:, env._tip_site, :2])
+                             - axis, axis=1) < 1e-5
+    assert 0 < on_axis.sum() < len(keys)
     with pytest.raises(ValueError, match="in \\[0, 1\\]"):
         hexscrew.HexScrewSettings(curriculum_share=1.5)
     with pytest.raises(ValueError, match="curriculum_low must keep the tip above"):

@@ -94,24 +94,30 @@ def resumed_config(checkpoint: Path):
     return TrainConfig(**json.loads((checkpoint / "state.json").read_text())["config"])
 
 
-def resumed_policy(checkpoint: Path, seed: int, task_settings: dict):
-    """(agent, params, obs_stats) of one seed of the learner in the resume checkpoint
-    `checkpoint` (the policy where its run was cut off), its env built with
-    `task_settings`."""
+def resumed_learner(checkpoint: Path) -> tuple:
+    """(params, obs_stats) of every seed of the learner in the resume checkpoint
+    `checkpoint` (the policy where its run was cut off), stacked on a leading seed axis."""
     import json
 
     import orbax.checkpoint as ocp
 
-    from train.agent import Agent
-    from train.envs import make_env
     from train.ppo import RunningStats
 
-    config = resumed_config(checkpoint)
     name = json.loads((checkpoint / "state.json").read_text())["name"]
     learner = ocp.StandardCheckpointer().restore((checkpoint / name).resolve())
+    return learner["params"], RunningStats(**learner["obs_stats"])
+
+
+def resumed_policy(checkpoint: Path, seed: int, task_settings: dict):
+    """(agent, params, obs_stats) of one seed of the learner in the resume checkpoint
+    `checkpoint` (`resumed_learner`), its env built with `task_settings`."""
+    from train.agent import Agent
+    from train.envs import make_env
+
+    config = resumed_config(checkpoint)
     one = lambda tree: jax.tree.map(lambda x: x[seed], tree)
-    return (Agent(config, make_env(config.task, **task_settings)), one(learner["params"]),
-            RunningStats(**one(learner["obs_stats"])))
+    return (Agent(config, make_env(config.task, **task_settings)),
+            *one(resumed_learner(checkpoint)))
 
 
 def rollout(env, advance: Callable, config_id: int, start: int = 0) -> dict:

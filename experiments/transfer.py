@@ -1,9 +1,9 @@
 """`python -m experiments.transfer --task T [--run RUN] [--shifts NAME,...] [--episodes N]
 [--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's success
 survives a world it never trained in. The task's scripted policy (the reference: which
-shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run (its
-mode; the seeds batched in one program; without the shifts it trained under, which its
-record's `run` names) is evaluated on the test configurations under each of `SHIFTS`,
+shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run, or
+of a run cut off at its resume checkpoint (its mode; the seeds batched in one program;
+without the shifts it trained under, which its record's `run` names) is evaluated on the test configurations under each of `SHIFTS`,
 the named shifts of `tasks.shifts` (dynamics, sensing, timing) and of the settings
 (`real-impedance`, Table 4's real-world column; `proxy-real`, one stated composite,
 beside the paper's Real-World row; `native MuJoCo`, the C library's physics with its
@@ -160,16 +160,37 @@ def kept_seeds(run_dir: Path) -> list[int]:
 
 def trained_seeds(run_dir: Path) -> TrainedSeeds:
     """Every seed of the finished run `run_dir` whose checkpoint is there (a kept policy
-    may hold fewer seeds than it trained), stacked."""
+    may hold fewer seeds than it trained), stacked; or, where `run_dir` is a resume
+    checkpoint (`is_cut_off`), every seed of the learner where its run was cut off."""
     import jax
 
+    from experiments.rollout import resumed_config, resumed_learner
     from train.agent import Agent
     from train.record import load_config, load_learnt
 
-    config = load_config(run_dir)
-    learnt = [load_learnt(run_dir, seed) for seed in kept_seeds(run_dir)]
-    stacked = jax.tree.map(lambda *leaves: jax.numpy.stack(leaves), *learnt)
+    if is_cut_off(run_dir):
+        config, stacked = resumed_config(run_dir), resumed_learner(run_dir)
+    else:
+        config = load_config(run_dir)
+        learnt = [load_learnt(run_dir, seed) for seed in kept_seeds(run_dir)]
+        stacked = jax.tree.map(lambda *leaves: jax.numpy.stack(leaves), *learnt)
     return TrainedSeeds(lambda env: Agent(config, env), *stacked)
+
+
+def is_cut_off(run_dir: Path) -> bool:
+    """Whether `run_dir` is the resume checkpoint of a run cut off (`train.checkpoint`)."""
+    return (Path(run_dir) / "state.json").exists()
+
+
+def run_identity(run_dir: Path) -> dict:
+    """What a record names its trained run by: the folder, and the finished run's
+    revision, device and final success, or the cut-off run's revision and next update."""
+    if is_cut_off(run_dir):
+        state = json.loads((Path(run_dir) / "state.json").read_text())
+        return {"dir": str(run_dir), "revision": state["revision"],
+                "cut_off_at_update": state["next_update"]}
+    record = json.loads((Path(run_dir) / "results.json").read_text())
+    return {"dir": str(run_dir), **{k: record[k] for k in ("revision", "device", "final")}}
 
 
 def seed_success(env, policy, arrays, keys, config_ids):
@@ -316,15 +337,22 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], poli
 def record_name(task: str, run_dir: Path | None, policy: str) -> str:
     """A record's file name (without .json): "scripted", or the trained run's folder name
     less a leading "<task>_" (`policies/hexscrew_in-socket_exp-single`:
-    "in-socket_exp-single")."""
-    return policy if run_dir is None else Path(run_dir).name.removeprefix(f"{task}_")
+    "in-socket_exp-single"), for a run cut off its folder's with the update it reached
+    (`runs/hexscrew_curriculum_exp-single/resume`: "curriculum_exp-single_update135")."""
+    if run_dir is None:
+        return policy
+    if is_cut_off(run_dir):
+        update = run_identity(run_dir)["cut_off_at_update"]
+        return f"{Path(run_dir).resolve().parent.name.removeprefix(f'{task}_')}_update{update}"
+    return Path(run_dir).name.removeprefix(f"{task}_")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", required=True)
     parser.add_argument("--run", type=Path,
-                        help="a trained run's DIR (default: the scripted policy)")
+                        help="a trained run's DIR, or a resume checkpoint of one cut off "
+                             "(default: the scripted policy)")
     parser.add_argument("--shifts", help=f"comma-separated (default all): {', '.join(SHIFTS)}")
     parser.add_argument("--episodes", type=int, default=TRIALS,
                         help=f"a shift, over the test configurations (default {TRIALS})")
@@ -339,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import tasks
     from tasks.base import has_hook
+    from experiments.rollout import resumed_config
     from train.cli import experiment_task_settings
     from train.record import load_config, write_json_atomic
 
@@ -358,17 +387,19 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"task {args.task} has no scripted policy")
         label, policy, run = "scripted", "scripted", None
     else:
-        if not (args.run / "results.json").exists():
-            parser.error(f"--run {args.run}: no results.json (not a finished run)")
-        config = load_config(args.run)
+        if is_cut_off(args.run):
+            config = resumed_config(args.run)
+        elif not (args.run / "results.json").exists():
+            parser.error(f"--run {args.run}: neither a finished run (results.json) nor a "
+                         f"resume checkpoint (state.json)")
+        else:
+            config = load_config(args.run)
+            if not kept_seeds(args.run):
+                parser.error(f"--run {args.run}: no seed's checkpoint under checkpoints/")
         if config.task != args.task:
             parser.error(f"--run is a {config.task} run, --task {args.task}")
-        if not kept_seeds(args.run):
-            parser.error(f"--run {args.run}: no seed's checkpoint under checkpoints/")
         settings, label = evaluated_settings(config.task_settings), config.method
-        policy = trained_seeds(args.run)
-        run = {"dir": str(args.run), **{k: json.loads((args.run / "results.json").read_text())[k]
-                                       for k in ("revision", "device", "final")}}
+        policy, run = trained_seeds(args.run), run_identity(args.run)
         trained_under = {k: v for k, v in config.task_settings.items() if k not in settings}
         if trained_under:  # the shifts it trained under, which its rows leave out
             run["trained_under"] = trained_under

@@ -324,8 +324,8 @@ def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path
     """`experiments.rollout.resumed_policy` (what `--run` on a resume checkpoint rolls
     out) loads the learner a checkpoint holds: cut off at its last checkpoint, a run's
     seeds are the finished run's config, parameters and observation statistics, bit for
-    bit."""
-    from experiments import rollout
+    bit; `experiments.transfer --run` on the checkpoint records the finished run's row."""
+    from experiments import rollout, transfer
 
     config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
                          num_minibatches=2, total_env_steps=160, eval_episodes=1,
@@ -348,6 +348,15 @@ def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path
         for a, b in zip(jax.tree.leaves(learnt),
                         jax.tree.leaves(load_policy(tmp_path / "whole", seed)[1:])):
             np.testing.assert_array_equal(a, b)
+    rows = {}
+    for name, run in (("whole", tmp_path / "whole"), ("cut", checkpoint)):
+        assert transfer.main(["--task", "reach1d", "--run", str(run), "--shifts", "nominal",
+                              "--episodes", "4", "--record", str(tmp_path / f"{name}.json")]) == 0
+        rows[name] = json.loads((tmp_path / f"{name}.json").read_text())
+    assert rows["cut"]["run"]["cut_off_at_update"] == config.num_updates
+    assert rows["cut"]["shifts"]["nominal"] == rows["whole"]["shifts"]["nominal"]
+    assert (transfer.record_name("reach1d", checkpoint, "exp-single")
+            == f"cut_update{config.num_updates}")
 
 
 @pytest.mark.smoke

@@ -3,10 +3,11 @@
 survives a world it never trained in. The task's scripted policy (the reference: which
 shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run, or
 of a run cut off at its resume checkpoint (its mode; the seeds batched in one program;
-without the shifts it trained under, which its record's `run` names) is evaluated on the test configurations under each of `SHIFTS`,
-the named shifts of `tasks.shifts` (dynamics, sensing, timing) and of the settings
-(`real-impedance`, Table 4's real-world column; `proxy-real`, one stated composite,
-beside the paper's Real-World row; `native MuJoCo`, the C library's physics with its
+without the shifts it trained under, which its record's `run` names) is evaluated on the
+test configurations under each of `SHIFTS`, the named shifts of `tasks.shifts`
+(dynamics, sensing, timing) and of the settings (`real-impedance`, Table 4's real-world
+column; `proxy-real`, one stated composite, beside the paper's Real-World row; `native
+MuJoCo`, the C library's physics with its
 default solver settings in place of MJX's, `tasks.native`).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
@@ -337,8 +338,9 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], poli
 def record_name(task: str, run_dir: Path | None, policy: str) -> str:
     """A record's file name (without .json): "scripted", or the trained run's folder name
     less a leading "<task>_" (`policies/hexscrew_in-socket_exp-single`:
-    "in-socket_exp-single"), for a run cut off its folder's with the update it reached
-    (`runs/hexscrew_curriculum_exp-single/resume`: "curriculum_exp-single_update135")."""
+    "in-socket_exp-single"); for a run cut off, the name of the folder that holds its
+    checkpoint and the update it reached (`runs/hexscrew_curriculum_exp-single/resume`:
+    "curriculum_exp-single_update135")."""
     if run_dir is None:
         return policy
     if is_cut_off(run_dir):

@@ -7,8 +7,8 @@ without the shifts it trained under, which its record's `run` names) is evaluate
 test configurations under each of `SHIFTS`, the named shifts of `tasks.shifts`
 (dynamics, sensing, timing) and of the settings (`real-impedance`, Table 4's real-world
 column; `proxy-real`, one stated composite, beside the paper's Real-World row; `native
-MuJoCo`, the C library's physics with its
-default solver settings in place of MJX's, `tasks.native`).
+MuJoCo`, the C library's physics with its default solver settings in place of MJX's,
+`tasks.native`).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
 configurations, so the first 10 episodes are 10 trials spread over them, as the paper's

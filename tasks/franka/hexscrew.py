@@ -298,11 +298,9 @@ class HexScrew(panda.PandaTask):
             return mjx.kinematics(model, self._initial_data.replace(
                 qpos=self._initial_data.qpos.at[self._arm_qpos].set(arm)))
 
-        data = posed(arm)
         top = self._socket_top[config_id]
-        # where the tip is brought back to; the tip itself (no step) at the paper's start
-        point = (data.site_xpos[self._tip_site] if self._start_postures is None
-                 else top.at[2].add(c.start_above_socket))
+        point = top.at[2].add(c.start_above_socket)  # where the tip is brought back to
+        placed = self._start_postures is not None  # whether it is (not at the paper's start)
         if curriculum is not None:
             easier, fraction = curriculum
             low, high = self._curriculum_postures[config_id]
@@ -310,11 +308,13 @@ class HexScrew(panda.PandaTask):
                             + c.curriculum_joint_noise * noise, arm)
             height = c.curriculum_low + fraction * (c.curriculum_high - c.curriculum_low)
             point = jnp.where(easier, top.at[2].add(height), point)
-            data = posed(arm)
+            placed = easier | placed
+        data = posed(arm)
         if self._start_postures is not None or curriculum is not None:
             for _ in range(START_TIP_STEPS):
-                arm = arm + panda.position_step(self.tip_jacobian(data)[:3],
-                                                point - data.site_xpos[self._tip_site])
+                step = panda.position_step(self.tip_jacobian(data)[:3],
+                                           point - data.site_xpos[self._tip_site])
+                arm = arm + jnp.where(placed, step, 0.0)
                 data = posed(arm)
         yaw = self.key_yaw(data)
         wanted = np.radians(c.start_yaw_noise_deg) * jax.random.uniform(

@@ -368,8 +368,8 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     import tasks
-    from tasks.base import has_hook
     from experiments.rollout import resumed_config
+    from tasks.base import has_hook
     from train.cli import experiment_task_settings
     from train.record import load_config, write_json_atomic
 

@@ -218,11 +218,11 @@ class ControlledTask(Task):
     and, where an episode can fail, "failure"), `reward(previous, metrics)` and
     `observe(data, config_id, metrics, ee)`; a training episode starts from
     `training_initial_data`, `initial_data` unless the task gives a curriculum. The
-    end-effector state `ee` is computed once per state and handed to each. For the shifts of `tasks.shifts`, a task gives
-    `observation_layout` (where its observation's positions, angles and forces are) and,
-    where its robot has no actuators, `robot_dofs`. For MuJoCo's own physics
-    (`tasks.native`), `mj_model_for(config_id)` and, where `control_model` switches model
-    fields, their names in `control_model_fields`.
+    end-effector state `ee` is computed once per state and handed to each. For the shifts
+    of `tasks.shifts`, a task gives `observation_layout` (where its observation's
+    positions, angles and forces are) and, where its robot has no actuators,
+    `robot_dofs`. For MuJoCo's own physics (`tasks.native`), `mj_model_for(config_id)` and,
+    where `control_model` switches model fields, their names in `control_model_fields`.
     """
 
     control_model_fields: ClassVar[tuple[str, ...]] = ()  # what `control_model` may change

@@ -17,7 +17,9 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
   seconds to its first checkpoint, compile included; `round_s` where not given) are left:
   cut off, its learner checkpoints come back under `<results>/resume/` and the next call
-  goes on from them; a checkpoint is removed once its method's record lands.
+  goes on from them; a checkpoint is removed once its method's record lands. Such a round
+  trains fewer than `jobs` methods where their checkpoints would not travel in one call
+  beside the tree and the wheels (`within_carry`).
   `keep_policies` (methods) keeps those methods' trained policies, their first
   `KEPT_POLICY_SEEDS` seeds without their value networks, as
   `<results>/policies/<task>_<group>_<method>/` for the transfer items.
@@ -52,6 +54,7 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 import argparse
 import contextlib
 import dataclasses
+import fnmatch
 import functools
 import importlib.util
 import io
@@ -72,6 +75,7 @@ from pathlib import Path
 QUEUE_FILE = Path(__file__).resolve().parent / "device" / "queue.toml"
 CPU_QUEUE_FILE = Path(__file__).resolve().parent / "cpu_queue.toml"  # the CPU-budget sweeps
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
+ROOT = RESULTS_DIR.parents[1]  # the project root: the tree a device call sends
 RUNS_DIR = Path("runs") / "sweep"
 KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
          "scripted": ("task", "splits", "starts", "impls", "split_s"),
@@ -189,8 +193,7 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
     from experiments.sweep import finished, record_group, record_path
     from train.config import ConfigError
 
-    preset, variant = item.get("preset", "gpu"), item.get("variant")
-    group = record_group(preset, variant)
+    group = record_group(item.get("preset", "gpu"), item.get("variant"))
     configs = sweep_configs(item)
     todo, notes = [], []
     for config in configs:
@@ -210,23 +213,70 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
         return State("done", f"{len(configs)} of {len(configs)} records")
     if any(config.impl == "warp" for config in todo) and not has_warp():
         return State("waiting", "needs warp-lang on the machine (experiments/device/README.md)")
-    units = []
-    for start in range(0, len(todo), item["jobs"]):
-        batch = todo[start:start + item["jobs"]]
-        methods = tuple(config.method for config in batch)
-        command = (sys.executable, "-m", "experiments.sweep", "--task", item["task"],
-                   "--methods", ",".join(methods), "--preset", preset,
-                   "--seeds", str(item.get("seeds", 8)), "--jobs", str(item["jobs"]),
-                   "--results", str(results), "--runs", str(runs),
-                   *(["--variant", variant] if variant else []),
-                   *(f"--set={pair}" for pair in item.get("set", [])))
-        checkpointed = all(c.checkpoint_every for c in batch)
-        start_s = item.get("checkpoint_s", item["round_s"]) if checkpointed else item["round_s"]
-        units.append(Unit(item["id"], f"{item['task']} {','.join(methods)}", command,
-                          item["round_s"], start_s, methods))
+    units = [sweep_unit(item, todo[start:start + item["jobs"]], results, runs)
+             for start in range(0, len(todo), item["jobs"])]
     done = len(configs) - len(todo)
     detail = f"{done} of {len(configs)} records" + (f"; {', '.join(notes)}" if notes else "")
     return State("partial" if done or notes else "waiting to run", detail, units)
+
+
+def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
+    """The unit that trains the configs `batch` of sweep `item` at once."""
+    preset, variant = item.get("preset", "gpu"), item.get("variant")
+    methods = tuple(config.method for config in batch)
+    command = (sys.executable, "-m", "experiments.sweep", "--task", item["task"],
+               "--methods", ",".join(methods), "--preset", preset,
+               "--seeds", str(item.get("seeds", 8)), "--jobs", str(len(batch)),
+               "--results", str(results), "--runs", str(runs),
+               *(["--variant", variant] if variant else []),
+               *(f"--set={pair}" for pair in item.get("set", [])))
+    checkpointed = all(config.checkpoint_every for config in batch)
+    start_s = item.get("checkpoint_s", item["round_s"]) if checkpointed else item["round_s"]
+    return Unit(item["id"], f"{item['task']} {','.join(methods)}", command, item["round_s"],
+                start_s, methods)
+
+
+def travelling_mib(root: Path = ROOT, leave_out: tuple[Path, ...] = ()) -> float:
+    """MiB of what a device call sends of the tree at `root`: every file but git's, those
+    under a folder that `.gitignore` names (folder patterns, the only kind it holds) and
+    those under `leave_out`. Where .git does not travel (a device machine) it counts the
+    same files as here."""
+    patterns = [line.strip() for line in (root / ".gitignore").read_text().splitlines()
+                if line.strip() and not line.startswith("#")]
+    anywhere = [p.strip("/") for p in patterns if not p.startswith("/")]
+    at_root = [p.strip("/") for p in patterns if p.startswith("/")]
+    total = 0
+    for folder, folders, files in os.walk(root):
+        here = Path(folder)
+        names = anywhere + (at_root if here == root else [])
+        folders[:] = [name for name in folders if name != ".git" and here / name not in leave_out
+                      and not any(fnmatch.fnmatch(name, pattern) for pattern in names)]
+        total += sum((here / name).lstat().st_size for name in files)
+    return total / 2**20
+
+
+def within_carry(unit: Unit, item: dict, results: Path, runs: Path) -> Unit | None:
+    """Sweep `unit` less its methods past the first whose learner checkpoints, cut off,
+    would not travel in the next call (`CARRY_MIB`) beside the tree and the wheels; None
+    where the first's alone would not. A unit that never checkpoints carries nothing."""
+    from experiments.sweep import record_group
+
+    configs = {config.method: config for config in sweep_configs(item)}
+    batch = [configs[method] for method in unit.methods]
+    if not all(config.checkpoint_every for config in batch):
+        return unit
+    group = record_group(item.get("preset", "gpu"), item.get("variant"))
+    kept = tuple(resume_dir(results, item["task"], group, config.method) for config in batch)
+    room = CARRY_MIB - WHEELS_MIB - travelling_mib(leave_out=kept)
+    fitting = []
+    for config in batch:
+        room -= resume_mib(config)
+        if room < 0:
+            break
+        fitting.append(config)
+    if not fitting:
+        return None
+    return unit if len(fitting) == len(batch) else sweep_unit(item, fitting, results, runs)
 
 
 def scripted_path(results: Path, task: str, split: str, starts: int) -> Path:
@@ -407,15 +457,19 @@ def item_state(item: dict, results: Path = RESULTS_DIR, runs: Path = RUNS_DIR) -
 def next_unit(items: list[dict], results: Path, runs: Path, seconds_left: float,
               tried: set[str]) -> Unit | None:
     """The first unit, in queue order, not yet tried in this call that may start in
-    `seconds_left` (its `start_s`); an item whose first unit may not lets later ones go
-    first."""
+    `seconds_left` (its `start_s`), a sweep's with the methods whose checkpoints one call
+    carries (`within_carry`); an item whose first unit may not lets later ones go first."""
     for item in items:
         for unit in item_state(item, results, runs).units:
             if unit.label in tried:
                 continue
-            if unit.start_s <= seconds_left:
-                return unit
-            break  # the item's later units wait for this one
+            if unit.start_s > seconds_left:
+                break  # the item's later units wait for this one
+            if unit.methods:
+                unit = within_carry(unit, item, results, runs)
+            if unit is None or unit.label in tried:
+                break
+            return unit
     return None
 
 
@@ -630,7 +684,7 @@ class _Relay:
         self.log.flush()
 
 
-def unpack(folder: Path, root: Path = RESULTS_DIR.parents[1]) -> list[str]:
+def unpack(folder: Path, root: Path = ROOT) -> list[str]:
     """Lay a call's returned archives (those cut in parts joined) into the tree at `root`
     and drop the kept checkpoint of every method whose record came back; the names of
     what landed."""
@@ -645,7 +699,7 @@ def unpack(folder: Path, root: Path = RESULTS_DIR.parents[1]) -> list[str]:
             with tarfile.open(archive) as tar:
                 tar.extractall(root, filter="data")
                 landed += tar.getnames()
-    results = root / RESULTS_DIR.relative_to(RESULTS_DIR.parents[1])
+    results = root / RESULTS_DIR.relative_to(ROOT)
     for kept in sorted((results / "resume").glob("*/*/*")):
         task, group, method = kept.relative_to(results / "resume").parts
         if (results / task / group / f"{method}.json").exists():

@@ -29,26 +29,17 @@ def test_committed_queue_builds_every_config(queue):
     assert all("impl=jax" in item["set"] for item in sweeps)  # the same config anywhere
 
 
-def test_every_checkpointed_unit_of_the_committed_queue_carries_its_learners_in_one_call():
-    """A cut-off unit's learners travel in the next call beside the tracked tree and the
-    wheels: for each checkpointed sweep item, its `jobs` largest learners (`resume_mib`)
-    fit what one call carries."""
-    import subprocess
-    from pathlib import Path
-
-    root = Path(dq.__file__).resolve().parents[1]
-    listed = subprocess.run(["git", "ls-files", "-z"], cwd=root, capture_output=True,
-                            check=True).stdout.decode().split("\0")
-    tree = sum((root / name).stat().st_size for name in listed
-               if name and not name.startswith("experiments/results/resume/")
-               and (root / name).is_file()) / 2**20
+def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call():
+    """A cut-off learner travels in the next call beside the tree and the wheels, so each
+    checkpointed sweep item's largest learner (`resume_mib`) fits what one call carries:
+    otherwise `within_carry` never lets it start."""
+    tree = dq.travelling_mib(leave_out=(dq.RESULTS_DIR / "resume",))
     over = []
     for item in dq.load_queue():
         if item["kind"] == "sweep" and "checkpoint_s" in item:
-            sizes = sorted(dq.resume_mib(config) for config in dq.sweep_configs(item))
-            need = tree + dq.WHEELS_MIB + sum(sizes[-item["jobs"]:])
-            if need > dq.CARRY_MIB:
-                over.append(f"{item['id']}: {need:.1f} MiB")
+            largest = max(dq.resume_mib(config) for config in dq.sweep_configs(item))
+            if tree + dq.WHEELS_MIB + largest > dq.CARRY_MIB:
+                over.append(f"{item['id']}: {largest:.1f} MiB")
     assert not over, f"over the {dq.CARRY_MIB} MiB of a call (tree {tree:.1f} MiB): {over}"
 
 
@@ -208,6 +199,42 @@ def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
     results, runs = tmp_path / "results", tmp_path / "runs"
     assert dq.next_unit(items, results, runs, least_start, set()).item == "reach"
     assert dq.next_unit(items, results, runs, least_start - 1, set()) is None
+
+
+@smoke
+def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call_carries(
+        tmp_path, monkeypatch):
+    text = SWEEP.format(extra=', "checkpoint_every=1"', lines="round_s = 400").replace(
+        'methods = ["ee-space"]\njobs = 1', 'methods = ["ee-space", "1-ctrlr"]\njobs = 2')
+    items = write_queue(tmp_path / "q.toml", text)
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    first, second = (dq.resume_mib(config) for config in dq.sweep_configs(items[0]))
+    tree = dq.travelling_mib()
+    for room, methods in [(first + second, ("ee-space", "1-ctrlr")),
+                          (first + second / 2, ("ee-space",)), (first / 2, None)]:
+        monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB + room)
+        unit = dq.next_unit(items, results, runs, 400, set())
+        assert (unit and unit.methods) == methods
+        if unit:
+            jobs = unit.command[unit.command.index("--jobs") + 1]
+            assert unit.command[unit.command.index("--methods") + 1] == ",".join(methods)
+            assert jobs == str(len(methods))
+    monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB)  # nothing to carry: it runs
+    unchecked = write_queue(tmp_path / "u.toml", text.replace(', "checkpoint_every=1"', ""))
+    assert dq.next_unit(unchecked, results, runs, 400, set()).methods == ("ee-space", "1-ctrlr")
+
+
+@smoke
+def test_the_tree_that_travels_is_what_git_sends(tmp_path):
+    """`travelling_mib` counts the files git tracks or would add (here: a checkout without
+    untracked files), none under .git or a folder .gitignore names."""
+    import subprocess
+
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"],
+                            cwd=dq.ROOT, capture_output=True, check=True).stdout.decode()
+    expected = sum((dq.ROOT / name).lstat().st_size for name in listed.split("\0")
+                   if name and (dq.ROOT / name).exists()) / 2**20
+    assert dq.travelling_mib() == pytest.approx(expected, abs=0.01)
 
 
 def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):

@@ -1,14 +1,14 @@
 """`python -m experiments.transfer --task T [--run RUN] [--shifts NAME,...] [--episodes N]
-[--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's success
-survives a world it never trained in. The task's scripted policy (the reference: which
-shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run, or
-of a run cut off at its resume checkpoint (its mode; the seeds batched in one program;
-without the shifts it trained under, which its record's `run` names) is evaluated on the
-test configurations under each of `SHIFTS`, the named shifts of `tasks.shifts`
-(dynamics, sensing, timing) and of the settings (`real-impedance`, Table 4's real-world
-column; `proxy-real`, one stated composite, beside the paper's Real-World row; `native
-MuJoCo`, the C library's physics with its default solver settings in place of MJX's,
-`tasks.native`).
+[--samples] [--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's
+success survives a world it never trained in. The task's scripted policy (the reference:
+which shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run,
+or of a run cut off at its resume checkpoint (its mode, or with `--samples` actions drawn
+from it; the seeds batched in one program; without the shifts it trained under, which its
+record's `run` names) is evaluated on the test configurations under each of `SHIFTS`, the
+named shifts of `tasks.shifts` (dynamics, sensing, timing) and of the settings
+(`real-impedance`, Table 4's real-world column; `proxy-real`, one stated composite, beside
+the paper's Real-World row; `native MuJoCo`, the C library's physics with its default
+solver settings in place of MJX's, `tasks.native`).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
 configurations, so the first 10 episodes are 10 trials spread over them, as the paper's
@@ -139,11 +139,12 @@ def shift_values(text: str) -> dict:
 class TrainedSeeds(NamedTuple):
     """A trained run's kept seeds: its agent factory, and their params and observation
     statistics stacked on a leading seed axis (arguments of the compiled program, not
-    constants in it)."""
+    constants in it); they act by the policy's mode (`deterministic`) or its samples."""
 
     make_agent: Callable
     params: Any
     stats: Any
+    deterministic: bool = True
 
 
 def evaluated_settings(task_settings: dict) -> dict:
@@ -159,10 +160,11 @@ def kept_seeds(run_dir: Path) -> list[int]:
                   for p in (Path(run_dir) / "checkpoints").glob("seed_*"))
 
 
-def trained_seeds(run_dir: Path) -> TrainedSeeds:
+def trained_seeds(run_dir: Path, deterministic: bool = True) -> TrainedSeeds:
     """Every seed of the finished run `run_dir` whose checkpoint is there (a kept policy
     may hold fewer seeds than it trained), stacked; or, where `run_dir` is a resume
-    checkpoint (`is_cut_off`), every seed of the learner where its run was cut off."""
+    checkpoint (`is_cut_off`), every seed of the learner where its run was cut off; acting
+    by the mode (`deterministic`) or by samples."""
     import jax
 
     from experiments.rollout import resumed_config, resumed_learner
@@ -175,7 +177,7 @@ def trained_seeds(run_dir: Path) -> TrainedSeeds:
         config = load_config(run_dir)
         learnt = [load_learnt(run_dir, seed) for seed in kept_seeds(run_dir)]
         stacked = jax.tree.map(lambda *leaves: jax.numpy.stack(leaves), *learnt)
-    return TrainedSeeds(lambda env: Agent(config, env), *stacked)
+    return TrainedSeeds(lambda env: Agent(config, env), *stacked, deterministic)
 
 
 def is_cut_off(run_dir: Path) -> bool:
@@ -196,8 +198,8 @@ def run_identity(run_dir: Path) -> dict:
 
 def seed_success(env, policy, arrays, keys, config_ids):
     """The (seeds, episodes) `experiments.scripted.Episodes` of `policy` on `env`:
-    "scripted" (the task's own rule, one row) or a `TrainedSeeds`' mode, each seed of
-    `arrays` ((params, stats), stacked)."""
+    "scripted" (the task's own rule, one row) or a `TrainedSeeds`' mode or samples, each
+    seed of `arrays` ((params, stats), stacked)."""
     import jax
 
     from experiments.scripted import episode_outcomes, scripted_act
@@ -209,7 +211,8 @@ def seed_success(env, policy, arrays, keys, config_ids):
     agent = policy.make_agent(env)
 
     def one_seed(params, stats):
-        act = lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0]
+        act = lambda states, key: ppo.policy_step(agent, params, stats, states, key,
+                                                  policy.deterministic)[0]
         return episode_outcomes(env, act, keys, config_ids)
 
     return jax.vmap(one_seed)(*arrays)
@@ -335,18 +338,21 @@ def evaluate(task: str, settings: dict, names: list[str], usable: set[str], poli
     return saved
 
 
-def record_name(task: str, run_dir: Path | None, policy: str) -> str:
+def record_name(task: str, run_dir: Path | None, policy: str, samples: bool = False) -> str:
     """A record's file name (without .json): "scripted", or the trained run's folder name
     less a leading "<task>_" (`policies/hexscrew_in-socket_exp-single`:
     "in-socket_exp-single"); for a run cut off, the name of the folder that holds its
     checkpoint and the update it reached (`runs/hexscrew_curriculum_exp-single/resume`:
-    "curriculum_exp-single_update135")."""
+    "curriculum_exp-single_update135"); "samples_" before it where the policy's samples
+    act."""
     if run_dir is None:
         return policy
     if is_cut_off(run_dir):
         update = run_identity(run_dir)["cut_off_at_update"]
-        return f"{Path(run_dir).resolve().parent.name.removeprefix(f'{task}_')}_update{update}"
-    return Path(run_dir).name.removeprefix(f"{task}_")
+        name = f"{Path(run_dir).resolve().parent.name.removeprefix(f'{task}_')}_update{update}"
+    else:
+        name = Path(run_dir).name.removeprefix(f"{task}_")
+    return f"samples_{name}" if samples else name
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -358,9 +364,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--shifts", help=f"comma-separated (default all): {', '.join(SHIFTS)}")
     parser.add_argument("--episodes", type=int, default=TRIALS,
                         help=f"a shift, over the test configurations (default {TRIALS})")
+    parser.add_argument("--samples", action="store_true",
+                        help="with --run: act by actions drawn from the policy, not its mode")
     parser.add_argument("--record", type=Path,
                         help="default experiments/results/transfer/TASK/NAME.json: NAME "
-                             "scripted, or the run's folder name less TASK_")
+                             "scripted, or the run's folder name less TASK_ (samples_ "
+                             "before it with --samples)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="a key of the scripted policy's task config")
     args = parser.parse_args(argv)
@@ -383,6 +392,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown shift {', '.join(unknown)}; known: {', '.join(SHIFTS)}")
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
+    if args.samples and args.run is None:
+        parser.error("--samples needs --run: the scripted policy has no samples")
     if args.run is None:
         settings = experiment_task_settings(parser, args.task, args.overrides)
         if not has_hook(tasks.make(args.task, **settings), "scripted_policy"):
@@ -401,7 +412,8 @@ def main(argv: list[str] | None = None) -> int:
         if config.task != args.task:
             parser.error(f"--run is a {config.task} run, --task {args.task}")
         settings, label = evaluated_settings(config.task_settings), config.method
-        policy, run = trained_seeds(args.run), run_identity(args.run)
+        policy = trained_seeds(args.run, deterministic=not args.samples)
+        run = run_identity(args.run)
         trained_under = {k: v for k, v in config.task_settings.items() if k not in settings}
         if trained_under:  # the shifts it trained under, which its rows leave out
             run["trained_under"] = trained_under
@@ -411,12 +423,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         if name in skipped:
             print(f"{name}: n/a, {skipped[name]}")
-    path = args.record or RESULTS / args.task / f"{record_name(args.task, args.run, label)}.json"
+    name = record_name(args.task, args.run, label, args.samples)
+    path = args.record or RESULTS / args.task / f"{name}.json"
     saved = json.loads(path.read_text()) if path.exists() else {}
     identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
+                "actions": "samples" if args.samples else "mode",
                 "task_config": tasks.task_settings(args.task, **settings)}
-    if saved:  # a task setting newer than the record counts as recorded at its default
+    if saved:  # a task setting newer than the record counts as recorded at its default,
+        #        and a record from before `actions` as the mode's
         saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}
+        saved.setdefault("actions", "mode")
     if any(saved.get(k) != v for k, v in identity.items()):
         saved = {**identity, "device": jax.devices()[0].device_kind, "shifts": {}}
     saved["skipped"] = skipped

@@ -363,8 +363,9 @@ def test_a_randomised_policy_is_evaluated_without_its_training_randomisation():
 
 def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
     """`--run`'s kept seeds, batched in one program, succeed episode for episode as each
-    seed's policy stepped alone does; a record is named after the run's folder and says
-    which method it holds."""
+    seed's policy stepped alone does, by its mode and (`--samples`) by its samples; a
+    record is named after the run's folder and says which method it holds and how it
+    acted."""
     from train import ppo
     from train import run as train_run
     from train.record import load_policy
@@ -374,25 +375,34 @@ def test_a_trained_runs_seeds_run_in_one_program_as_each_seed_alone(tmp_path):
     run_dir = tmp_path / "reach1d_tiny"
     train_run.run(config, run_dir)
     episodes = 8
-    solved = success_of("reach1d", [""], transfer.trained_seeds(run_dir), episodes)
-    assert solved.shape == (1, 2, episodes) and transfer.kept_seeds(run_dir) == [0, 1]
     env = tasks.make("reach1d")
     config_ids, _ = transfer.test_layout(env, episodes)
     keys = jax.random.split(jax.random.PRNGKey(0), episodes)
-    for seed in range(2):
-        agent, params, stats = load_policy(run_dir, seed)
-        alone = jax.jit(lambda: scripted.episode_outcomes(
-            env, lambda states, key: ppo.policy_step(agent, params, stats, states, key, True)[0],
-            keys, config_ids).solved)()
-        np.testing.assert_array_equal(solved[0, seed], np.asarray(alone))
+    outcomes = []
+    for deterministic, flags in ((True, []), (False, ["--samples"])):
+        solved = success_of("reach1d", [""], transfer.trained_seeds(run_dir, deterministic),
+                            episodes)
+        outcomes.append(solved)
+        assert solved.shape == (1, 2, episodes) and transfer.kept_seeds(run_dir) == [0, 1]
+        for seed in range(2):
+            agent, params, stats = load_policy(run_dir, seed)
+            alone = jax.jit(lambda: scripted.episode_outcomes(
+                env, lambda states, key: ppo.policy_step(agent, params, stats, states, key,
+                                                         deterministic)[0],
+                keys, config_ids).solved)()
+            np.testing.assert_array_equal(solved[0, seed], np.asarray(alone))
+        record = tmp_path / f"record{len(flags)}.json"
+        assert transfer.main(["--task", "reach1d", "--run", str(run_dir), "--shifts", "nominal",
+                              "--episodes", str(episodes), "--record", str(record),
+                              *flags]) == 0
+        saved = json.loads(record.read_text())
+        assert saved["policy"] == "exp-single" and saved["run"]["dir"] == str(run_dir)
+        assert saved["actions"] == ("mode" if deterministic else "samples")
+        assert saved["shifts"]["nominal"]["per_seed"] == solved[0].mean(1).round(4).tolist()
+    assert not np.array_equal(*outcomes)  # these starts tell the samples from the mode
     assert transfer.record_name("reach1d", run_dir, "exp-single") == "tiny"
+    assert transfer.record_name("reach1d", run_dir, "exp-single", samples=True) == "samples_tiny"
     assert transfer.record_name("reach1d", None, "scripted") == "scripted"
-    record = tmp_path / "record.json"
-    assert transfer.main(["--task", "reach1d", "--run", str(run_dir), "--shifts", "nominal",
-                          "--episodes", str(episodes), "--record", str(record)]) == 0
-    saved = json.loads(record.read_text())
-    assert saved["policy"] == "exp-single" and saved["run"]["dir"] == str(run_dir)
-    assert saved["shifts"]["nominal"]["per_seed"] == solved[0].mean(1).round(4).tolist()
 
 
 @pytest.mark.smoke

@@ -1,6 +1,6 @@
 """The notebooks of experiments/notebooks/ run top to bottom on CPU (nbclient) and draw
-their rollouts: block_rollouts.ipynb with a tiny CPU-trained checkpoint (no run at
-OBJCTRL_NOTEBOOK_RUN), franka_rollouts.ipynb with the committed CPU-trained Door policy."""
+their rollouts: block_rollouts.ipynb with the committed GPU-trained Block Fit policy,
+franka_rollouts.ipynb with the committed CPU-trained Door policy."""
 
 import os
 from pathlib import Path
@@ -23,10 +23,11 @@ def executed_outputs(name: str, out: Path, monkeypatch) -> str:
 
 
 def test_rollout_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
-    monkeypatch.setenv("OBJCTRL_NOTEBOOK_RUN", str(tmp_path / "run"))
+    """The hand-written sequence and the committed 3-Exp-Single policy's mode both solve
+    Block Fit's configuration A."""
     outputs = executed_outputs("block_rollouts.ipynb", tmp_path / "out", monkeypatch)
-    assert "hand-written: solved in" in outputs  # the hand-written sequence solves A
-    assert "exp-single: " in outputs
+    assert "hand-written: solved in" in outputs
+    assert "exp-single: solved in" in outputs
     for name in ("scripted.png", "trained.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
 

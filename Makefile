@@ -16,15 +16,17 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $@
 
-# The smoke tier is mostly XLA compiling, one program at a time per process: two
-# processes (pytest-xdist) keep both of a 2-core machine's cores busy.
-SMOKE_WORKERS ?= 2
+# Both tiers are mostly XLA compiling, one program at a time per process: two processes
+# (pytest-xdist) keep both of a 2-core machine's cores busy. The cold tier sends each
+# test file to one worker (--dist loadfile), so that a module's shared programs compile
+# once; each tier lists its slowest tests.
+TEST_WORKERS ?= 2
 
 smoke: install
-	$(PY) -m pytest -q -m smoke -n $(SMOKE_WORKERS)
+	$(PY) -m pytest -q -m smoke -n $(TEST_WORKERS) --durations=10
 
 test: smoke
-	$(PY) -m pytest -q -m "not smoke"
+	$(PY) -m pytest -q -m "not smoke" -n $(TEST_WORKERS) --dist loadfile --durations=20
 
 train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)

@@ -300,7 +300,7 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
         rank = lambda n: (order.index(records[n]["policy"]) if records[n]["policy"] in order
                           else len(order), n)
         policies = sorted(records, key=rank)
-        names = lambda n: policy_label(n, records[n]["policy"])
+        names = lambda n: policy_label(n, records[n])
         header = ["shift", *(names(p) for p in policies)]
         rows = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
         for shift in SHIFTS:
@@ -341,11 +341,15 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     return lines
 
 
-def policy_label(name: str, policy: str) -> str:
+def policy_label(name: str, record: dict) -> str:
     """A transfer record's column: the method's paper name, with what its file name adds
-    (`gpu_randomised_exp-single`: "3-Exp-Single (gpu_randomised)")."""
-    extra = name.removesuffix(policy).strip("_")
-    return paper.METHOD_NAMES.get(policy, policy) + (f" ({extra})" if extra else "")
+    (`gpu_randomised_exp-single`: "3-Exp-Single (gpu_randomised)") and "samples" where the
+    policy's samples acted (`samples_cpu_curriculum_exp-single`: "3-Exp-Single
+    (cpu_curriculum, samples)")."""
+    policy = record["policy"]
+    extra = name.removeprefix("samples_").removesuffix(policy).strip("_")
+    notes = [n for n in (extra, "samples" if record.get("actions") == "samples" else "") if n]
+    return paper.METHOD_NAMES.get(policy, policy) + (f" ({', '.join(notes)})" if notes else "")
 
 
 def changed_settings(task: str, record: dict) -> dict:
@@ -374,7 +378,7 @@ def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
         y = np.array([r["success"] for r in results])
         low, high = np.array([r["interval"] for r in results]).T
         axes.errorbar(x, y, yerr=[y - low, high - y], fmt="o", ms=4, capsize=2,
-                      label=policy_label(policy, records[policy]["policy"]))
+                      label=policy_label(policy, records[policy]))
     axes.set_xticks(range(len(shifts)), shifts, rotation=60, ha="right", fontsize=7)
     axes.set(ylabel="test success", ylim=(-0.02, 1.02),
              title=f"{paper.TASK_NAMES.get(task, task)}: success under each shift")

@@ -178,7 +178,8 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
 def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path):
     """Records of experiments.transfer under <results>/transfer/<task>/ become one table
     per task: a row per shift (n/a where the task has nothing it changes), a column per
-    record with its interval (two of one method apart by their file names), proxy-real's
+    record with its interval (two of one method apart by their file names and by whether
+    its samples acted), proxy-real's
     first 10 trials beside the paper's Real-World row, each policy's task settings where
     they are not the defaults and the shifts it trained under, episodes gone non-finite
     where there are any, and the picture; a record with no row yet is left out."""
@@ -197,6 +198,10 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
                                       "run": {"revision": "fed", "trained_under":
                                               {"randomize": "mass=0.8:1.2"}}, "skipped": {},
                                       "shifts": {"nominal": {**result(0.7), "nonfinite": 2}}},
+        "samples_gpu_exp-single": {"policy": "exp-single", "actions": "samples",
+                                   "device": "H100", "episodes": 256,
+                                   "run": {"revision": "fed"}, "skipped": {},
+                                   "shifts": {"nominal": result(0.9)}},
         "in-socket_ee-space": {"policy": "ee-space", "device": "cpu", "episodes": 32,
                                "run": {"revision": "123"}, "skipped": {}, "shifts": {}}}
     (results / "transfer" / "hexscrew").mkdir(parents=True)
@@ -205,12 +210,13 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     section = (tmp_path / "out" / "report.md").read_text().split(
         "## Hex-Screw: success under shifts it never trained on", 1)[1].split("\n## ", 1)[0]
-    assert "| shift | scripted | 3-Exp-Single | 3-Exp-Single (gpu_randomised) |" in section
+    assert ("| shift | scripted | 3-Exp-Single | 3-Exp-Single (gpu_randomised) | "
+            "3-Exp-Single (gpu, samples) |") in section
     assert ("| nominal | 1.000 [0.95, 1.05] | 0.800 [0.75, 0.85] | 0.700 [0.65, 0.75], "
-            "2 non-finite |") in section
-    assert "| torque limits x0.8 | n/a | - | - |" in section
-    assert "| proxy-real, first 10 trials | 0.9 | 0.4 | - |" in section
-    assert "| paper's Real-World (10 trials) | n/a | 0.9 | 0.9 |" in section
+            "2 non-finite | 0.900 [0.85, 0.95] |") in section
+    assert "| torque limits x0.8 | n/a | - | - | - |" in section
+    assert "| proxy-real, first 10 trials | 0.9 | 0.4 | - | - |" in section
+    assert "| paper's Real-World (10 trials) | n/a | 0.9 | 0.9 | 0.9 |" in section
     assert "trained at def, episode_length=100" in section  # a setting off the default
     assert "code abc, episode_length" not in section.split("3-Exp-Single:")[0]
     assert "trained at fed, trained with randomize=mass=0.8:1.2" in section

@@ -333,8 +333,9 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
         plot_transfer(task, records, policies, out_dir / f"{task}_transfer.png")
         lines += [f"## {paper.TASK_NAMES.get(task, task)}: success under shifts it never trained "
                   f"on (test configurations)", "",
-                  "Success of the policy's mode (the scripted policy: the task's own rule; a "
-                  "samples column: actions drawn from the policy) over the test "
+                  "Success of the policy's mode (the scripted policy: the task's own rule, "
+                  "which reads the true state, so the observation-noise rows cannot touch "
+                  "it; a samples column: actions drawn from the policy) over the test "
                   "configurations, [95% Wilson interval]; n/a: the task has nothing "
                   "the shift changes. " + "; ".join(f"{names(p)}: {m}" for p, m in made.items())
                   + ".", "", *rows, "", f"![{task} transfer]({task}_transfer.png)", ""]

@@ -347,8 +347,10 @@ def policy_label(name: str, record: dict) -> str:
     (`gpu_randomised_exp-single`: "3-Exp-Single (gpu_randomised)") and "samples" where the
     policy's samples acted (`samples_cpu_curriculum_exp-single`: "3-Exp-Single
     (cpu_curriculum, samples)")."""
+    from experiments.transfer import SAMPLES_PREFIX
+
     policy = record["policy"]
-    extra = name.removeprefix("samples_").removesuffix(policy).strip("_")
+    extra = name.removeprefix(SAMPLES_PREFIX).removesuffix(policy).strip("_")
     notes = [n for n in (extra, "samples" if record.get("actions") == "samples" else "") if n]
     return paper.METHOD_NAMES.get(policy, policy) + (f" ({', '.join(notes)})" if notes else "")
 

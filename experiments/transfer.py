@@ -90,6 +90,7 @@ SHIFTS = {
 }
 TRIALS = 256  # default episodes a shift, spread over the test configurations
 PAPER_TRIALS = 10
+SAMPLES_PREFIX = "samples_"  # before a record's name where the policy's samples acted
 SPLITS_EVALUATED = ("test-small", "test-large")
 
 
@@ -352,7 +353,7 @@ def record_name(task: str, run_dir: Path | None, policy: str, samples: bool = Fa
         name = f"{Path(run_dir).resolve().parent.name.removeprefix(f'{task}_')}_update{update}"
     else:
         name = Path(run_dir).name.removeprefix(f"{task}_")
-    return f"samples_{name}" if samples else name
+    return SAMPLES_PREFIX + name if samples else name
 
 
 def main(argv: list[str] | None = None) -> int:

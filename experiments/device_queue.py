@@ -419,11 +419,13 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
     """Done once the item's record holds every shift the task can feel (less `exclude`)
     at the item's episodes; else one unit of `experiments.transfer`, which goes on from
     the shifts already there. An item whose policy is not kept yet waits."""
+    import tasks
     from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
 
     path = transfer_path(results, item)
     record = json.loads(path.read_text()) if path.exists() else {}
-    feels, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}))
+    feels, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}),
+                                 tasks.task_settings(item["task"]))
     kept = [name for name in feels if name not in item.get("exclude", [])]
     done = (set(record.get("shifts", {})) & set(kept)
             if record.get("episodes") == item["episodes"] else set())

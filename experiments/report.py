@@ -32,7 +32,7 @@ from tasks import task_settings
 from tasks.base import SPLITS
 from experiments.sweep import (RESULTS_DIR, TASK_VARIANTS, VARIANTS, record_group,
                                variant_settings)
-from train.config import METHODS
+from train.config import METHODS, of_todays_configurations
 
 REPORT_DIR = Path(__file__).resolve().parent / "report"
 TABLES = {"Table 1 (block tasks)": ("blockfit", "blockpush"),
@@ -45,11 +45,27 @@ SD_FLOOR = 0.01  # below this, a difference is not called significant (both sds 
 
 def load_records(results_dir: Path, group: str) -> dict:
     """{task: {method: record}} of every record under results_dir/<task>/<group>/ (a
-    preset, or a sweep variant's preset_variant)."""
+    preset, or a sweep variant's preset_variant) made on its task's configurations as they
+    are now; those made on others are `stale_records`."""
     records = {}
     for path in sorted(Path(results_dir).glob(f"*/{group}/*.json")):
-        records.setdefault(path.parent.parent.name, {})[path.stem] = json.loads(path.read_text())
+        record = json.loads(path.read_text())
+        if of_todays_configurations(record):
+            records.setdefault(path.parent.parent.name, {})[path.stem] = record
     return records
+
+
+def stale_records(results_dir: Path) -> list[str]:
+    """The sweep and transfer records under `results_dir` made on other configurations of
+    their task than today's (`of_todays_configurations`: other wall layouts), left out of
+    every table, as paths relative to `results_dir`."""
+    stale = []
+    for path in sorted(Path(results_dir).glob("*/*/*.json")):
+        record = json.loads(path.read_text())
+        kind = "curves" in record or ("shifts" in record and "task" in record)
+        if kind and not of_todays_configurations(record):
+            stale.append(str(path.relative_to(results_dir)))
+    return stale
 
 
 def differs(ours: tuple[float, float], theirs: tuple[float, float]) -> bool:
@@ -69,7 +85,9 @@ def cell(ours: tuple[float, float] | None, theirs: tuple[float, float] | None) -
     return f"{mine} / {text(theirs)}{flag}"
 
 
-EVALUATIONS = {"final": "the policy's mode", "final_sampled": "the policy's samples"}
+# The paper's evaluation first: it trained with stable-baselines, whose `predict` samples
+# actions unless told otherwise, and it never mentions deterministic actions.
+EVALUATIONS = {"final_sampled": "the policy's samples", "final": "the policy's mode"}
 
 
 def split_result(record: dict, split: str, evaluation: str = "final"
@@ -292,8 +310,9 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     lines = []
     for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
         task = task_dir.name
-        records = {p.stem: record for p in sorted(task_dir.glob("*.json"))
-                   if (record := json.loads(p.read_text()))["shifts"]}  # none: no row yet
+        records = {p.stem: record for p in sorted(task_dir.glob("*.json"))  # none: no row yet
+                   if (record := json.loads(p.read_text()))["shifts"]
+                   and of_todays_configurations(record)}
         if not records:
             continue
         order = ["scripted", *METHODS]
@@ -391,6 +410,36 @@ def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
     plt.close(figure)
 
 
+def random_selection_tables(results_dir: Path) -> list[str]:
+    """Each task's random-selection baselines (`experiments.random_selections --record`,
+    records under results_dir/random_selections/ made on today's configurations): the
+    success of uniformly random triples and of random single controllers on the train
+    configurations, beside the paper's trained 3-Combo and 1-Ctrlr, which a learnt
+    selection must beat."""
+    rows = {}
+    for path in sorted((Path(results_dir) / "random_selections").glob("*.json")):
+        record = json.loads(path.read_text())
+        if of_todays_configurations(record) and not record["config"]["fixed"]:
+            rows.setdefault(record["config"]["task"], {})[record["config"]["slots"]] = record
+    lines = []
+    for task, by_slots in rows.items():
+        trained = paper.PER_SPLIT.get(task, {}).get("train", {})
+        lines += [f"## {paper.TASK_NAMES.get(task, task)}: what random selections reach "
+                  "(train configurations)", "",
+                  "| Selection a step | Success | Episodes | The paper's trained method |",
+                  "| --- | --- | --- | --- |"]
+        for slots, beside in ((3, "3-combo"), (1, "1-ctrlr")):
+            if slots in by_slots:
+                record = by_slots[slots]
+                paper_cell = (f"{paper.METHOD_NAMES[beside]} {trained[beside][0]:.3f}"
+                              if beside in trained else "not in the paper")
+                what = "a random triple" if slots == 3 else "one random controller"
+                lines.append(f"| {what} | {record['success']:.3f} | {record['config']['envs']} "
+                             f"| {paper_cell} |")
+        lines.append("")
+    return lines
+
+
 def presets_table() -> list[str]:
     """Each paper task's GPU preset (its own sizes over the generic ones) and how it was
     chosen (tasks.TaskSpec.gpu_preset_tuning)."""
@@ -407,12 +456,13 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     """The report's Markdown; writes each task's curves PNG into `out_dir`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = [f"# objctrl results beside the paper's (preset `{preset}`)", "",
-             "Each cell: ours, mean (sd) over seeds of the success of the policy's mode "
-             "(its deterministic action), then the paper's. `**!**`: the two differ by more "
-             "than two standard deviations of their difference (floored at "
-             f"{SD_FLOOR}). `{NO_RESULT}`: not run yet. Each table is repeated for the "
-             "policy's samples on the same starts. Generated by `make report` from the "
-             "sweep records.", ""]
+             "Each cell: ours, mean (sd) over seeds of the success of the policy's samples "
+             "(actions drawn from it, as the paper's stable-baselines policies act by "
+             "default), then the paper's. `**!**`: the two differ by more than two standard "
+             f"deviations of their difference (floored at {SD_FLOOR}). `{NO_RESULT}`: not run "
+             "yet. Each table is repeated for the policy's mode (its deterministic action) "
+             "on the same starts. Generated by `make report` from the sweep records made on "
+             "today's configurations.", ""]
     for title, tasks in TABLES.items():
         for evaluation, name in EVALUATIONS.items():
             lines += [f"## {title}, {name}", "", *split_table(records, tasks, evaluation), ""]
@@ -428,6 +478,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
         plot_curves(task, methods, out_dir / f"{task}_curves.png")
         lines += [f"![{task} training curves]({task}_curves.png)", ""]
     lines += ["## Runs", "", *runs_table(records), ""]
+    lines += random_selection_tables(results_dir)
     lines += variant_tables(results_dir, preset)
     lines += budget_tables(results_dir)
     lines += unseen_tables(results_dir)
@@ -435,18 +486,24 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     single = single_runs_table(results_dir)
     if single:
         lines += ["## Single runs outside the sweep (tuning)", "", *single, ""]
+    stale = stale_records(results_dir)
+    if stale:
+        lines += ["## Stale records", "", "Made on other configurations of their task than "
+                  "today's (other wall layouts); left out of every table above:", "",
+                  *(f"- `{path}`" for path in stale), ""]
     return "\n".join(lines)
 
 
 def readme_table(records: dict, preset: str) -> list[str]:
-    """One Markdown table of every recorded (task, method): success per split, ours (sd)
-    / the paper's, with each record's device, seeds and env steps per seed."""
+    """One Markdown table of every recorded (task, method): success of the policy's
+    samples per split, ours (sd) / the paper's, with each record's device, seeds and env
+    steps per seed."""
     lines = [f"| Task | Method | {' | '.join(SPLITS)} | device, seeds x env steps |",
              "| --- | --- |" + " --- |" * (len(SPLITS) + 1)]
     for task, methods in records.items():
         for method in (m for m in METHODS if m in methods):
             record = methods[method]
-            cells = [cell(split_result(record, split),
+            cells = [cell(split_result(record, split, "final_sampled"),
                           paper.PER_SPLIT.get(task, {}).get(split, {}).get(method))
                      for split in SPLITS]
             run = (f"{record.get('device', '?')}, {record['config'].get('seeds', '?')} x "

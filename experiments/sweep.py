@@ -34,7 +34,8 @@ import time
 from pathlib import Path
 
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
-from train.config import METHODS, ConfigError, TrainConfig, make_config, task_spec
+from train.config import (METHODS, ConfigError, TrainConfig, make_config,
+                          of_todays_configurations, task_spec)
 from tasks import shifts, task_settings
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
@@ -109,8 +110,9 @@ def plan(task: str, methods: list[str], seeds: int, preset: str,
 
 def finished(config: TrainConfig, path: Path) -> bool:
     """Whether `path` already holds `config`'s record. A record that names no code
-    revision or no task config cannot be told from a run of other code or physics: it is
-    not finished, and is trained again. A record made with another config is an error, not
+    revision or no task config cannot be told from a run of other code or physics, and one
+    made on other configurations (`of_todays_configurations`: other wall layouts) is
+    stale: neither is finished, and each is trained again. A record made with another config is an error, not
     something to overwrite: the user chooses to delete it or move on. A setting newer than
     the record (a TrainConfig key or a task setting) counts as recorded at its default."""
     if not path.exists():
@@ -122,6 +124,10 @@ def finished(config: TrainConfig, path: Path) -> bool:
                           f"that method again") from None
     if "revision" not in record or "task_config" not in record:
         print(f"{path} names no code revision or task config: training it again", flush=True)
+        return False
+    if not of_todays_configurations(record):
+        print(f"{path} was made on other configurations of {config.task} (its "
+              f"configuration digest differs): training it again", flush=True)
         return False
     defaults = {f.name: f.default_factory() if f.default_factory is not dataclasses.MISSING
                 else f.default for f in dataclasses.fields(TrainConfig)}

@@ -8,7 +8,9 @@ record's `run` names) is evaluated on the test configurations under each of `SHI
 named shifts of `tasks.shifts` (dynamics, sensing, timing) and of the settings
 (`real-impedance`, Table 4's real-world column; `proxy-real`, one stated composite, beside
 the paper's Real-World row; `native MuJoCo`, the C library's physics with its default
-solver settings in place of MJX's, `tasks.native`).
+solver settings in place of MJX's, `tasks.native`; and, where a task's layouts can move,
+every layout moved rigidly in the world, `layout moved 0.3 m along x` and the like: the
+same task elsewhere, which a policy that reads the walls does not feel).
 
 Every shift sees the same starts (keys from PRNGKey(0)), episode-major over the test
 configurations, so the first 10 episodes are 10 trials spread over them, as the paper's
@@ -61,6 +63,17 @@ def real_impedance(task: str, settings: dict) -> dict:
             else full[key] * ratio for key, ratio in REAL_TO_SIMULATION.items() if key in full}
 
 
+def moved_layout(motion: str):
+    """A settings shift (`SHIFTS`): every configuration's layout moved rigidly in the world
+    by `motion` ("DX,DY,DEG", a block task's `layout_motion`), the same task elsewhere: a
+    policy that reads the walls is unmoved by it, one that learnt world positions is not.
+    Only for a task whose settings have `layout_motion` (`applicable_shifts`)."""
+    def settings(task: str, current: dict) -> dict:
+        return {"layout_motion": motion}
+    settings.needs = "layout_motion"
+    return settings
+
+
 def native_simulator(task: str, settings: dict) -> dict:
     """MuJoCo's own physics with its default solver settings in place of MJX's
     (`tasks.native`)."""
@@ -86,6 +99,9 @@ SHIFTS = {
     "latency 1 control step": ("latency=1", None),
     "real-impedance": ("", real_impedance),
     "proxy-real": (PROXY_REAL, real_impedance),
+    "layout moved 0.3 m along x": ("", moved_layout("0.3,0,0")),
+    "layout moved 0.3 m along y": ("", moved_layout("0,0.3,0")),
+    "layout turned 30 deg": ("", moved_layout("0,0,30")),
     "native MuJoCo": ("", native_simulator),
 }
 TRIALS = 256  # default episodes a shift, spread over the test configurations
@@ -280,16 +296,22 @@ def usable_shifts(task: str, settings: dict) -> set[str]:
     return shifts.applicable(env.scene_model, env.shift_targets)
 
 
-def applicable_shifts(names: list[str], usable: set[str]) -> tuple[list, dict]:
-    """(the `names` whose shift a task that feels `usable` can feel, {name: why not} of the
-    others); a composite of several shifts is kept (`evaluate` drops its idle parts)."""
+def applicable_shifts(names: list[str], usable: set[str], settings: dict
+                      ) -> tuple[list, dict]:
+    """(the `names` whose shift a task that feels `usable`, with task settings `settings`
+    (`tasks.task_settings`), can feel, {name: why not} of the others); a composite of
+    several shifts is kept (`evaluate` drops its idle parts), and a settings shift that
+    `needs` a setting the task lacks is not."""
     from tasks import shifts
 
     kept, skipped = [], {}
     for name in names:
         parts = shifts.parse(SHIFTS[name][0])
         idle = [s for s in parts if s not in usable]
-        if idle and len(parts) == 1:
+        needs = getattr(SHIFTS[name][1], "needs", None)
+        if needs and needs not in settings:
+            skipped[name] = f"the task has no {needs} to change"
+        elif idle and len(parts) == 1:
             skipped[name] = f"the task has nothing for {', '.join(idle)} to change"
         else:
             kept.append(name)
@@ -419,7 +441,8 @@ def main(argv: list[str] | None = None) -> int:
         if trained_under:  # the shifts it trained under, which its rows leave out
             run["trained_under"] = trained_under
     usable = usable_shifts(args.task, settings)
-    _, skipped = applicable_shifts(list(SHIFTS), usable)  # the record names every one
+    _, skipped = applicable_shifts(list(SHIFTS), usable,  # the record names every one
+                                   tasks.task_settings(args.task, **settings))
     kept = [n for n in names if n not in skipped]
     for name in names:
         if name in skipped:
@@ -429,7 +452,8 @@ def main(argv: list[str] | None = None) -> int:
     saved = json.loads(path.read_text()) if path.exists() else {}
     identity = {"task": args.task, "policy": label, "run": run, "episodes": args.episodes,
                 "actions": "samples" if args.samples else "mode",
-                "task_config": tasks.task_settings(args.task, **settings)}
+                "task_config": tasks.task_settings(args.task, **settings),
+                "configurations": tasks.configuration_digest(args.task)}
     if saved:  # a task setting newer than the record counts as recorded at its default,
         #        and a record from before `actions` as the mode's
         saved["task_config"] = {**tasks.task_settings(args.task), **saved.get("task_config", {})}

@@ -36,7 +36,9 @@ class TaskSpec:
     variant (`experiments.sweep.VARIANTS`), as `--set` texts: the `budget` variant, a
     reduced comparison of every method on a CPU, is defined by each task that has one;
     `bank_variants` its banks of other sizes by name (`tasks.bank.BankVariant`), on which
-    experiments.unseen_controllers evaluates a 3-Exp-Features policy.
+    experiments.unseen_controllers evaluates a 3-Exp-Features policy; `configuration_files`
+    the data files its configurations are made of (a block task's wall layouts), whose
+    digest a run record keeps (`configuration_digest`).
     """
 
     name: str
@@ -48,6 +50,7 @@ class TaskSpec:
     gpu_preset_tuning: str = "not tuned on any method"
     variants: Mapping[str, Mapping[str, str]] = dataclasses.field(default_factory=dict)
     bank_variants: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    configuration_files: tuple = ()
 
 
 _REGISTRY: dict[str, TaskSpec] = {}
@@ -139,3 +142,18 @@ def task_settings(name: str, **overrides) -> dict:
     its code."""
     settings = spec(name).settings
     return {} if settings is None else dataclasses.asdict(settings(**overrides))
+
+
+def configuration_digest(name: str) -> str | None:
+    """SHA-256 of task `name`'s `configuration_files`, as a run record keeps it beside the
+    code digest, so that a record of other configurations (other wall layouts) is known
+    stale; None for a task whose configurations are its code."""
+    import hashlib
+
+    files = spec(name).configuration_files
+    if not files:
+        return None
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()

@@ -13,7 +13,8 @@ import tasks
 from experiments import scripted
 from tasks import physics
 from tasks.block.base import BlockSettings
-from tasks.block.fit import GOAL_WALL
+from tasks.block import layouts as block_layouts
+from tasks.block.fit import GOAL_WALL, ROOF
 from tasks.block.layouts import PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS
 from tasks.block.push import VERTICAL_WALL
 from train.config import ConfigError, typed_overrides
@@ -69,33 +70,37 @@ def test_reset_and_step_are_deterministic_for_a_key(fit, fit_programs):
 def test_walls_stop_the_block_under_the_largest_deltas(fit, fit_programs):
     reset, _, ee_step = fit_programs
     state = reset(jax.random.split(jax.random.PRNGKey(0), 2), jnp.zeros(2, jnp.int32))
-    # env 0 above the left shelf (layout A: shelf top at 0.45) driven down at D_x;
-    # env 1 inside the slot driven sideways into its right wall at D_x.
-    state = _place(state, jnp.array([[-0.6, 0.9, 0.0], [0.0, 0.22, np.pi / 2]]))
-    actions = jnp.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+    # layout A: env 0 above the shelf (its top face at y = 0.05) driven down at D_x;
+    # env 1 in the slot under the shelf's end driven up into the slot's roof at D_x.
+    corners = np.asarray(fit.layouts.corners[0])
+    roof_y, slot_x = corners[ROOF, 1], (corners[ROOF, 0] + corners[ROOF + 1, 0]) / 2
+    state = _place(state, jnp.array([[0.4, 0.5, 0.0], [slot_x, roof_y - 0.25, 0.0]]))
+    actions = jnp.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]])
     trajectory = _rollout(ee_step, state, [actions] * 15)
     qpos = np.stack([s.pipeline_state.qpos for s in trajectory])
-    shelf_top = 0.4 + WALL_HALF_THICKNESS
-    assert qpos[:, 0, 1].min() > shelf_top + ROBOT_HALF_SIZE - 0.03
-    side_inner = 0.21 - WALL_HALF_THICKNESS
-    assert qpos[:, 1, 0].max() < side_inner - ROBOT_HALF_SIZE + 0.03
+    assert qpos[:, 0, 1].min() > WALL_HALF_THICKNESS + ROBOT_HALF_SIZE - 0.03
+    assert qpos[:, 1, 1].max() < roof_y - WALL_HALF_THICKNESS - ROBOT_HALF_SIZE + 0.03
 
 
 def test_force_controller_holds_its_target_and_contact_force_points_out_of_the_wall(
         fit, fit_programs):
     reset, select, _ = fit_programs
     state = reset(jax.random.split(jax.random.PRNGKey(0), 1), jnp.zeros(1, jnp.int32))
-    state = _place(state, jnp.array([[0.0, 0.25, np.pi / 2]]))
+    # layout A's goal wall faces +x; the block starts 5 cm out, turned 3 deg, and is turned
+    # flat against it on the way. (Put there exactly flat, MJX's box-box collision can
+    # miss that contact altogether: experiments/results/NOTES.md.)
+    goal = np.asarray(fit.layouts.goal[0])
+    state = _place(state, jnp.array([[goal[0] + 0.05, goal[1] + 0.01, goal[2] + 0.05]]))
     order = jnp.array([[fit.controller_index("force-normal", GOAL_WALL),
                         fit.controller_index("rot-x-normal", GOAL_WALL), 0]])
     trajectory = _rollout(select, state, [order] * 20)
     force_on_block = np.stack([s.pipeline_state.qfrc_constraint[0, :2] for s in trajectory])
-    normal = np.array([0.0, 1.0])  # the goal wall of layout A faces +y
+    normal = np.array([1.0, 0.0])
     held = force_on_block[-10:] @ normal
     assert np.all(held > 0), "contact force must point out of the wall"
     assert abs(np.median(held) - fit.settings.force_target) < 1.0, held
     assert np.all((held > 0.3 * fit.settings.force_target) & (held < 2 * fit.settings.force_target)), held
-    assert np.all(np.abs(force_on_block[-10:, 0]) < 0.3 * held)  # along the normal
+    assert np.all(np.abs(force_on_block[-10:, 1]) < 0.3 * held)  # along the normal
 
 
 def test_rewards_match_the_appendix_formula(fit, fit_programs):
@@ -109,9 +114,9 @@ def test_rewards_match_the_appendix_formula(fit, fit_programs):
         state = select(state, jnp.asarray(order))
         qpos = np.asarray(state.pipeline_state.qpos)
 
-        def phi(q):
+        def phi(q):  # the distance and the absolute angle difference to the goal
             d = np.linalg.norm(q[:, :2] - goal[:, :2], axis=1)
-            a = np.abs((q[:, 2] - goal[:, 2] + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+            a = np.abs(np.angle(np.exp(1j * (q[:, 2] - goal[:, 2]))))
             return d, a
 
         (d0, a0), (d1, a1) = phi(previous), phi(qpos)
@@ -135,9 +140,24 @@ def test_long_random_rollouts_stay_finite(fit, fit_programs):
             assert np.all(np.isfinite(leaf)), f"non-finite at step {t}"
 
 
-def test_scripted_policy_solves_train_configurations(fit):
-    rates = scripted.success_per_config(fit, starts=24)
-    assert min(rates.values()) >= 0.85, rates
+@pytest.mark.parametrize("split", ["train", "test-small", "test-large"])
+def test_scripted_policy_solves_every_configuration(split):
+    rates = scripted.success_per_config(tasks.make("blockfit", split=split), starts=24)
+    assert min(rates.values()) >= 0.95, rates
+
+
+@pytest.mark.parametrize("motion", ["0.3,0,0", "0,0.3,0", "0,0,30"])
+def test_a_rigidly_moved_layout_is_the_same_task(motion):
+    """Every test layout moved in the world (walls, starts and goal: 0.3 m along x or y,
+    or turned 30 deg about the origin) is solved by the scripted policy as often as where
+    it was; the moved goal is the old one moved."""
+    moved = tasks.make("blockfit", split="test-large", layout_motion=motion)
+    here = tasks.make("blockfit", split="test-large")
+    dx, dy, turn = (float(v) for v in motion.split(","))
+    expected = np.asarray(block_layouts.rotate(here.layouts.goal[:, :2], np.radians(turn)))
+    np.testing.assert_allclose(moved.layouts.goal[:, :2], expected + [dx, dy], atol=1e-5)
+    rates = scripted.success_per_config(moved, starts=16)
+    assert min(rates.values()) >= 0.95, rates
 
 
 def test_scripted_push_policy_solves_train_configurations():
@@ -153,6 +173,23 @@ def test_one_program_serves_every_configuration(fit):
     reset = jax.jit(jax.vmap(fit.reset_to))
     state = reset(jax.random.split(jax.random.PRNGKey(0), 2), jnp.array([0, 2]))
     assert not np.allclose(state.obs[0, 5:], state.obs[1, 5:])
+
+
+def test_an_entry_training_never_varied_stays_small_when_a_layout_moves(fit, fit_programs):
+    """Every train layout shares its anchor corner, so training never varies those
+    observation entries: normalised with statistics of train observations, moving every
+    layout 1 mm changes no input by more than 0.2 (the clip is 10)."""
+    from train.ppo import OBS_STD_FLOOR, init_stats, normalize, update_stats
+
+    reset, _, _ = fit_programs
+    keys = jax.random.split(jax.random.PRNGKey(5), 64)
+    states = reset(keys, cycling_configs(fit, 64))
+    stats = update_stats(init_stats(fit.observation_size), states.obs)
+    assert float(np.asarray(stats.var).min()) < OBS_STD_FLOOR**2  # an entry training never varied
+    moved = tasks.make("blockfit", layout_motion="0.001,0,0")
+    moved_obs = jax.jit(jax.vmap(moved.reset_to))(keys, cycling_configs(moved, 64)).obs
+    change = np.abs(normalize(stats, moved_obs) - normalize(stats, states.obs))
+    assert change.max() < 0.2, change.max()
 
 
 def test_without_wall_observations_the_observation_drops_exactly_the_walls(fit, fit_programs):

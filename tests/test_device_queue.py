@@ -8,6 +8,7 @@ import tarfile
 
 import pytest
 
+import tasks
 from experiments import device_queue as dq
 
 smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
@@ -339,7 +340,8 @@ exclude = ["native MuJoCo"]
     (policy / "checkpoints" / "seed_0").mkdir(parents=True)
     (policy / "results.json").write_text("{}")
     state = dq.item_state(items[0], results, runs)
-    kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}))
+    kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
+                                 tasks.task_settings("blockfit"))
     record = results / "transfer" / "blockfit" / "gpu_exp-single.json"
     assert state.status == "waiting to run" and dq.transfer_path(results, items[0]) == record
     assert state.units[0].command[2:] == (
@@ -360,7 +362,8 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
     command = state.units[0].command
     assert command[2:] == ("experiments.transfer", "--task", "blockfit", "--episodes", "4",
                            "--record", str(dq.transfer_path(results, items[0])))
-    kept, skipped = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}))
+    kept, skipped = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
+                                      tasks.task_settings("blockfit"))
     assert "joint damping x2" in skipped and "nominal" in kept
     path = dq.transfer_path(results, items[0])
     assert path == results / "transfer" / "blockfit" / "scripted.json"

@@ -18,7 +18,7 @@ def record(task, method, per_split, seeds=3):
     steps = [100, 200, 300]
     return {"config": {"seeds": seeds, "num_envs": 4, "task": task, "method": method},
             "device": "cpu", "env_steps_per_seed": 300, "train_s": 1.0, "env_steps_per_s": 9.0,
-            "revision": "abc123",
+            "revision": "abc123", "configurations": tasks.configuration_digest(task),
             "curves": {"env_steps": steps, "success": np.linspace(0, 1, 9).reshape(3, 3).tolist()},
             "final": {"per_split": {s: {"mean": m, "std": sd, "per_seed": [m] * seeds}
                                     for s, (m, sd) in per_split.items()},
@@ -89,8 +89,11 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
 def test_report_rewrites_only_the_readme_results_section(tmp_path):
     results = tmp_path / "results" / "blockfit" / "gpu"
     results.mkdir(parents=True)
-    (results / "ee-space.json").write_text(json.dumps(record("blockfit", "ee-space", {
-        "train": (0.88, 0.10), "test-small": (0.94, 0.07), "test-large": (0.913, 0.06)})))
+    made = record("blockfit", "ee-space", {"train": (0.5, 0.1), "test-small": (0.5, 0.1),
+                                           "test-large": (0.5, 0.1)})  # the mode's
+    made["final_sampled"] = record("blockfit", "ee-space", {
+        "train": (0.88, 0.10), "test-small": (0.94, 0.07), "test-large": (0.913, 0.06)})["final"]
+    (results / "ee-space.json").write_text(json.dumps(made))
     readme = tmp_path / "README.md"
     readme.write_text(f"# title\n\n{report.README_BEGIN}\nold table\n{report.README_END}\n\nrest\n")
     args = ["--results", str(tmp_path / "results"), "--out", str(tmp_path / "out")]
@@ -101,9 +104,39 @@ def test_report_rewrites_only_the_readme_results_section(tmp_path):
     assert ("| Block Fit | EE-Space | 0.880 (0.100) / 0.870 (0.213) | 0.940 (0.070) / "
             in text), text
     assert "0.913 (0.060) / 0.371 (0.246) **!** | cpu, 3 x 300 |" in text
+    assert "0.500 (0.100)" not in text  # the README shows the samples, not the mode
     readme.write_text("# no section\n")
     with pytest.raises(SystemExit, match="no <!-- results"):
         report.main(args + ["--readme", str(readme)])
+
+
+def test_records_of_other_configurations_are_stale_and_kept_out_of_the_tables(tmp_path):
+    """A record made on other wall layouts (its configuration digest differs from today's,
+    or it kept none) is listed as stale, not tabled; random-selection records sit beside
+    the paper's trained methods."""
+    results = tmp_path / "results"
+    for method, digest in (("ee-space", "another layout's"), ("exp-single", None)):
+        path = results / "blockfit" / "gpu" / f"{method}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        made = record("blockfit", method, {s: (0.777, 0.01) for s in SPLITS})
+        made["configurations"] = digest
+        path.write_text(json.dumps(made))
+    current = results / "blockfit" / "gpu" / "1-ctrlr.json"
+    current.write_text(json.dumps(record("blockfit", "1-ctrlr", {s: (0.666, 0.01) for s in SPLITS})))
+    for slots, success in ((3, 0.024), (1, 0.002)):
+        path = results / "random_selections" / f"blockfit_{slots}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({
+            "config": {"task": "blockfit", "slots": slots, "envs": 1024, "seed": 0, "fixed": []},
+            "configurations": tasks.configuration_digest("blockfit"), "success": success}))
+    assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "report.md").read_text()
+    tables, stale = text.split("## Stale records", 1)
+    assert "0.777" not in tables and "0.666 (0.010)" in tables
+    assert "`blockfit/gpu/ee-space.json`" in stale and "`blockfit/gpu/exp-single.json`" in stale
+    assert "`blockfit/gpu/1-ctrlr.json`" not in stale
+    assert "| a random triple | 0.024 | 1024 | 3-Combo 0.294 |" in tables
+    assert "| one random controller | 0.002 | 1024 | 1-Ctrlr 0.778 |" in tables
 
 
 def test_hexscrew_sizes_show_the_papers_cell_beside_ours(tmp_path):
@@ -206,7 +239,8 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
                                "run": {"revision": "123"}, "skipped": {}, "shifts": {}}}
     (results / "transfer" / "hexscrew").mkdir(parents=True)
     for name, record in records.items():
-        (results / "transfer" / "hexscrew" / f"{name}.json").write_text(json.dumps(record))
+        (results / "transfer" / "hexscrew" / f"{name}.json").write_text(
+            json.dumps({"task": "hexscrew", **record}))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     section = (tmp_path / "out" / "report.md").read_text().split(
         "## Hex-Screw: success under shifts it never trained on", 1)[1].split("\n## ", 1)[0]

@@ -93,26 +93,43 @@ def test_a_record_made_with_other_task_physics_is_an_error(tmp_path):
     config = make_config("blockpush", "ee-space", "cpu", seeds=2)
     record = tmp_path / "ee-space.json"
     physics = task_settings("blockpush")
+    layouts = tasks.configuration_digest("blockpush")
     assert physics["solver_iterations"] == 12
     record.write_text(json.dumps({"config": dataclasses.asdict(config),
                                   "task_config": {**physics, "solver_iterations": 8},
-                                  "revision": "abc"}))
+                                  "revision": "abc", "configurations": layouts}))
     with pytest.raises(ConfigError, match="task's solver_iterations 8 there, 12 now"):
         finished(config, record)
     record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": physics,
-                                  "revision": "abc"}))
+                                  "revision": "abc", "configurations": layouts}))
     assert finished(config, record)
     ablation = make_config("blockpush", "ee-space", "cpu", {"task.control_steps": "80"}, seeds=2)
     with pytest.raises(ConfigError, match="control_steps 10 there, 80 now"):
         finished(ablation, record)  # a record of the task's defaults is not the ablation's
     older = {k: v for k, v in physics.items() if k != "wall_edit"}
     record.write_text(json.dumps({"config": dataclasses.asdict(config), "task_config": older,
-                                  "revision": "abc"}))
+                                  "revision": "abc", "configurations": layouts}))
     assert finished(config, record)  # a task setting newer than the record, at its default
     edited = make_config("blockpush", "ee-space", "cpu", {"task.wall_edit": "split-last-wall"},
                          seeds=2)
     with pytest.raises(ConfigError, match="wall_edit '' there, 'split-last-wall' now"):
         finished(edited, record)
+
+
+def test_a_record_made_on_other_layouts_is_trained_again(tmp_path, capsys):
+    """A record whose configuration digest is not today's (one made on other wall layouts,
+    or before records kept the digest) is stale: the sweep trains it again."""
+    config = make_config("blockfit", "ee-space", "cpu", seeds=2)
+    record = tmp_path / "ee-space.json"
+    whole = {"config": dataclasses.asdict(config), "task_config": task_settings("blockfit"),
+             "revision": "abc"}
+    for stale in ({}, {"configurations": "0" * 64}):
+        record.write_text(json.dumps({**whole, **stale}))
+        assert not finished(config, record)
+        assert "made on other configurations of blockfit" in capsys.readouterr().out
+    record.write_text(json.dumps({**whole,
+                                  "configurations": tasks.configuration_digest("blockfit")}))
+    assert finished(config, record)
 
 
 @pytest.mark.parametrize("variant", ["paper-horizon", "t80"])

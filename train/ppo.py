@@ -70,8 +70,18 @@ def update_stats(stats: RunningStats, batch: jax.Array, env_axis: str | None = N
     return RunningStats(stats.mean + delta * count / total, m2 / total, total)
 
 
+# Ours: the least standard deviation an observation entry is scaled by. An entry that
+# training never varied (a wall corner every layout shares) has a variance near 0; without
+# a floor, any change at test time (the same layout moved a millimetre) would read as the
+# clip, +-10. With it, a 1 mm change reads as 0.1.
+OBS_STD_FLOOR = 1e-2
+
+
 def normalize(stats: RunningStats, obs: jax.Array) -> jax.Array:
-    return jnp.clip((obs - stats.mean) / jnp.sqrt(stats.var + 1e-8), -10.0, 10.0)
+    """`obs` standardised by the running statistics (the standard deviation floored at
+    `OBS_STD_FLOOR`), clipped to +-10."""
+    std = jnp.sqrt(jnp.maximum(stats.var, OBS_STD_FLOOR**2))
+    return jnp.clip((obs - stats.mean) / std, -10.0, 10.0)
 
 
 # ---- the PPO objective -----------------------------------------------------------------

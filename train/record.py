@@ -45,6 +45,7 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
                          "policy_input_size": agent.input_size,
                          "policy_steps_per_env_step": config.policy_steps_per_env_step},
         "revision": code_revision(), "code": code_digest(),
+        "configurations": tasks.configuration_digest(config.task),
         "device": device.device_kind, "platform": device.platform, "num_devices": num_devices,
         "compile_s": round(compile_s, 2), "train_s": round(train_s, 2),
         "env_steps_per_seed": env_steps,

@@ -84,12 +84,16 @@ class BlockSettings(ControlSettings):
     # through its controllers (3-Exp-Features' rows).
     observe_walls: bool = True
     # One of `layouts.WALL_EDITS` made to every configuration's walls: a bank variant of
-    # one wall more or fewer (tasks.bank; "" the paper's layouts).
+    # one wall more or fewer (tasks.bank; "" our layouts as they are).
     wall_edit: str = ""
+    # "DX,DY,DEG": every configuration moved rigidly in the world (`layouts.parse_motion`),
+    # the same task elsewhere: an evaluation of whether a policy reads the walls.
+    layout_motion: str = ""
 
     def __post_init__(self):
         super().__post_init__()
         block_layouts.check_wall_edit(self.wall_edit)
+        block_layouts.parse_motion(self.layout_motion)
 
 
 def scene_spec(name: str, settings: BlockSettings, walls: int, boxes: tuple | None = None
@@ -133,7 +137,8 @@ class BlockEnv(ControlledTask):
         self.settings = settings
         self.impl = impl
         # every split: one program serves all
-        self.layouts = block_layouts.load(self.LAYOUTS, settings.wall_edit)
+        self.layouts = block_layouts.load(self.LAYOUTS, settings.wall_edit,
+                                          settings.layout_motion)
         self.config_ids = self.split_ids(settings.split)
         self.num_walls = self.layouts.walls
         self._mj_model = self.scene(self.num_walls).compile()
@@ -167,9 +172,8 @@ class BlockEnv(ControlledTask):
         """The robot (and any other body) at a random pose of configuration `config_id`'s
         start region (an index into `layouts`, any split)."""
         robot_key, other_key = jax.random.split(rng)
-        angle = jnp.asarray(self.layouts.rotation)[config_id]
-        robot = self._sample_pose(robot_key, self.layouts.robot_start, config_id, angle)
-        qpos = jnp.concatenate([robot, self.other_start(other_key, config_id, angle)])
+        robot = self._sample_pose(robot_key, self.layouts.robot_start, config_id)
+        qpos = jnp.concatenate([robot, self.other_start(other_key, config_id)])
         return mjx.forward(self.model_for(config_id), self._place_walls(
             self._initial_data.replace(qpos=qpos), config_id)), {}
 
@@ -241,13 +245,14 @@ class BlockEnv(ControlledTask):
         """Configuration `config_id` on matplotlib `axes`: the wall chain (grey), the robot's
         start region (green, and `other_start_region`'s), the goal (experiments.figures)."""
         layouts = self.layouts
-        corners, angle = layouts.corners[config_id], layouts.rotation[config_id]
+        corners = layouts.corners[config_id]
         axes.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")
         regions = [(layouts.robot_start[config_id], "green", "robot start")]
         for box, color, label in regions + self.other_start_regions(config_id):
             (x0, y0, _), (x1, y1, _) = box
-            region = block_layouts.rotate(
-                np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]), angle)
+            region = block_layouts.to_world(
+                np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]),
+                layouts.rotation[config_id], layouts.offset[config_id])
             axes.fill(region[:, 0], region[:, 1], color=color, alpha=0.25, label=label)
         goal = layouts.goal[config_id]
         axes.plot(goal[0], goal[1], "*", color="orange", ms=14, label="goal")
@@ -267,7 +272,8 @@ class BlockEnv(ControlledTask):
 
     def to_layout_frame(self, xy: jax.Array, config_id: jax.Array) -> jax.Array:
         """World x, y in the layout frame of configuration `config_id`."""
-        return block_layouts.rotate(xy, -jnp.asarray(self.layouts.rotation)[config_id])
+        return block_layouts.to_layout(xy, jnp.asarray(self.layouts.rotation)[config_id],
+                                       jnp.asarray(self.layouts.offset)[config_id])
 
     def model_for(self, config_id: jax.Array) -> mjx.Model:
         """The MJX model with configuration `config_id`'s walls (geoms 0..W-1)."""
@@ -306,10 +312,14 @@ class BlockEnv(ControlledTask):
                 "size": to_jnp(size),
                 "rbound": to_jnp(np.linalg.norm(size, axis=-1))}
 
-    def _sample_pose(self, rng, boxes, config_id, angle):
+    def _sample_pose(self, rng, boxes, config_id):
+        """A pose drawn uniformly from configuration `config_id`'s layout-frame box
+        `boxes[config_id]` ([low, high] of x, y, yaw), in the world."""
         low, high = jnp.asarray(boxes)[config_id]
         local = jax.random.uniform(rng, (3,), minval=low, maxval=high)
-        return jnp.append(block_layouts.rotate(local[:2], angle), local[2] + angle)
+        angle = jnp.asarray(self.layouts.rotation)[config_id]
+        xy = block_layouts.to_world(local[:2], angle, jnp.asarray(self.layouts.offset)[config_id])
+        return jnp.append(xy, local[2] + angle)
 
     def reward(self, previous: dict, metrics: dict) -> jax.Array:
         """Appendix B.1-B.2: the progress terms, the alive penalty and the success bonus."""
@@ -354,7 +364,7 @@ class BlockEnv(ControlledTask):
         """The task's scene (`scene_spec`) with its own bodies' settings applied."""
         return scene_spec(self.LAYOUTS, self.settings, walls, boxes)
 
-    def other_start(self, rng, config_id, angle) -> jax.Array:
+    def other_start(self, rng, config_id) -> jax.Array:
         """qpos of those bodies at a reset."""
         return jnp.zeros(0)
 

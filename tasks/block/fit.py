@@ -1,8 +1,10 @@
 """Block Fit (paper section 4, appendix B.1): fit the robot block into a slot at the goal
-angle, among the walls of tasks/block/configurations/blockfit.json.
+pose, among the walls of tasks/block/configurations/blockfit.json.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -12,47 +14,70 @@ from brax.envs.base import State
 from tasks import TaskSpec, shifts
 from tasks.bank import size_variants
 from tasks.block.base import BlockSettings, BlockEnv, maker, wall_variants
-from tasks.block.layouts import square_angle_error
+from tasks.block.layouts import LAYOUT_DIR, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS, angle_error
 
-LEFT_SHELF, GOAL_WALL, RIGHT_SHELF = 0, 2, 4  # wall numbers of the chain (tasks/block/layouts.py)
+# wall numbers of the chain (tasks/block/layouts.py `_fit`)
+SHELF, STEP, ROOF, GOAL_WALL, FLOOR = range(5)
+CLEAR_M = 0.02  # the scripted policy's margin past a corner or above the floor (m)
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockFitSettings(BlockSettings):
+    """Block Fit's settings: those of every block task, and how its goal angle is judged.
+
+    `goal_symmetry` 1 compares the block's yaw with the goal's by their absolute
+    difference, as appendix B.1's reward and success do; 4 (ours, a named setting) counts
+    the square block's four ways into a square slot as the same."""
+
+    goal_symmetry: int = 1
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.goal_symmetry not in (1, 4):
+            raise ValueError(f"goal_symmetry must be 1 (the paper's absolute angle "
+                             f"difference) or 4 (a square's), got {self.goal_symmetry}")
 
 
 class BlockFit(BlockEnv):
-    """Block Fit (appendix B.1): fit the robot block into the slot at the goal angle."""
+    """Block Fit (appendix B.1): bring the robot block to the goal pose in the slot."""
 
     LAYOUTS = "blockfit"
 
     def scripted_policy(self, state: State) -> jax.Array:
-        """A hand-written selection, proof the task is solvable with its controllers. Away
-        from the slot: land on the nearer shelf (its normal first) and slide toward the goal
-        wall in that shelf's nullspace (the left shelf's line where a layout lacks the right
-        shelf); above the slot and aligned: go for the goal wall.
-        Above the slot but turned more than 8 deg, press only toward the shelf line, lightly
-        enough for the rotation controller to turn the block into the slot. The block's x
-        axis is kept on the goal wall's normal throughout."""
+        """A hand-written selection, proof the task is solvable with its controllers. On
+        the shelf's side of its far corner: press on the shelf and slide along it (the
+        nullspace of its force) toward the floor's middle, out past the corner; past it,
+        drop straight onto the floor (position along the floor's normal alone); on the
+        floor or in the slot, press on the floor and slide to the goal wall. The block's x axis is
+        kept on the goal wall's normal throughout (the goal's angle)."""
         data, config_id = state.pipeline_state, state.info["config"]
-        x = self.to_layout_frame(data.qpos[:2], config_id)[0]
-        # the nearer shelf; the left one's line where the layout has no right shelf
-        shelf = jnp.where((x < 0) | (self.num_walls <= RIGHT_SHELF), LEFT_SHELF, RIGHT_SHELF)
-        pos_normal = self.controller_index("pos-normal", 0) + shelf  # one index per wall
-        to_goal = self.controller_index("pos-error", GOAL_WALL)
-        align = self.controller_index("rot-x-normal", GOAL_WALL)
-        goal_yaw = jnp.asarray(self.layouts.goal)[config_id, 2]
-        aligned = square_angle_error(data.qpos[2], goal_yaw) < jnp.radians(8.0)
-        over_slot = jnp.abs(x) < 0.05
-        enter = jnp.where(aligned, jnp.array([to_goal, align, 0]), jnp.stack([pos_normal, align, 0]))
-        return jnp.where(over_slot, enter, jnp.stack([pos_normal, to_goal, align]))
+        walls = jax.tree.map(lambda a: a[config_id], self._walls)
+        xy, clearance = data.qpos[:2], ROBOT_HALF_SIZE + WALL_HALF_THICKNESS + CLEAR_M
+        along_shelf = walls["direction"][SHELF, :2]
+        corner = jnp.maximum(walls["corner"][STEP, :2] @ along_shelf,
+                             walls["corner"][ROOF, :2] @ along_shelf)  # the far corner
+        past_corner = xy @ along_shelf - corner > clearance
+        height = lambda wall: (xy - walls["mid"][wall, :2]) @ walls["normal"][wall, :2]
+        slot_depth = jnp.linalg.norm(walls["corner"][GOAL_WALL, :2] - walls["corner"][ROOF, :2])
+        in_slot = (height(GOAL_WALL) < slot_depth) & (height(ROOF) > 0)  # under the roof
+        on_floor = (height(FLOOR) < clearance + CLEAR_M) | in_slot
+        index = self.controller_index
+        align = index("rot-x-normal", GOAL_WALL)
+        slide = jnp.array([index("force-normal", SHELF), index("pos-error", FLOOR), align])
+        drop = jnp.array([index("pos-normal", FLOOR), align, 0])
+        enter = jnp.array([index("force-normal", FLOOR), index("pos-error", GOAL_WALL), align])
+        return jnp.where(on_floor, enter, jnp.where(past_corner, drop, slide))
 
     def plot_configuration(self, axes, config_id: int) -> None:
         super().plot_configuration(axes, config_id)
-        goal_wall = self.layouts.corners[config_id][2:4]  # the slot's floor (orange)
+        goal_wall = self.layouts.corners[config_id][GOAL_WALL:GOAL_WALL + 2]  # orange
         axes.plot(goal_wall[:, 0], goal_wall[:, 1], color="orange", lw=4)
 
     def metrics(self, data, config_id, ee) -> dict:
         """Appendix B.1's progress terms (distance and angle to the goal) and success."""
         goal, robot, c = jnp.asarray(self.layouts.goal)[config_id], data.qpos[:3], self.settings
         distance = jnp.linalg.norm(robot[:2] - goal[:2])
-        angle = square_angle_error(robot[2], goal[2])
+        angle = angle_error(robot[2], goal[2], c.goal_symmetry)
         success = (distance < c.success_distance) & (angle < np.radians(c.success_angle_deg))
         return {"goal_distance": distance, "goal_angle": angle,
                 "success": success.astype(jnp.float32)}
@@ -77,15 +102,16 @@ def _budget_variants(budget: dict) -> dict:
 # `num_steps` is shortened from the paper's to one episode so that a thousand envs per seed
 # still give many updates.
 TASKS = (
-    TaskSpec("blockfit", make=maker(BlockFit, BlockSettings), settings=BlockSettings,
+    TaskSpec("blockfit", make=maker(BlockFit, BlockFitSettings), settings=BlockFitSettings,
              paper_ppo=dict(num_steps=500, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal"),
              gpu_preset=dict(num_steps=24, total_env_steps=1_000_000),
              variants=_budget_variants(dict(seeds="3", num_envs="64", num_steps="24",
                                             num_minibatches="8", total_env_steps="245760",
                                             eval_episodes="16", checkpoint_every="40")),
+             configuration_files=(LAYOUT_DIR / "blockfit.json",),
              bank_variants=size_variants(
                  spare=("rot-y-normal[0]", "rot-y-normal[1]"),
-                 duplicated=("pos-error[2]", "rot-x-normal[2]", "pos-normal[0]",
+                 duplicated=("force-normal[0]", "pos-error[4]", "rot-x-normal[3]",
                              "pos-normal[4]")) | wall_variants()),
 )

@@ -31,7 +31,8 @@ class Layouts:
     names: tuple[str, ...]
     splits: tuple[str, ...]
     corners: np.ndarray  # (C, W+1, 2) chain corners
-    rotation: np.ndarray  # (C,) layout-frame rotation (rad)
+    rotation: np.ndarray  # (C,) layout frame's turn in the world (rad)
+    offset: np.ndarray  # (C, 2) layout frame's origin in the world
     goal: np.ndarray  # (C, 3) goal x, y, yaw (robot for Fit, pushed block for Push)
     robot_start: np.ndarray  # (C, 2, 3) layout-frame box [low, high] of x, y, yaw
     pushed_start: np.ndarray  # (C, 2, 3) the same for the pushed block (Push only)
@@ -43,8 +44,7 @@ class Layouts:
 
 
 def rotate(points, angle):
-    """Points (..., 2) turned by `angle` about the origin: layout frame to world frame (and
-    world to layout with -angle). numpy or jax arrays, traced or not."""
+    """Points (..., 2) turned by `angle` about the origin (numpy or jax, traced or not)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     x, y = points[..., 0], points[..., 1]
     return jnp.stack([c * x - s * y, s * x + c * y], -1)
@@ -60,18 +60,39 @@ def wall_frames(corners: np.ndarray):
     return (start + end) / 2, direction, normal, length
 
 
+def chain(anchor, headings_deg, lengths) -> list:
+    """Corners of a wall chain that starts at `anchor` and runs each wall `lengths[i]` along
+    heading `headings_deg[i]` (degrees from +x): the corner-connected chain of section 4."""
+    corners = [np.asarray(anchor, float)]
+    for heading, length in zip(np.radians(headings_deg), lengths):
+        corners.append(corners[-1] + length * np.array([np.cos(heading), np.sin(heading)]))
+    return [tuple(c) for c in corners]
+
+
 def _fit(p: dict):
-    """Slot of width `slot_width` with the goal wall at its bottom, shelves either side."""
-    half = p["slot_width"] / 2
-    hl, hr = p["left_height"], p["right_height"]
-    tl, tr = np.radians(p["left_tilt"]), np.radians(p["right_tilt"])
-    c1 = (-half - hl * np.tan(tl), hl)
-    c4 = (half + hr * np.tan(tr), hr)
-    corners = [(c1[0] - p["left_shelf"], hl), c1, (-half, 0.0), (half, 0.0), c4,
-               (c4[0] + p["right_shelf"], hr)]
-    top = max(hl, hr)
-    goal = (0.0, WALL_HALF_THICKNESS + ROBOT_HALF_SIZE)
-    start = [[-1.1, top + 0.35, -np.pi / 6], [1.1, top + 0.8, np.pi / 6]]
+    """Block Fit's chain, ours (the paper's layouts are unpublished): anchored at the
+    layout origin, a shelf (wall 0) runs `shelf_length` along `shelf_heading`; at its far
+    end a face `step` long (wall 1) drops to the slot's roof (wall 2), which runs back under
+    the shelf `slot_depth`; the slot's floor is the goal wall (wall 3, the paper's orange
+    wall), `slot_width` long, whose normal faces out along the shelf; the floor (wall 4)
+    runs `floor_length` out from under the slot, turned `floor_tilt` from the shelf. The
+    slot and the walls after the shelf are turned `slot_tilt` together. The robot starts
+    in the box `start_x` x `start_y` above the shelf: the shelf stands between it and the
+    slot, which it reaches only around the shelf's far corner. Lengths and angles are the
+    configuration, so the slot and the goal move when they change."""
+    shelf, tilt = p["shelf_heading"], p["slot_tilt"]
+    headings = [shelf, shelf - 90.0 + tilt, shelf - 180.0 + tilt, shelf - 90.0 + tilt,
+                shelf + tilt + p["floor_tilt"]]
+    lengths = [p["shelf_length"], p["step"], p["slot_depth"], p["slot_width"],
+               p["floor_length"]]
+    corners = chain((0.0, 0.0), headings, lengths)
+    goal_mid = (np.array(corners[3]) + np.array(corners[4])) / 2
+    normal_heading = np.radians(shelf + tilt)  # the goal wall's (left) normal
+    normal = np.array([np.cos(normal_heading), np.sin(normal_heading)])
+    goal = (*(goal_mid + (WALL_HALF_THICKNESS + ROBOT_HALF_SIZE) * normal),
+            normal_heading)  # the block's x axis on the goal wall's normal
+    start = [[p["start_x"][0], p["start_y"][0], -np.pi / 6],
+             [p["start_x"][1], p["start_y"][1], np.pi / 6]]
     return corners, goal, start, [[0, 0, 0], [0, 0, 0]], np.inf
 
 
@@ -119,37 +140,73 @@ def edit_chain(corners: list, edit: str) -> list:
     return corners
 
 
-def load(task: str, wall_edit: str = "") -> Layouts:
+def parse_motion(text: str) -> tuple[float, float, float]:
+    """(dx m, dy m, turn deg) of a rigid motion's text "DX,DY,DEG" ("" no motion); a
+    ValueError naming the text otherwise."""
+    if not text:
+        return (0.0, 0.0, 0.0)
+    try:
+        dx, dy, turn = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"layout_motion {text!r}: expected DX,DY,DEG (metres, metres, "
+                         f"degrees), e.g. '0.3,0,0'") from None
+    if not all(np.isfinite((dx, dy, turn))):
+        raise ValueError(f"layout_motion {text!r}: need finite numbers")
+    return (dx, dy, turn)
+
+
+def load(task: str, wall_edit: str = "", motion: str = "") -> Layouts:
     """All configurations of "blockfit" or "blockpush" (tasks/block/configurations/), each
-    chain with `wall_edit` (`edit_chain`) made to it."""
+    chain with `wall_edit` (`edit_chain`) made to it, and every configuration (walls,
+    starts, goal) moved rigidly in the world by `motion` (`parse_motion`: turned about the
+    world origin, then shifted), which leaves each task the same."""
     builders = {"blockfit": _fit, "blockpush": _push}
     if task not in builders:
         raise ValueError(f"unknown block task {task!r}; expected one of {sorted(builders)}")
+    dx, dy, turn = parse_motion(motion)
     spec = json.loads((LAYOUT_DIR / f"{task}.json").read_text())
     rows = []
     for config in spec["configs"]:
         params = {**spec["defaults"], **{k: v for k, v in config.items()
-                                          if k not in ("name", "split")}}
+                                          if k not in ("name", "split", "of")}}
         unknown = set(params) - set(spec["defaults"])
         if unknown or config["split"] not in SPLITS:
             raise ValueError(f"{task} config {config['name']}: bad keys {unknown} or split")
         corners, goal, robot, pushed, ledge = builders[task](params)
         corners = edit_chain(corners, wall_edit)
-        angle = np.radians(params["rotation"])
-        goal_yaw = angle if task == "blockfit" else 0.0
-        rows.append((config["name"], config["split"], rotate(np.array(corners), angle), angle,
-                     np.array([*rotate(np.array(goal), angle), goal_yaw]), np.array(robot),
-                     np.array(pushed), ledge))
-    names, splits, corners, angles, goals, robots, pusheds, ledges = zip(*rows)
+        angle = np.radians(params["rotation"] + turn)
+        offset = np.array([dx, dy])
+        goal_yaw = (goal[2] + angle + np.pi) % (2 * np.pi) - np.pi if task == "blockfit" else 0.0
+        rows.append((config["name"], config["split"],
+                     np.asarray(rotate(np.array(corners), angle)) + offset, angle, offset,
+                     np.array([*(np.asarray(rotate(np.array(goal[:2]), angle)) + offset),
+                               goal_yaw]), np.array(robot), np.array(pushed), ledge))
+    names, splits, corners, angles, offsets, goals, robots, pusheds, ledges = zip(*rows)
     return Layouts(names, splits, np.array(corners, np.float32), np.array(angles, np.float32),
-                   np.array(goals, np.float32), np.array(robots, np.float32),
-                   np.array(pusheds, np.float32), np.array(ledges, np.float32))
+                   np.array(offsets, np.float32), np.array(goals, np.float32),
+                   np.array(robots, np.float32), np.array(pusheds, np.float32),
+                   np.array(ledges, np.float32))
+
+
+def to_world(points, angle, offset):
+    """Layout-frame points (..., 2 or more: x, y first) in the world, x and y alone:
+    turned by `angle`, then moved by `offset` (numpy or jax, traced or not)."""
+    return rotate(points, angle) + offset
+
+
+def to_layout(points, angle, offset):
+    """World points (..., 2 or more: x, y first) in the layout frame, x and y alone
+    (`to_world`'s inverse)."""
+    return rotate(points[..., :2] - offset, -angle)
 
 
 def wrap_angle(a):
     return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
 
 
-def square_angle_error(yaw, goal_yaw):
-    """|yaw - goal| modulo the square block's quarter-turn symmetry, in [0, pi/4]."""
-    return jnp.abs((yaw - goal_yaw + jnp.pi / 4) % (jnp.pi / 2) - jnp.pi / 4)
+def angle_error(yaw, goal_yaw, symmetry: int = 1):
+    """|yaw - goal| in [0, pi / symmetry]: the absolute angle difference of appendix B.1
+    (`symmetry` 1), or modulo a shape's `symmetry`-fold turn (4: a square block fits a
+    square slot four ways; ours, a named setting)."""
+    period = 2 * jnp.pi / symmetry
+    return jnp.abs((yaw - goal_yaw + period / 2) % period - period / 2)

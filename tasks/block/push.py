@@ -19,8 +19,8 @@ from objctrl import controllers as ctrl
 from tasks import TaskSpec
 from tasks.bank import size_variants
 from tasks.block.base import FIT_CONTROLLERS, BlockSettings, BlockEnv, maker, wall_variants
-from tasks.block.layouts import (PUSHED_HALF_SIZE, ROBOT_HALF_SIZE, WALL_HALF_THICKNESS,
-                                 wrap_angle)
+from tasks.block.layouts import (LAYOUT_DIR, PUSHED_HALF_SIZE, ROBOT_HALF_SIZE,
+                                 WALL_HALF_THICKNESS, wrap_angle)
 
 STOP_WALL, TOP_WALL, VERTICAL_WALL = 0, 1, 2  # wall numbers of the chain (tasks/block/layouts.py)
 
@@ -64,8 +64,8 @@ class BlockPush(BlockEnv):
             spec.joint(joint).frictionloss = friction
         return spec
 
-    def other_start(self, rng, config_id, angle) -> jax.Array:
-        return self._sample_pose(rng, self.layouts.pushed_start, config_id, angle)
+    def other_start(self, rng, config_id) -> jax.Array:
+        return self._sample_pose(rng, self.layouts.pushed_start, config_id)
 
     def other_start_regions(self, config_id: int) -> list:
         return [(self.layouts.pushed_start[config_id], "red", "pushed start")]
@@ -178,6 +178,7 @@ TASKS = (
                              total_env_steps=4_000_000, clip_decay_every="update",
                              value_clip="off", checkpoint_every=26),
              gpu_preset_tuning="tuned on 3-Exp-Multi alone, then used for every method",
+             configuration_files=(LAYOUT_DIR / "blockpush.json",),
              bank_variants=size_variants(
                  spare=("rot-y-normal[3]", "curl-corner[3]"),
                  duplicated=("force-normal[2]", "pos-side[2]", "rot-x-normal[2]",

@@ -359,7 +359,7 @@ def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> 
     kept MLP policy is its value network, and every kept policy travels in each call)."""
     import orbax.checkpoint as ocp
 
-    from train.record import load_learnt, load_policy
+    from train.record import load_learnt, load_policy, write_digests
 
     shutil.rmtree(target, ignore_errors=True)
     (target / "checkpoints").mkdir(parents=True)
@@ -375,6 +375,7 @@ def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> 
         state = {"params": policy_only(agent, params), "obs_stats": stats._asdict()}
         checkpointer.save((target / "checkpoints" / f"seed_{seed}").resolve(), state)
     checkpointer.wait_until_finished()
+    write_digests(target / "checkpoints")
 
 
 def policy_only(agent, params):

@@ -87,24 +87,19 @@ def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
 
 def resumed_config(checkpoint: Path):
     """The TrainConfig of the run that left the resume checkpoint `checkpoint`."""
-    import json
+    from train.checkpoint import cut_off_learner
 
-    from train.config import TrainConfig
-
-    return TrainConfig(**json.loads((checkpoint / "state.json").read_text())["config"])
+    return cut_off_learner(checkpoint)[0]
 
 
 def resumed_learner(checkpoint: Path) -> tuple:
     """(params, obs_stats) of every seed of the learner in the resume checkpoint
-    `checkpoint` (the policy where its run was cut off), stacked on a leading seed axis."""
-    import json
-
-    import orbax.checkpoint as ocp
-
+    `checkpoint` (the policy where its run was cut off), stacked on a leading seed axis,
+    its files checked (`train.checkpoint.cut_off_learner`)."""
+    from train.checkpoint import cut_off_learner
     from train.ppo import RunningStats
 
-    name = json.loads((checkpoint / "state.json").read_text())["name"]
-    learner = ocp.StandardCheckpointer().restore((checkpoint / name).resolve())
+    learner = cut_off_learner(checkpoint)[1]
     return learner["params"], RunningStats(**learner["obs_stats"])
 
 
@@ -229,15 +224,24 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         advance, policy = scripted_advance(env), "scripted"
     else:
+        from train.integrity import CheckpointError
         from train.record import load_config, load_policy
 
         resumed = (args.run / "state.json").exists()
-        trained = (resumed_config(args.run) if resumed else load_config(args.run)).task_settings
-        load = resumed_policy if resumed else load_policy
-        agent, params, stats = load(args.run, args.seed, experiment_task_settings(
-            parser, args.task, args.overrides, trained))
+        try:
+            trained = (resumed_config(args.run) if resumed else load_config(args.run))
+            load = resumed_policy if resumed else load_policy
+            agent, params, stats = load(args.run, args.seed, experiment_task_settings(
+                parser, args.task, args.overrides, trained.task_settings))
+        except CheckpointError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
         env = agent.env  # the run's task, with the task settings it trained on and --set's
         advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
+    if not has_hook(env, "plot_path"):
+        print(f"error: task {args.task!r} draws no path (it gives no plot_path): "
+              f"experiments.rollout draws the tasks that do", file=sys.stderr)
+        return 2
     name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:
         print(f"error: unknown configuration {name!r}; expected one of "

@@ -239,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     from train.compilation_cache import enable_compilation_cache
+    from train.integrity import CheckpointError
     from train.record import write_json_atomic
     from train.run import run
 
@@ -255,7 +256,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{index}/{len(todo)}] {config.task} {config.method}: {config.seeds} seeds x "
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
         began = time.perf_counter()
-        results = run(config, args.runs / config.task / group / config.method, resume=True)
+        try:
+            results = run(config, args.runs / config.task / group / config.method, resume=True)
+        except CheckpointError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
         results["concurrent_runs"] = args.concurrent  # runs sharing the device with this one
         if jax.process_index() == 0:
             write_json_atomic(record_path(args.results, config, group), results)

@@ -403,6 +403,7 @@ def main(argv: list[str] | None = None) -> int:
     from experiments.rollout import resumed_config
     from tasks.base import has_hook
     from train.cli import experiment_task_settings
+    from train.integrity import CheckpointError
     from train.record import load_config, write_json_atomic
 
     try:
@@ -424,7 +425,11 @@ def main(argv: list[str] | None = None) -> int:
         label, policy, run = "scripted", "scripted", None
     else:
         if is_cut_off(args.run):
-            config = resumed_config(args.run)
+            try:
+                config = resumed_config(args.run)
+            except CheckpointError as error:
+                print(f"error: {error}", file=sys.stderr)
+                return 2
         elif not (args.run / "results.json").exists():
             parser.error(f"--run {args.run}: neither a finished run (results.json) nor a "
                          f"resume checkpoint (state.json)")
@@ -435,7 +440,11 @@ def main(argv: list[str] | None = None) -> int:
         if config.task != args.task:
             parser.error(f"--run is a {config.task} run, --task {args.task}")
         settings, label = evaluated_settings(config.task_settings), config.method
-        policy = trained_seeds(args.run, deterministic=not args.samples)
+        try:
+            policy = trained_seeds(args.run, deterministic=not args.samples)
+        except CheckpointError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
         run = run_identity(args.run)
         trained_under = {k: v for k, v in config.task_settings.items() if k not in settings}
         if trained_under:  # the shifts it trained under, which its rows leave out

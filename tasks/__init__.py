@@ -120,7 +120,18 @@ def _foreign_env(name: str, factory: Callable, overrides: dict):
         raise ValueError(f"task factory {name!r} raised {type(error).__name__}: {error}") from None
     if is_gymnax(env):
         env = Gymnax(*env) if isinstance(env, tuple) else Gymnax(env)
-    missing = [attribute for attribute in ENV_METHODS if not hasattr(env, attribute)]
+    missing = []
+    for attribute in ENV_METHODS:
+        defined = (any(attribute in vars(cls) for cls in type(env).__mro__)
+                   or attribute in getattr(env, "__dict__", {}))
+        try:
+            getattr(env, attribute)
+        except Exception as error:  # a property of the user's env raised: name what it said
+            if not defined:
+                missing.append(attribute)
+                continue
+            raise ValueError(f"task factory {name!r}: its env's {attribute} raised "
+                             f"{type(error).__name__}: {error}") from None
     if missing:
         raise ValueError(f"task factory {name!r} returned a {type(env).__name__}, not an env "
                          f"(it lacks {', '.join(missing)})")

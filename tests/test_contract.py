@@ -142,10 +142,24 @@ def make_broken():
     raise KeyError("no such asset")
 
 
+class UnsizedDrift(Drift):
+    """An env whose observation_size fails inside, as Brax's positional backend's does
+    under MuJoCo 4 (an AttributeError of its own, not a missing property)."""
+
+    @property
+    def observation_size(self):
+        raise AttributeError("'MjModel' object has no attribute 'body_inertia_positional'")
+
+
+def make_unsized():
+    return UnsizedDrift()
+
+
 @pytest.mark.parametrize("factory, method, message", [
     ("make_drift", "exp-single", "has no controllers: train it with method ee-space"),
     ("make_not_an_env", "ee-space", "returned a int, not an env (it lacks reset, step"),
     ("make_broken", "ee-space", "raised KeyError: 'no such asset'"),
+    ("make_unsized", "ee-space", "its env's observation_size raised AttributeError: 'MjModel'"),
 ])
 def test_a_bad_foreign_env_is_a_one_line_error_before_compiling(capsys, factory, method,
                                                                  message):

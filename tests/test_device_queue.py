@@ -267,7 +267,8 @@ def assert_kept_policy_acts_as_its_run(run, kept):
 
     from train.record import load_policy
 
-    assert [seed.name for seed in (kept / "checkpoints").iterdir()] == ["seed_0"]
+    assert sorted(path.name for path in (kept / "checkpoints").iterdir()) == ["seed_0",
+                                                                           "sha256.json"]
     agent, params, stats = load_policy(run)
     _, kept_params, kept_stats = load_policy(kept)
     assert np.array_equal(stats.mean, kept_stats.mean)

@@ -1,6 +1,6 @@
 """A run's resume checkpoint (`resume/` in its directory): each seed's learner (orbax)
-and the curves so far after the last finished segment, with `state.json` naming them, the
-config and the code that made them.
+and the curves so far after the last finished segment, with `state.json` naming them, each
+file's SHA-256, the config and the code that made them.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from train.config import TrainConfig
+from train.integrity import (CheckpointError, check_finite, file_digest, folder_digests,
+                             read_json, verify_digests)
 from train.record import code_digest, code_revision, write_json_atomic
 
 RESUME_DIR = "resume"
@@ -23,8 +25,8 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
                  next_update: int, train_s: float) -> None:
     """Checkpoint `learner` (orbax) and `curves` (one dict per segment, numpy) at
     `next_update` under `checkpoint`: both are written under new names, then `state.json`
-    names them (atomically), then older ones go, so a process killed at any point leaves
-    the last complete checkpoint."""
+    names them with each file's SHA-256 (atomically), then older ones go, so a process
+    killed at any point leaves the last complete checkpoint."""
     import orbax.checkpoint as ocp
 
     name = f"update_{next_update}"
@@ -35,33 +37,91 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
     temporary = checkpoint / f".{name}.curves.npz"
     np.savez(temporary, **parts)
     os.replace(temporary, checkpoint / f"{name}.curves.npz")
+    files = {f"{name}/{path}": digest for path, digest in folder_digests(checkpoint / name).items()}
+    files[f"{name}.curves.npz"] = file_digest(checkpoint / f"{name}.curves.npz")
     write_json_atomic(checkpoint / "state.json", {
         "config": dataclasses.asdict(config), "revision": code_revision(),
         "code": code_digest(), "next_update": next_update, "segments": len(curves),
-        "train_s": train_s,
-        "name": name})
+        "train_s": train_s, "name": name, "files": files})
     for old in checkpoint.glob("update_*"):
         if not old.name.startswith(f"{name}.") and old.name != name:
             shutil.rmtree(old) if old.is_dir() else old.unlink()
 
 
-def restore_segment(checkpoint: Path, config: TrainConfig, learner):
-    """(learner, curves, next update, train seconds) from `checkpoint`, the learner restored
-    onto the shardings of `learner`; None, saying why, where there is none or it was made
-    by another config or other code (`code_digest`: a commit that changes only results,
-    comments or docstrings keeps a checkpoint valid)."""
-    import orbax.checkpoint as ocp
-
+def checked_state(checkpoint: Path, config: TrainConfig, resume: bool) -> dict | None:
+    """The `state.json` of the checkpoint under `checkpoint` that `config`'s run goes on
+    from (with `resume`), every file it names checked against its SHA-256, before anything
+    compiles; None where there is none (said, with `resume`). A CheckpointError, one line,
+    where it is damaged, where it was made by another config (naming the keys) or other
+    code (`code_digest`: a commit that changes only results, comments or docstrings keeps
+    a checkpoint valid), or where a run without `resume` would overwrite it."""
     state_file = checkpoint / "state.json"
     if not state_file.exists():
+        if resume:
+            print(f"--resume: no checkpoint in {checkpoint}: training from the start",
+                  flush=True)
         return None
-    state = json.loads(state_file.read_text())
-    if state["config"] != dataclasses.asdict(config) or state.get("code") != code_digest():
-        print(f"{checkpoint} was made by another config or other code (revision "
-              f"{state['revision']}): starting the run afresh", flush=True)
-        return None
-    restored = ocp.StandardCheckpointer().restore((checkpoint / state["name"]).resolve(), learner)
+    delete = f"delete {checkpoint} to train afresh"
+    state = read_json(state_file, delete)
+    if not resume:
+        raise CheckpointError(f"{checkpoint} holds this folder's run at update "
+                              f"{state.get('next_update', '?')}: pass --resume to go on from "
+                              f"it, or {delete}")
+    recorded, wanted = state.get("config", {}), dataclasses.asdict(config)
+    changed = [f"{key} {recorded.get(key)!r} there, {value!r} now"
+               for key, value in wanted.items() if recorded.get(key) != value]
+    if changed:
+        raise CheckpointError(f"{checkpoint} was made with another config "
+                              f"({', '.join(changed)}); {delete}")
+    if state.get("code") != code_digest():
+        raise CheckpointError(f"{checkpoint} was made by other code (revision "
+                              f"{state.get('revision')}); run that code to go on, or {delete}")
+    if "files" in state:  # a checkpoint written before checksums: its restore is checked
+        verify_digests(checkpoint, state["files"], delete)
+    try:
+        np.load(checkpoint / f"{state['name']}.curves.npz").close()
+    except (OSError, ValueError, KeyError) as error:
+        raise CheckpointError(f"{checkpoint / (state.get('name', '?') + '.curves.npz')} is not "
+                              f"readable ({error}); {delete}") from None
+    return state
+
+
+def restore_segment(checkpoint: Path, state: dict, learner):
+    """(learner, curves, next update, train seconds) of the checkpoint under `checkpoint`
+    that `checked_state` gave `state`, the learner restored onto the shardings of
+    `learner` and checked finite."""
+    import orbax.checkpoint as ocp
+
+    delete = f"delete {checkpoint} to train afresh"
+    folder = checkpoint / state["name"]
+    try:
+        restored = ocp.StandardCheckpointer().restore(folder.resolve(), learner)
+    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
+        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}: "
+                              f"{str(error).splitlines()[0] if str(error) else ''}); "
+                              f"{delete}") from None
+    check_finite(restored, folder, delete)
     with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
         curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files
                    if key.startswith(f"{i}/")} for i in range(state["segments"])]
     return restored, curves, state["next_update"], state["train_s"]
+
+
+def cut_off_learner(checkpoint: Path) -> tuple[TrainConfig, dict]:
+    """(config, learner: every seed's, stacked) of the run cut off at the checkpoint under
+    `checkpoint`, its files checked as `checked_state` checks them and the learner finite;
+    for evaluating where that run stood (experiments.transfer, experiments.rollout)."""
+    import orbax.checkpoint as ocp
+
+    remedy = f"take another checkpoint of that run than {checkpoint}"
+    state = read_json(checkpoint / "state.json", remedy)
+    if "files" in state:
+        verify_digests(checkpoint, state["files"], remedy)
+    folder = checkpoint / state["name"]
+    try:
+        learner = ocp.StandardCheckpointer().restore(folder.resolve())
+    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
+        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}); "
+                              f"{remedy}") from None
+    check_finite(learner, folder, remedy)
+    return TrainConfig(**state["config"]), learner

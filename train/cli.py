@@ -16,6 +16,7 @@ from pathlib import Path
 import tasks
 from train.config import (METHODS, PRESETS, ConfigError, check_task_settings, make_config,
                           typed_task_settings)
+from train.integrity import CheckpointError
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -95,15 +96,23 @@ def main(argv: list[str] | None = None) -> int:
         print("error: --resume needs a run that checkpoints: --set checkpoint_every=N",
               file=sys.stderr)
         return 2
-    results = run(config, out, resume=args.resume)
+    try:
+        results = run(config, out, resume=args.resume)
+    except CheckpointError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     score = "success" if results["has_success"] else "return"  # an env without success
     key = "" if results["has_success"] else "_return"
-    sampled = results[f"final_sampled{key}"]["per_split"]
-    for split, summary in results[f"final{key}"]["per_split"].items():
+    mode = results[f"final{key}"]["per_split"]
+    for split, summary in results[f"final_sampled{key}"]["per_split"].items():
         print(f"{split}: {score} {summary['mean']:.3f} (sd {summary['std']:.3f}) of the "
-              f"policy's mode, {sampled[split]['mean']:.3f} of its samples")
+              f"policy's samples, {mode[split]['mean']:.3f} of its mode")
+    print("(the samples act as the policy trained, drawing each action from it, as the "
+          "paper's evaluation did; the mode takes its likeliest action every step, and "
+          "differs where the policy still spreads its choice)")
     print(f"compile {results['compile_s']} s, train {results['train_s']} s, "
           f"{results['env_steps_per_s']:,.0f} env steps/s on {results['device']}")
+    print(f"wrote {out}: results.json, checkpoints/, tensorboard/")
     return 0
 
 

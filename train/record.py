@@ -25,6 +25,8 @@ from tasks.base import SPLITS, evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
 from train.envs import make_env
+from train.integrity import (DIGESTS, CheckpointError, check_finite, folder_digests, read_json,
+                             verify_digests)
 from train.ppo import RunningStats
 
 
@@ -174,20 +176,48 @@ def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None
                              {"params": output.params, "obs_stats": output.obs_stats._asdict()})
         checkpointer.save((out_dir / "checkpoints" / f"seed_{seed}").resolve(), state, force=True)
     checkpointer.wait_until_finished()
+    if first_host:
+        write_digests(out_dir / "checkpoints")
+
+
+def write_digests(checkpoints: Path) -> None:
+    """`checkpoints/sha256.json`: the SHA-256 of every file of a run's final checkpoints,
+    which `load_learnt` checks before it reads one."""
+    digests = folder_digests(checkpoints)
+    digests.pop(DIGESTS, None)
+    write_json_atomic(checkpoints / DIGESTS, digests)
 
 
 def load_config(run_dir: Path) -> TrainConfig:
-    """The TrainConfig of a finished run."""
-    record = json.loads((Path(run_dir) / "results.json").read_text())
-    return TrainConfig(**record["config"])
+    """The TrainConfig of a finished run; a CheckpointError, one line, where its folder or
+    record is missing or unreadable."""
+    path = Path(run_dir) / "results.json"
+    if not path.is_file():
+        raise CheckpointError(f"{run_dir} holds no run: no results.json there (a finished "
+                              f"run's folder, e.g. runs/<task>/<method>)")
+    return TrainConfig(**read_json(path, "train the run again")["config"])
 
 
 def load_learnt(run_dir: Path, seed: int = 0) -> tuple:
-    """(params, obs_stats) of one seed of a finished run."""
+    """(params, obs_stats) of one seed of a finished run, its files checked against the
+    SHA-256s written with them (where the run kept them) and its parameters finite; a
+    CheckpointError naming the file otherwise."""
     import orbax.checkpoint as ocp
 
-    state = ocp.StandardCheckpointer().restore((Path(run_dir) / "checkpoints" /
-                                                f"seed_{seed}").resolve())
+    checkpoints, remedy = Path(run_dir) / "checkpoints", "train the run again"
+    folder = checkpoints / f"seed_{seed}"
+    if not folder.is_dir():
+        raise CheckpointError(f"{folder} does not exist: {run_dir} kept no seed {seed}")
+    if (checkpoints / DIGESTS).exists():
+        digests = read_json(checkpoints / DIGESTS, remedy)
+        verify_digests(checkpoints, {name: digest for name, digest in digests.items()
+                                     if name.startswith(f"seed_{seed}/")}, remedy)
+    try:
+        state = ocp.StandardCheckpointer().restore(folder.resolve())
+    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
+        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}); "
+                              f"{remedy}") from None
+    check_finite(state, folder, remedy)
     return state["params"], RunningStats(**state["obs_stats"])
 
 

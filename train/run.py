@@ -21,9 +21,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from train.checkpoint import RESUME_DIR, restore_segment, save_segment
+from train.checkpoint import RESUME_DIR, checked_state, restore_segment, save_segment
 from train.config import TrainConfig
 from train.envs import make_train_env
+from train.integrity import run_folder_lock
 from train.ppo import ENV_AXIS, make_segments, make_train
 from train.record import code_digest, code_revision, summarize, write_run
 
@@ -60,6 +61,11 @@ class Progress:
             print(f"{self.config.task} {self.config.method} update {int(update)}/"
                   f"{self.config.num_updates} ({int(env_steps):,} env steps per seed): "
                   f"{scores}, {elapsed:.0f} s, about {left:.0f} s left", flush=True)
+            every = max(1, self.config.num_updates // self.config.progress_lines)
+            if int(update) + every > self.config.num_updates:  # the last progress point
+                print(f"final evaluation: {self.config.eval_episodes} episodes a "
+                      f"configuration and seed, of the policy's mode and of its samples",
+                      flush=True)
 
 
 def train_mesh(config: TrainConfig, devices=None) -> Mesh:
@@ -113,16 +119,28 @@ def gather_to_host(output):
 
 
 def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) -> dict:
-    """Train `config.seeds` seeds; write the run directory if `out_dir`. With
+    """Train `config.seeds` seeds; write the run directory if `out_dir`, the first host
+    holding its lock (`train.integrity.run_folder_lock`) throughout. With
     `checkpoint_every` > 0 the run goes in segments, checkpointed to `out_dir/resume`, and
-    `resume` continues from the checkpoint there if it was made by this config and code."""
+    `resume` continues from the checkpoint there, checked before anything compiles
+    (`train.checkpoint.checked_state`)."""
+    if out_dir is None or jax.process_index() != 0:
+        return train_and_write(config, None if out_dir is None else Path(out_dir), resume)
+    with run_folder_lock(Path(out_dir)):
+        return train_and_write(config, Path(out_dir), resume)
+
+
+def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> dict:
+    """`run`'s work, its folder (if any) already locked."""
     code_revision(), code_digest()  # read now: records name the code this process runs
+    state = (checked_state(out_dir / RESUME_DIR, config, resume)
+             if config.checkpoint_every and out_dir is not None else None)
     env = make_train_env(config)
     mesh = train_mesh(config)  # each host hears the progress reports of its own devices
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size, env.has_success)
     if config.checkpoint_every:
-        output, compile_s, train_s = run_segments(config, env, progress, mesh, out_dir, resume)
+        output, compile_s, train_s = run_segments(config, env, progress, mesh, out_dir, state)
     else:
         start = time.perf_counter()
         compiled, keys, _ = compile_train(config, env, progress, mesh)
@@ -143,12 +161,13 @@ def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) 
 
 
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
-                 resume: bool):
+                 state: dict | None):
     """(output, compile seconds, train seconds) of `config`'s run in segments of
     `checkpoint_every` updates (`train.ppo.make_segments`), each seed's learner and the
-    curves so far checkpointed after every segment; from the checkpoint in `out_dir` if
-    `resume` and it matches. A run resumed at any segment computes what the uninterrupted
-    run does, bit for bit; its train seconds add those of the processes before it."""
+    curves so far checkpointed after every segment; from the checkpoint in `out_dir` that
+    `state` (`checked_state`'s) names, if any. A run resumed at any segment computes what
+    the uninterrupted run does, bit for bit; its train seconds add those of the processes
+    before it."""
     if jax.process_count() > 1:
         raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
                            "for a multi-host run")
@@ -168,12 +187,10 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     compile_s = time.perf_counter() - began
     checkpoint = Path(out_dir) / RESUME_DIR if out_dir is not None else None
     first_update, curves, train_s = 0, [], 0.0
-    if resume and checkpoint is not None:
-        restored = restore_segment(checkpoint, config, learner)
-        if restored is not None:
-            learner, curves, first_update, train_s = restored
-            print(f"resuming {config.task} {config.method} at update {first_update} of "
-                  f"{config.num_updates} from {checkpoint}", flush=True)
+    if state is not None:
+        learner, curves, first_update, train_s = restore_segment(checkpoint, state, learner)
+        print(f"resuming {config.task} {config.method} at update {first_update} of "
+              f"{config.num_updates} from {checkpoint}", flush=True)
     progress.started(first_update)
     began = time.perf_counter()
     for first in range(first_update, config.num_updates, config.checkpoint_every):

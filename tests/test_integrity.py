@@ -1,0 +1,181 @@
+"""No silent corruption (train/integrity.py): a damaged checkpoint of each kind is refused
+in one line before anything trains on it, `--resume` says what it found, and one run
+folder has one writer."""
+
+import json
+import shutil
+import threading
+
+import jax
+import numpy as np
+import pytest
+
+from train import run as train_run
+from train.cli import main as cli
+from train.config import make_config
+from train.integrity import CheckpointError, run_folder_lock
+from train.record import load_learnt
+
+SMALL = dict(seeds=2, num_envs=8, num_steps=10, num_minibatches=2, total_env_steps=320,
+             eval_episodes=2, checkpoint_every=2)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A Reach1D run cut off after its first checkpoint (update 2 of 4), and the same run
+    finished."""
+    root = tmp_path_factory.mktemp("runs")
+    config = make_config("reach1d", "exp-single", "cpu", **SMALL)
+    train_run.run(config, root / "finished")
+    save = train_run.save_segment
+
+    def save_then_die(*args):
+        save(*args)
+        raise KeyboardInterrupt
+
+    train_run.save_segment = save_then_die
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            train_run.run(config, root / "cut")
+    finally:
+        train_run.save_segment = save
+    return config, root
+
+
+def copy(runs, name, tmp_path):
+    _, root = runs
+    shutil.copytree(root / name, tmp_path / name)
+    return tmp_path / name
+
+
+def largest_file(folder):
+    return max((p for p in folder.rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+
+
+def overwrite(path, at: int = 16, size: int = 4):
+    data = bytearray(path.read_bytes())
+    data[at:at + size] = bytes(255 - b for b in data[at:at + size])
+    path.write_bytes(bytes(data))
+
+
+def refused(config, folder, capsys) -> str:
+    """The one-line error of resuming `config` in `folder`, through the CLI's path."""
+    with pytest.raises(CheckpointError) as error:
+        train_run.run(config, folder, resume=True)
+    message = str(error.value)
+    assert "\n" not in message
+    return message
+
+
+def test_a_damaged_orbax_file_is_refused_naming_it(runs, tmp_path, capsys):
+    config, _ = runs
+    folder = copy(runs, "cut", tmp_path)
+    state = json.loads((folder / "resume" / "state.json").read_text())
+    damaged = largest_file(folder / "resume" / state["name"])
+    overwrite(damaged)
+    assert str(damaged) in refused(config, folder, capsys)
+    assert "damaged" in refused(config, folder, capsys)
+
+
+@pytest.mark.parametrize("part", ["state.json", "curves"])
+def test_a_truncated_state_or_curves_file_is_refused_before_compiling(runs, tmp_path, capsys,
+                                                                     monkeypatch, part):
+    config, _ = runs
+    folder = copy(runs, "cut", tmp_path)
+    state = json.loads((folder / "resume" / "state.json").read_text())
+    path = folder / "resume" / ("state.json" if part == "state.json"
+                                else f"{state['name']}.curves.npz")
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    monkeypatch.setattr(train_run, "make_train_env", lambda *a: pytest.fail("compiled"))
+    assert str(path) in refused(config, folder, capsys)
+
+
+def test_non_finite_parameters_in_a_checkpoint_are_refused(runs, tmp_path, capsys):
+    """A checkpoint whose parameters are NaN (written so, its SHA-256s matching) is refused
+    once restored, before the run trains on."""
+    import orbax.checkpoint as ocp
+
+    config, _ = runs
+    folder = copy(runs, "cut", tmp_path)
+    resume = folder / "resume"
+    state = json.loads((resume / "state.json").read_text())
+    learner = ocp.StandardCheckpointer().restore((resume / state["name"]).resolve())
+    leaves, tree = jax.tree.flatten(learner["params"])
+    leaves[0] = np.full_like(np.asarray(leaves[0]), np.nan)
+    poisoned = {**learner, "params": jax.tree.unflatten(tree, leaves)}
+    shutil.rmtree(resume / state["name"])
+    checkpointer = ocp.StandardCheckpointer()
+    checkpointer.save((resume / state["name"]).resolve(), poisoned)
+    checkpointer.wait_until_finished()
+    state.pop("files")  # as a checkpoint written before checksums: only its restore is checked
+    (resume / "state.json").write_text(json.dumps(state))
+    assert "non-finite parameters" in refused(config, folder, capsys)
+
+
+def test_resume_without_a_checkpoint_says_so_and_a_changed_key_is_refused(runs, tmp_path,
+                                                                           capsys):
+    config, _ = runs
+    fresh = make_config("reach1d", "exp-single", "cpu", **{**SMALL, "total_env_steps": 160})
+    train_run.run(fresh, tmp_path / "fresh", resume=True)
+    assert "--resume: no checkpoint in" in capsys.readouterr().out
+    folder = copy(runs, "cut", tmp_path)
+    changed = make_config("reach1d", "exp-single", "cpu", **{**SMALL, "learning_rate": 1e-3})
+    message = refused(changed, folder, capsys)
+    assert "another config" in message and "learning_rate 0.00025 there, 0.001 now" in message
+    assert (folder / "resume" / "state.json").exists()  # kept, not overwritten
+    with pytest.raises(CheckpointError, match="pass --resume to go on from it"):
+        train_run.run(config, folder)
+
+
+def test_a_second_writer_of_a_run_folder_is_refused_in_one_line(tmp_path, capsys):
+    """While one process holds a run folder, a second run into it fails at once, through
+    the CLI in one line; the lock goes with its holder."""
+    args = ["--task", "reach1d", "--method", "ee-space", "--preset", "cpu", "--seeds", "1",
+            "--set", "total_env_steps=1600", "--out", str(tmp_path / "run")]
+    held, release = threading.Event(), threading.Event()
+
+    def hold():
+        with run_folder_lock(tmp_path / "run"):
+            held.set()
+            release.wait(60)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    held.wait(10)
+    try:
+        assert cli(args) == 2
+        err = capsys.readouterr().err
+        assert "is being written by process" in err and err.count("\n") == 1, err
+    finally:
+        release.set()
+        holder.join()
+    assert cli(args) == 0  # free again
+    out = capsys.readouterr().out
+    assert f"wrote {tmp_path / 'run'}" in out and "final evaluation:" in out
+    assert "the samples act as the policy trained" in out
+
+
+def test_a_damaged_final_checkpoint_is_refused_where_a_policy_is_loaded(runs, tmp_path,
+                                                                       capsys):
+    """`load_learnt` (what transfer, rollout, unseen controllers and kept policies read)
+    checks each file against the SHA-256 written with it; rollout and transfer say so in
+    one line, as they do for a folder that holds no run."""
+    from experiments import rollout, transfer
+
+    folder = copy(runs, "finished", tmp_path)
+    load_learnt(folder, 1)  # intact
+    damaged = largest_file(folder / "checkpoints" / "seed_1")
+    overwrite(damaged)
+    with pytest.raises(CheckpointError, match="damaged"):
+        load_learnt(folder, 1)
+    load_learnt(folder, 0)  # the other seed's files are intact
+    overwrite(largest_file(folder / "checkpoints" / "seed_0"))
+    assert transfer.main(["--task", "reach1d", "--run", str(folder), "--episodes", "2",
+                          "--record", str(tmp_path / "t.json")]) == 2
+    assert "is damaged" in capsys.readouterr().err
+    for run_dir, message in ((tmp_path / "missing", "holds no run"),
+                             (runs[1] / "finished", "draws no path")):
+        assert rollout.main(["--task", "reach1d", "--run", str(run_dir), "--no-frames",
+                             "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err

@@ -192,6 +192,7 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
     """Which of a sweep item's methods have their records; units of `jobs` methods each."""
     from experiments.sweep import finished, record_group, record_path
     from train.config import ConfigError
+    from train.record import code_digest
 
     group = record_group(item.get("preset", "gpu"), item.get("variant"))
     configs = sweep_configs(item)
@@ -207,6 +208,10 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
         state_file = resume_dir(results, config.task, group, config.method) / "state.json"
         if state_file.exists():
             state = json.loads(state_file.read_text())
+            if state.get("code") != code_digest():
+                return State("waiting", f"{config.method}'s checkpoint (update "
+                             f"{state['next_update']}) was made by other code: run revision "
+                             f"{state['revision'][:12]} to go on, or delete {state_file.parent}")
             notes.append(f"{config.method} at update {state['next_update']} of "
                          f"{config.num_updates}")
     if not todo:
@@ -238,10 +243,12 @@ def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
 
 def travelling_mib(root: Path = ROOT, leave_out: tuple[Path, ...] = ()) -> float:
     """MiB of what a device call sends of the tree at `root`: every file but git's, those
-    under a folder that `.gitignore` names (folder patterns, the only kind it holds) and
-    those under `leave_out`. Where .git does not travel (a device machine) it counts the
-    same files as here."""
-    patterns = [line.strip() for line in (root / ".gitignore").read_text().splitlines()
+    under a folder that `.gitignore` or this clone's `.git/info/exclude` names (folder
+    patterns, the only kind they hold) and those under `leave_out`. Where .git does not
+    travel (a device machine) it counts the same files as here."""
+    ignore_files = [root / ".gitignore", root / ".git" / "info" / "exclude"]
+    patterns = [line.strip() for path in ignore_files if path.is_file()
+                for line in path.read_text().splitlines()
                 if line.strip() and not line.startswith("#")]
     anywhere = [p.strip("/") for p in patterns if not p.startswith("/")]
     at_root = [p.strip("/") for p in patterns if p.startswith("/")]
@@ -417,14 +424,18 @@ def transfer_path(results: Path, item: dict) -> Path:
 
 
 def transfer_state(item: dict, results: Path, runs: Path) -> State:
-    """Done once the item's record holds every shift the task can feel (less `exclude`)
-    at the item's episodes; else one unit of `experiments.transfer`, which goes on from
-    the shifts already there. An item whose policy is not kept yet waits."""
+    """Done once the item's record, made on today's configurations, holds every shift the
+    task can feel (less `exclude`) at the item's episodes; else one unit of
+    `experiments.transfer`, which goes on from the shifts already there. An item whose
+    policy is not kept yet, or was trained on other configurations, waits."""
     import tasks
     from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
+    from train.config import of_todays_configurations
 
     path = transfer_path(results, item)
     record = json.loads(path.read_text()) if path.exists() else {}
+    if record and not of_todays_configurations(record):
+        record = {}  # evaluated on other layouts: evaluated again
     feels, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}),
                                  tasks.task_settings(item["task"]))
     kept = [name for name in feels if name not in item.get("exclude", [])]
@@ -438,6 +449,9 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
         if not (run_dir / "results.json").exists():
             return State("waiting", f"{detail}; needs the policy {run_dir.name} (a sweep "
                                     f"item's keep_policies)")
+        if not of_todays_configurations(json.loads((run_dir / "results.json").read_text())):
+            return State("waiting", f"{detail}; the policy {run_dir.name} was trained on "
+                                    f"other configurations: its sweep item trains it again")
         policy = ("--run", str(run_dir))
     command = (sys.executable, "-m", "experiments.transfer", "--task", item["task"], *policy,
                "--episodes", str(item["episodes"]), "--record", str(path),

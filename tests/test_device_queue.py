@@ -137,6 +137,25 @@ def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_pa
 
 
 @smoke
+def test_a_sweep_item_whose_checkpoint_other_code_made_waits_for_that_code(tmp_path):
+    """A kept checkpoint of other code (another `code_digest`) cannot be resumed by this
+    code: its item waits, naming the revision to run, instead of failing on the device."""
+    from train.record import code_digest
+
+    items = write_queue(tmp_path / "q.toml", SWEEP.format(
+        extra=', "checkpoint_every=1"', lines="round_s = 400"))
+    results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
+    kept = dq.resume_dir(results, "reach1d", "cpu", "ee-space")
+    kept.mkdir(parents=True)
+    state = {"next_update": 2, "revision": "dfb9f2762dde05eb", "code": "another digest"}
+    (kept / "state.json").write_text(json.dumps(state))
+    waiting = dq.item_state(items[0], results, runs)
+    assert waiting.status == "waiting" and "run revision dfb9f2762dde to go on" in waiting.detail
+    (kept / "state.json").write_text(json.dumps({**state, "code": code_digest()}))
+    assert "ee-space at update 2" in dq.item_state(items[0], results, runs).detail
+
+
+@smoke
 def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_path):
     device, here = tmp_path / "device", tmp_path / "here"
     results, runs = device / "experiments" / "results", device / "runs" / "sweep"
@@ -326,8 +345,8 @@ why = "test"
 
 @smoke
 def test_a_trained_transfer_item_waits_for_its_kept_policy_then_runs_it(tmp_path):
-    """A `transfer` item with a `policy` waits until that policy is kept under
-    `<results>/policies/`; then its unit runs experiments.transfer on it, without the
+    """A `transfer` item with a `policy` waits until that policy, trained on today's
+    configurations, is kept under `<results>/policies/`; then its unit runs experiments.transfer on it, without the
     `exclude`d shifts, into the record named after it."""
     from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
 
@@ -339,7 +358,12 @@ exclude = ["native MuJoCo"]
     assert state.status == "waiting" and "blockfit_gpu_exp-single" in state.detail
     policy = dq.policy_dir(results, "blockfit", "gpu", "exp-single")
     (policy / "checkpoints" / "seed_0").mkdir(parents=True)
-    (policy / "results.json").write_text("{}")
+    trained = {"config": {"task": "blockfit"}, "configurations": "other layouts' digest"}
+    (policy / "results.json").write_text(json.dumps(trained))
+    state = dq.item_state(items[0], results, runs)  # a policy of other layouts: it waits
+    assert state.status == "waiting" and "trained on other configurations" in state.detail
+    trained["configurations"] = tasks.configuration_digest("blockfit")
+    (policy / "results.json").write_text(json.dumps(trained))
     state = dq.item_state(items[0], results, runs)
     kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
                                  tasks.task_settings("blockfit"))
@@ -369,8 +393,12 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
     path = dq.transfer_path(results, items[0])
     assert path == results / "transfer" / "blockfit" / "scripted.json"
     path.parent.mkdir(parents=True)
-    write = lambda names, episodes: path.write_text(json.dumps(
-        {"episodes": episodes, "shifts": {name: {} for name in names}}))
+    write = lambda names, episodes, layouts=tasks.configuration_digest("blockfit"): (
+        path.write_text(json.dumps({"task": "blockfit", "configurations": layouts,
+                                    "episodes": episodes,
+                                    "shifts": {name: {} for name in names}})))
+    write(kept, 4, "other layouts' digest")  # evaluated on other layouts: evaluated again
+    assert dq.item_state(items[0], results, runs).status == "waiting to run"
     write(kept[:-1], 4)
     assert dq.item_state(items[0], results, runs).status == "partial"
     write(kept, 8)

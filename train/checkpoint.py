@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from train.config import TrainConfig
-from train.integrity import (CheckpointError, check_finite, file_digest, folder_digests,
-                             read_json, verify_digests)
+from train.integrity import (CheckpointError, file_digest, folder_digests, read_json,
+                             restore_checked, verify_digests)
 from train.record import code_digest, code_revision, write_json_atomic
 
 RESUME_DIR = "resume"
@@ -90,17 +90,8 @@ def restore_segment(checkpoint: Path, state: dict, learner):
     """(learner, curves, next update, train seconds) of the checkpoint under `checkpoint`
     that `checked_state` gave `state`, the learner restored onto the shardings of
     `learner` and checked finite."""
-    import orbax.checkpoint as ocp
-
-    delete = f"delete {checkpoint} to train afresh"
-    folder = checkpoint / state["name"]
-    try:
-        restored = ocp.StandardCheckpointer().restore(folder.resolve(), learner)
-    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
-        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}: "
-                              f"{str(error).splitlines()[0] if str(error) else ''}); "
-                              f"{delete}") from None
-    check_finite(restored, folder, delete)
+    restored = restore_checked(checkpoint / state["name"],
+                               f"delete {checkpoint} to train afresh", learner)
     with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
         curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files
                    if key.startswith(f"{i}/")} for i in range(state["segments"])]
@@ -111,17 +102,8 @@ def cut_off_learner(checkpoint: Path) -> tuple[TrainConfig, dict]:
     """(config, learner: every seed's, stacked) of the run cut off at the checkpoint under
     `checkpoint`, its files checked as `checked_state` checks them and the learner finite;
     for evaluating where that run stood (experiments.transfer, experiments.rollout)."""
-    import orbax.checkpoint as ocp
-
     remedy = f"take another checkpoint of that run than {checkpoint}"
     state = read_json(checkpoint / "state.json", remedy)
     if "files" in state:
         verify_digests(checkpoint, state["files"], remedy)
-    folder = checkpoint / state["name"]
-    try:
-        learner = ocp.StandardCheckpointer().restore(folder.resolve())
-    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
-        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}); "
-                              f"{remedy}") from None
-    check_finite(learner, folder, remedy)
-    return TrainConfig(**state["config"]), learner
+    return TrainConfig(**state["config"]), restore_checked(checkpoint / state["name"], remedy)

@@ -69,6 +69,21 @@ def check_finite(tree, where: Path, remedy: str) -> None:
             raise CheckpointError(f"{where} holds non-finite parameters; {remedy}")
 
 
+def restore_checked(folder: Path, remedy: str, target=None):
+    """The orbax checkpoint `folder` restored (onto `target`'s shardings, if given) and
+    checked finite; a CheckpointError naming it where orbax fails or a value is not."""
+    import orbax.checkpoint as ocp
+
+    try:
+        restored = ocp.StandardCheckpointer().restore(Path(folder).resolve(), target)
+    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
+        first_line = str(error).splitlines()[0] if str(error) else ""
+        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}: "
+                              f"{first_line}); {remedy}") from None
+    check_finite(restored, folder, remedy)
+    return restored
+
+
 @contextmanager
 def run_folder_lock(folder: Path):
     """Hold `folder`'s lock while the block runs; a CheckpointError at once if another

@@ -25,8 +25,8 @@ from tasks.base import SPLITS, evaluation_ids
 from train.agent import Agent
 from train.config import TrainConfig
 from train.envs import make_env
-from train.integrity import (DIGESTS, CheckpointError, check_finite, folder_digests, read_json,
-                             verify_digests)
+from train.integrity import (DIGESTS, CheckpointError, folder_digests, read_json,
+                             restore_checked, verify_digests)
 from train.ppo import RunningStats
 
 
@@ -202,8 +202,6 @@ def load_learnt(run_dir: Path, seed: int = 0) -> tuple:
     """(params, obs_stats) of one seed of a finished run, its files checked against the
     SHA-256s written with them (where the run kept them) and its parameters finite; a
     CheckpointError naming the file otherwise."""
-    import orbax.checkpoint as ocp
-
     checkpoints, remedy = Path(run_dir) / "checkpoints", "train the run again"
     folder = checkpoints / f"seed_{seed}"
     if not folder.is_dir():
@@ -212,12 +210,7 @@ def load_learnt(run_dir: Path, seed: int = 0) -> tuple:
         digests = read_json(checkpoints / DIGESTS, remedy)
         verify_digests(checkpoints, {name: digest for name, digest in digests.items()
                                      if name.startswith(f"seed_{seed}/")}, remedy)
-    try:
-        state = ocp.StandardCheckpointer().restore(folder.resolve())
-    except Exception as error:  # orbax's own errors: say which checkpoint, in one line
-        raise CheckpointError(f"{folder} could not be restored ({type(error).__name__}); "
-                              f"{remedy}") from None
-    check_finite(state, folder, remedy)
+    state = restore_checked(folder, remedy)
     return state["params"], RunningStats(**state["obs_stats"])
 
 

@@ -48,8 +48,8 @@ class BlockFit(BlockEnv):
         the shelf's side of its far corner: press on the shelf and slide along it (the
         nullspace of its force) toward the floor's middle, out past the corner; past it,
         drop straight onto the floor (position along the floor's normal alone); on the
-        floor or in the slot, press on the floor and slide to the goal wall. The block's x axis is
-        kept on the goal wall's normal throughout (the goal's angle)."""
+        floor or in the slot, press on the floor and slide to the goal wall. The block's
+        x axis is kept on the goal wall's normal throughout (the goal's angle)."""
         data, config_id = state.pipeline_state, state.info["config"]
         walls = jax.tree.map(lambda a: a[config_id], self._walls)
         xy, clearance = data.qpos[:2], ROBOT_HALF_SIZE + WALL_HALF_THICKNESS + CLEAR_M

@@ -435,7 +435,7 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
     path = transfer_path(results, item)
     record = json.loads(path.read_text()) if path.exists() else {}
     if record and not of_todays_configurations(record):
-        record = {}  # evaluated on other layouts: evaluated again
+        record = {}  # evaluated on other configurations: evaluated again
     feels, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}),
                                  tasks.task_settings(item["task"]))
     kept = [name for name in feels if name not in item.get("exclude", [])]

@@ -57,8 +57,8 @@ def load_records(results_dir: Path, group: str) -> dict:
 
 def stale_records(results_dir: Path) -> list[str]:
     """The sweep and transfer records under `results_dir` made on other configurations of
-    their task than today's (`of_todays_configurations`: other wall layouts), left out of
-    every table, as paths relative to `results_dir`."""
+    their task than today's (`of_todays_configurations`: other wall layouts or starts),
+    left out of every table, as paths relative to `results_dir`."""
     stale = []
     for path in sorted(Path(results_dir).glob("*/*/*.json")):
         record = json.loads(path.read_text())

@@ -111,10 +111,11 @@ def plan(task: str, methods: list[str], seeds: int, preset: str,
 def finished(config: TrainConfig, path: Path) -> bool:
     """Whether `path` already holds `config`'s record. A record that names no code
     revision or no task config cannot be told from a run of other code or physics, and one
-    made on other configurations (`of_todays_configurations`: other wall layouts) is
-    stale: neither is finished, and each is trained again. A record made with another config is an error, not
-    something to overwrite: the user chooses to delete it or move on. A setting newer than
-    the record (a TrainConfig key or a task setting) counts as recorded at its default."""
+    made on other configurations (`of_todays_configurations`: other wall layouts or
+    starts) is stale: neither is finished, and each is trained again. A record made with
+    another config is an error, not something to overwrite: the user chooses to delete it
+    or move on. A setting newer than the record (a TrainConfig key or a task setting)
+    counts as recorded at its default."""
     if not path.exists():
         return False
     try:

@@ -37,8 +37,10 @@ class TaskSpec:
     reduced comparison of every method on a CPU, is defined by each task that has one;
     `bank_variants` its banks of other sizes by name (`tasks.bank.BankVariant`), on which
     experiments.unseen_controllers evaluates a 3-Exp-Features policy; `configuration_files`
-    the data files its configurations are made of (a block task's wall layouts), whose
-    digest a run record keeps (`configuration_digest`).
+    the data files its configurations are made of (a block task's wall layouts) and
+    `poses` a short statement of what its code poses where no data file holds it (a
+    Franka task's starts), changed whenever that changes: a run record keeps their digest
+    (`configuration_digest`), and a record of another is stale.
     """
 
     name: str
@@ -51,6 +53,7 @@ class TaskSpec:
     variants: Mapping[str, Mapping[str, str]] = dataclasses.field(default_factory=dict)
     bank_variants: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     configuration_files: tuple = ()
+    poses: str = ""
 
 
 _REGISTRY: dict[str, TaskSpec] = {}
@@ -156,15 +159,17 @@ def task_settings(name: str, **overrides) -> dict:
 
 
 def configuration_digest(name: str) -> str | None:
-    """SHA-256 of task `name`'s `configuration_files`, as a run record keeps it beside the
-    code digest, so that a record of other configurations (other wall layouts) is known
-    stale; None for a task whose configurations are its code."""
+    """SHA-256 of task `name`'s `configuration_files` and `poses`, as a run record keeps it
+    beside the code digest, so that a record of other configurations (other wall layouts,
+    other starts) is known stale; None for a task that declares neither."""
     import hashlib
 
-    files = spec(name).configuration_files
-    if not files:
+    task = spec(name)
+    if not task.configuration_files and not task.poses:
         return None
     digest = hashlib.sha256()
-    for path in files:
+    for path in task.configuration_files:
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    if task.poses:
+        digest.update(b"poses\0" + task.poses.encode())
     return digest.hexdigest()

@@ -30,20 +30,32 @@ def reset(env):
     return jax.jit(jax.vmap(env.reset_to))
 
 
-def test_start_postures_put_the_tip_in_front_of_each_handle():
-    """The solved start posture of every configuration places the tip start_distance in
-    front of the grasp point, its frame the handle's (MuJoCo's own kinematics)."""
-    config = door.DoorSettings()
-    for position in (p for split in tasks.base.SPLITS for p in door.HANDLE_POSITIONS[split]):
-        model = door.mj_model(config, position)
+def test_start_poses_are_sampled_relative_to_each_handle_and_not_aligned(env):
+    """Every start posture of every configuration (MuJoCo's own kinematics) puts the tip
+    within start_position_range of each axis about the point start_distance in front of
+    its grasp point, the tool turned from the handle's frame by start_turn_deg within the
+    tilt and yaw ranges: the handle's frame is never given, and the draws spread over the
+    ranges."""
+    c = env.settings
+    low = np.radians(c.start_turn_deg - c.start_tilt_range_deg)
+    high = np.radians(c.start_turn_deg + c.start_tilt_range_deg + c.start_yaw_range_deg)
+    for config_id in range(len(env.config_names)):
+        model = env.mj_model_for(config_id)
+        grasp, frame = door.grasp_frame(model)
         data = mujoco.MjData(model)
-        data.qpos[:7] = door.start_posture(model, config)
-        mujoco.mj_kinematics(model, data)
-        frame = data.xmat[model.body("handle").id].reshape(3, 3)
-        offset = data.site_xpos[model.site("grasp").id] - data.site_xpos[model.site("tip").id]
-        np.testing.assert_allclose(offset, config.start_distance * frame[:, 2], atol=1e-5)
-        np.testing.assert_allclose(data.site_xmat[model.site("tip").id].reshape(3, 3), frame,
-                                   atol=1e-4)
+        offsets, turns = [], []
+        for posture in np.asarray(env._start_postures[config_id]):
+            data.qpos[:7] = posture
+            mujoco.mj_kinematics(model, data)
+            tip = data.site_xmat[model.site("tip").id].reshape(3, 3)
+            offsets.append(data.site_xpos[model.site("tip").id]
+                           - (grasp - c.start_distance * frame[:, 2]))
+            turns.append(np.arccos(np.clip(tip[:, 2] @ frame[:, 2], -1.0, 1.0)))
+        offsets, turns = np.array(offsets), np.array(turns)
+        assert np.abs(offsets).max() <= c.start_position_range + 1e-4, config_id
+        assert low - 1e-3 <= turns.min() and turns.max() <= high + 1e-3, config_id
+        assert (offsets.max(0) - offsets.min(0) > c.start_position_range).all(), config_id
+        assert turns.max() - turns.min() > np.radians(c.start_tilt_range_deg), config_id
 
 
 def test_gripper_rows_set_and_hold_the_command(env, reset):

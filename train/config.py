@@ -283,6 +283,6 @@ def of_todays_configurations(record: dict) -> bool:
     """Whether `record` (a run's, or an evaluation's naming its "task") was made on its
     task's configurations as they are now (the digest of `tasks.configuration_digest`; a
     record made before records kept it counts as made on others where the task has
-    configuration files)."""
+    configuration files or poses)."""
     task = record["config"]["task"] if "config" in record else record["task"]
     return record.get("configurations") == tasks.configuration_digest(task)

@@ -18,9 +18,18 @@ row of a selection sets the gripper's command, which holds until another changes
 
 Configurations place the handle on the panel (its axle's distance from the free edge and
 its height): 4 train, and the paper's test A, B (test-small, within the train ranges) and
-C (test-large, above them). Each reset starts the arm at joint angles (solved once per
-configuration) that put the tip `start_distance` in front of the grasp point, aligned with
-the handle, then moves every joint by up to `start_joint_noise`.
+C (test-large, above them).
+
+The start is ours, after the original experiments' (which started the arm at one posture
+and sampled the door's pose in front of it, the gripper pointing down): the tip's pose
+relative to the door is sampled, and the handle's frame is not given. A reset draws one
+of `start_postures` tip poses of its configuration: the tool turned `start_turn_deg` from
+the handle's frame about the lever's axis, toward pointing down (at 90 deg), the tip
+`start_distance` in front of the grasp point; each pose is moved by up to
+`start_position_range` along each axis, turned about the vertical by up to
+`start_yaw_range_deg` and further about the lever's axis by up to `start_tilt_range_deg`;
+their joint angles are solved once (`start_postures`), and every joint is moved by up to
+`start_joint_noise`. Every configuration draws the same relative poses.
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from objctrl import controllers as ctrl
+from objctrl import geometry
 from tasks import TaskSpec
 from tasks.base import SPLITS, load_scene
 from tasks.franka import panda
@@ -52,6 +62,8 @@ LEVER_LENGTH = 0.12  # along r_x (m): door.xml's lever
 STRIKE_GAP = 0.002  # door.xml's gap between the free edge and the strike (m)
 FINGER_TRAVEL = 0.04  # each finger's opening (m)
 TIP_Z = 0.10  # the tip site (the pads' grasp centre) along the hand's z
+HOME_DISTANCE = 0.15  # the nullspace posture's tip in front of the grasp point, aligned (m)
+START_SEED = 0  # of the start poses' draw (numpy), the same in every process
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +77,8 @@ class DoorSettings(panda.PandaSettings):
     """
 
     positive_fields: ClassVar[tuple[str, ...]] = (
-        "grip_force", "grasp_offset", "bolt_throw", "panel_mass", "start_distance")
+        "grip_force", "grasp_offset", "bolt_throw", "panel_mass", "start_distance",
+        "start_postures")
 
     episode_length: int = 70
     pull_force: float = 50.0  # f_d (appendix A.1), N
@@ -81,8 +94,16 @@ class DoorSettings(panda.PandaSettings):
     panel_mass: float = 3.0  # kg
     panel_damping: float = 1.0  # N m s/rad
     panel_friction: float = 0.2  # N m
-    start_distance: float = 0.15  # the tip in front of the grasp point at a reset (m)
-    start_joint_noise: float = 0.08  # rad, every joint
+    # the start (ours: the module docstring): the nominal tip in front of the grasp point
+    # (m), the ranges of the sampled relative pose, how many poses a configuration draws
+    # (and solves) once, and the joint noise of each reset
+    start_distance: float = 0.25
+    start_turn_deg: float = 60.0
+    start_position_range: float = 0.03  # m, each axis
+    start_yaw_range_deg: float = 30.0
+    start_tilt_range_deg: float = 20.0
+    start_postures: int = 32
+    start_joint_noise: float = 0.02  # rad, every joint
     approach_weight: float = 10.0
     handle_weight: float = 10.0
     panel_weight: float = 100.0
@@ -97,6 +118,11 @@ class DoorSettings(panda.PandaSettings):
                              f"(90), got {self.latch_release_deg}")
         if not 0 < self.grasp_offset < LEVER_LENGTH:
             raise ValueError(f"grasp_offset must lie on the lever (0 to {LEVER_LENGTH} m)")
+        for name in ("start_position_range", "start_yaw_range_deg", "start_tilt_range_deg"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} is a range's half-width, not {getattr(self, name)}")
+        if not isinstance(self.start_postures, int):
+            raise ValueError(f"start_postures must be an integer, got {self.start_postures}")
 
 
 def scene_spec(settings: DoorSettings, position: tuple[float, float]) -> mujoco.MjSpec:
@@ -142,15 +168,57 @@ def mj_model(settings: DoorSettings, position: tuple[float, float]) -> mujoco.Mj
     return scene_spec(settings, position).compile()
 
 
-def start_posture(model: mujoco.MjModel, settings: DoorSettings) -> np.ndarray:
-    """The arm's joint angles at which the tip stands `start_distance` in front of the
-    closed door's grasp point with the handle's frame (section docstring)."""
+def grasp_frame(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(the grasp point, the handle's frame r_x, r_y, r_z as columns) of the closed door."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
-    grasp = data.site_xpos[model.site("grasp").id]
-    frame = data.xmat[model.body("handle").id].reshape(3, 3)
-    return panda.solve_ik(model, grasp - settings.start_distance * frame[:, 2], frame,
-                          start=panda.FORWARD)
+    return (data.site_xpos[model.site("grasp").id].copy(),
+            data.xmat[model.body("handle").id].reshape(3, 3).copy())
+
+
+def aligned_posture(model: mujoco.MjModel, distance: float) -> np.ndarray:
+    """The arm's joint angles at which the tip stands `distance` in front of the closed
+    door's grasp point with the handle's frame."""
+    grasp, frame = grasp_frame(model)
+    return panda.solve_ik(model, grasp - distance * frame[:, 2], frame, start=panda.FORWARD)
+
+
+def start_poses(settings: DoorSettings, grasp: np.ndarray, frame: np.ndarray, count: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (count, 3), rotations (count, 3, 3)): draws of the tip's start pose about
+    the nominal one (the module docstring) relative to the grasp point `grasp` and the
+    handle's frame `frame`, in the order START_SEED's generator gives them."""
+    c = settings
+    rng = np.random.default_rng(START_SEED)
+    r_x, _, r_z = frame.T
+    positions = (grasp - c.start_distance * r_z
+                 + rng.uniform(-1.0, 1.0, (count, 3)) * c.start_position_range)
+    yaw = np.radians(c.start_yaw_range_deg) * rng.uniform(-1.0, 1.0, count)
+    tilt = np.radians(c.start_turn_deg + c.start_tilt_range_deg * rng.uniform(-1.0, 1.0, count))
+    turn = lambda axis, angle: np.asarray(geometry.axis_angle_to_matrix(
+        jnp.asarray(angle * axis, jnp.float32)), float)
+    up = np.cross(r_z, r_x)  # the vertical, r_y at rest
+    rotations = np.array([turn(up, a) @ turn(r_x, b) @ frame for a, b in zip(yaw, tilt)])
+    return positions, rotations
+
+
+def start_postures(model: mujoco.MjModel, settings: DoorSettings) -> np.ndarray:
+    """(start_postures, 7): the joint angles (the arm's inverse kinematics from the
+    tool-down `panda.HOME`) of the first `start_postures` of `start_poses` that the arm
+    reaches within its joint ranges; a draw it cannot reach is skipped, so the starts are
+    uniform over the reachable part of the ranges. A ValueError if fewer than half of the
+    draws are reachable."""
+    wanted = settings.start_postures
+    postures = []
+    for position, rotation in zip(*start_poses(settings, *grasp_frame(model), 2 * wanted)):
+        try:
+            postures.append(panda.solve_ik(model, position, rotation, start=panda.HOME))
+        except ValueError:
+            continue
+        if len(postures) == wanted:
+            return np.array(postures)
+    raise ValueError(f"the arm reaches {len(postures)} of {2 * wanted} drawn start poses: "
+                     f"narrow the start ranges or bring start_distance nearer")
 
 
 def check_start_margin(starts: np.ndarray, joint_range: np.ndarray, noise: float) -> None:
@@ -179,11 +247,12 @@ class Door(panda.PandaTask):
         self.positions = tuple(p for split in SPLITS for p in HANDLE_POSITIONS[split])
         splits = [split for split in SPLITS for _ in HANDLE_POSITIONS[split]]
         models = [mj_model(settings, p) for p in self.positions]
-        starts = np.array([start_posture(m, settings) for m in models])
+        starts = np.array([start_postures(m, settings) for m in models])
         check_start_margin(starts, models[0].jnt_range[:panda.NUM_JOINTS],
                            settings.start_joint_noise)
-        self._start_postures = jnp.asarray(starts, jnp.float32)
-        self.home = starts[[s == "train" for s in splits]].mean(axis=0)
+        self._start_postures = jnp.asarray(starts, jnp.float32)  # (configurations, K, 7)
+        self.home = np.mean([aligned_posture(m, HOME_DISTANCE)
+                             for m, s in zip(models, splits) if s == "train"], axis=0)
         self._init_robot(models, splits, impl, max_envs)
         m = self._mj_model
         fingers = [m.joint(f"finger_{side}") for side in ("left", "right")]
@@ -206,10 +275,12 @@ class Door(panda.PandaTask):
 
     def initial_data(self, rng: jax.Array, config_id: jax.Array) -> tuple[mjx.Data, dict]:
         """The door shut, the gripper open (commanded so: `info["gripper"]` 0), the arm at
-        the configuration's start posture with every joint moved by up to
-        `start_joint_noise`."""
-        noise = jax.random.uniform(rng, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
-        arm = self._start_postures[config_id] + self.settings.start_joint_noise * noise
+        one of the configuration's start postures drawn uniformly, every joint moved by up
+        to `start_joint_noise`."""
+        pick_key, noise_key = jax.random.split(rng)
+        pick = jax.random.randint(pick_key, (), 0, self._start_postures.shape[1])
+        noise = jax.random.uniform(noise_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
+        arm = self._start_postures[config_id, pick] + self.settings.start_joint_noise * noise
         qpos = (self._initial_data.qpos.at[self._arm_qpos].set(arm)
                 .at[self._finger_qpos].set(FINGER_TRAVEL))
         data = mjx.forward(self.model_for(config_id), self._initial_data.replace(qpos=qpos))
@@ -299,8 +370,10 @@ class Door(panda.PandaTask):
         return CONTROLLERS.index(name)
 
     def scripted_policy(self, state: State) -> jax.Array:
-        """A hand-written selection: with the gripper open, reach the grasp point aligned
-        with the handle (pos-grasp, align-z, align-y); there, close on the lever (close,
+        """A hand-written selection: with the gripper open and the tip more than 10 cm from
+        the grasp point, first turn the tool into the handle's frame where it is more than
+        10 deg off (align-z, align-y, null); then reach the grasp point aligned with the
+        handle (pos-grasp, align-z, align-y); there, close on the lever (close,
         pos-grasp, align-y); holding it, turn it down (curl, align-y, align-z) until the
         latch is clear, then pull the door open pressing the handle down (pull, curl,
         align-y). A gripper closed away from the lever opens again."""
@@ -308,16 +381,26 @@ class Door(panda.PandaTask):
         metrics = state.metrics
         closed = state.info["gripper"] > 0
         at_grasp = metrics["approach_distance"] < 0.006
-        holding = closed & (metrics["approach_distance"] < 0.03)
+        holding = closed & (metrics["approach_distance"] < 0.04)
         unlatched = metrics["handle_angle"] > np.radians(self.settings.latch_release_deg + 2.0)
         opening = metrics["panel_angle"] > np.radians(1.0)
-        reach = jnp.array([i("pos-grasp"), i("align-z"), i("align-y")])
+        misaligned = (metrics["approach_distance"] > 0.1) & (
+            self.misalignment(state.pipeline_state) > np.radians(10.0))
+        align = jnp.array([i("align-z"), i("align-y"), i("null")])
+        reach = jnp.where(misaligned, align,
+                          jnp.array([i("pos-grasp"), i("align-z"), i("align-y")]))
         reopen = jnp.array([i("open"), i("pos-grasp"), i("align-z")])
         grasp = jnp.array([i("close"), i("pos-grasp"), i("align-y")])
         turn = jnp.array([i("curl"), i("align-y"), i("align-z")])
         pull = jnp.array([i("pull"), i("curl"), i("align-y")])
         return jnp.where(holding, jnp.where(unlatched | opening, pull, turn),
                          jnp.where(closed, reopen, jnp.where(at_grasp, grasp, reach)))
+
+    def misalignment(self, data: mjx.Data) -> jax.Array:
+        """The larger angle between the tip frame's y and z axes and the handle's r_y, r_z."""
+        tip, handle = data.site_xmat[self._tip_site].reshape(3, 3), self.handle_frame(data)
+        cosines = jnp.sum(tip[:, 1:] * handle[:, 1:], axis=0)
+        return jnp.arccos(jnp.clip(cosines.min(), -1.0, 1.0))
 
     # ---- rewards and observations ------------------------------------------------------
     def metrics(self, data: mjx.Data, config_id, ee: ctrl.EndEffectorState) -> dict:
@@ -374,6 +457,7 @@ def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
 # (experiments/results/NOTES.md).
 TASKS = (
     TaskSpec("door", make=_make, settings=DoorSettings,
+             poses="the tip's start sampled relative to the handle, not aligned with it",
              paper_ppo=dict(num_steps=480, vf_coef=0.5, num_minibatches=50,
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
              gpu_preset=dict(num_envs=512, num_steps=70, num_minibatches=64,

@@ -90,7 +90,8 @@ class HexScrewSettings(panda.PandaSettings):
     locked_friction: float = 50.0  # N m
     free_friction: float = 0.01  # N m
     start_joint_noise: float = 0.1  # rad, joints 1-6 about the start posture
-    # 0: the paper's start at panda.HOME. Otherwise (m): a declared easier start, the key's
+    # 0: our start at panda.HOME (the paper gives none: the tip 10 cm above the socket's
+    # top, 4.5 mm off its axis). Otherwise (m): a declared easier start, the key's
     # tip this far above the socket's top (below it where negative: in the socket, above the
     # lock's depth at every size), centred on its axis and pointing down (a CPU-sized
     # learning check; pair it with a small start_joint_noise).
@@ -290,7 +291,7 @@ class HexScrew(panda.PandaTask):
         noise = jax.random.uniform(joint_key, (panda.NUM_JOINTS,), minval=-1.0, maxval=1.0)
         noise = noise.at[6].set(0.0)
         start = (jnp.asarray(panda.HOME, jnp.float32) if self._start_postures is None
-                 else self._start_postures[config_id])  # the paper's start, or the easier one
+                 else self._start_postures[config_id])  # our start, or the easier one
         arm = start + c.start_joint_noise * noise
         model = self.model_for(config_id)
 
@@ -300,7 +301,7 @@ class HexScrew(panda.PandaTask):
 
         top = self._socket_top[config_id]
         point = top.at[2].add(c.start_above_socket)  # where the tip is brought back to
-        placed = self._start_postures is not None  # whether it is (not at the paper's start)
+        placed = self._start_postures is not None  # whether it is (not at our start)
         if curriculum is not None:
             easier, fraction = curriculum
             low, high = self._curriculum_postures[config_id]

@@ -8,8 +8,8 @@ highest) over the episode, as means over the envs (train configurations in turn)
 other slots random: what a policy that has learnt that much of a selection reaches.
 `--slots 1` draws one controller a step and leaves the other slots null: random single
 controllers, 1-Ctrlr's action space (3, the default: random triples). `--record PATH`
-writes the figures as JSON (with the task's config, configuration digest and code
-revision), which `make report` sets beside the paper's trained methods.
+writes the figures as JSON (with the `--set` keys, the task's config, configuration digest
+and code revision), which `make report` sets beside the paper's trained methods.
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.record:
         write_json_atomic(args.record, {
             "config": {"task": args.task, "slots": args.slots, "envs": args.envs,
-                       "seed": args.seed, "fixed": args.fix},
+                       "seed": args.seed, "fixed": args.fix, "set": args.overrides},
             "task_config": tasks.task_settings(args.task, **settings),
             "configurations": tasks.configuration_digest(args.task),
             "revision": code_revision(), "success": success,

@@ -414,28 +414,33 @@ def random_selection_tables(results_dir: Path) -> list[str]:
     """Each task's random-selection baselines (`experiments.random_selections --record`,
     records under results_dir/random_selections/ made on today's configurations): the
     success of uniformly random triples and of random single controllers on the train
-    configurations, beside the paper's trained 3-Combo and 1-Ctrlr, which a learnt
-    selection must beat."""
+    configurations, from the task's start and from any other a record's `--set` keys
+    name, beside the paper's trained 3-Combo and 1-Ctrlr, which a learnt selection must
+    beat."""
     rows = {}
     for path in sorted((Path(results_dir) / "random_selections").glob("*.json")):
         record = json.loads(path.read_text())
         if of_todays_configurations(record) and not record["config"]["fixed"]:
-            rows.setdefault(record["config"]["task"], {})[record["config"]["slots"]] = record
+            start = ", ".join(record["config"].get("set", ())) or "the task's start"
+            rows.setdefault(record["config"]["task"], []).append((start, record))
     lines = []
-    for task, by_slots in rows.items():
+    for task, records in rows.items():
         trained = paper.PER_SPLIT.get(task, {}).get("train", {})
         lines += [f"## {paper.TASK_NAMES.get(task, task)}: what random selections reach "
                   "(train configurations)", "",
-                  "| Selection a step | Success | Episodes | The paper's trained method |",
-                  "| --- | --- | --- | --- |"]
-        for slots, beside in ((3, "3-combo"), (1, "1-ctrlr")):
-            if slots in by_slots:
-                record = by_slots[slots]
-                paper_cell = (f"{paper.METHOD_NAMES[beside]} {trained[beside][0]:.3f}"
-                              if beside in trained else "not in the paper")
-                what = "a random triple" if slots == 3 else "one random controller"
-                lines.append(f"| {what} | {record['success']:.3f} | {record['config']['envs']} "
-                             f"| {paper_cell} |")
+                  "| Selection a step | From | Success | Return | Episodes | "
+                  "The paper's trained method |", "| --- | --- | --- | --- | --- | --- |"]
+        for start, record in sorted(records, key=lambda r: (r[0] != "the task's start", r[0],
+                                                            -r[1]["config"]["slots"])):
+            slots = record["config"]["slots"]
+            beside = "3-combo" if slots == 3 else "1-ctrlr"
+            paper_cell = (f"{paper.METHOD_NAMES[beside]} {trained[beside][0]:.3f}"
+                          if slots in (1, 3) and beside in trained else "not in the paper")
+            what = {3: "a random triple", 1: "one random controller"}.get(
+                slots, f"{slots} random controllers")
+            lines.append(f"| {what} | {start} | {record['success']:.3f} | "
+                         f"{record['return_mean']:.1f} | {record['config']['envs']} | "
+                         f"{paper_cell} |")
         lines.append("")
     return lines
 
@@ -489,7 +494,7 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULT
     stale = stale_records(results_dir)
     if stale:
         lines += ["## Stale records", "", "Made on other configurations of their task than "
-                  "today's (other wall layouts); left out of every table above:", "",
+                  "today's (other wall layouts or starts); left out of every table above:", "",
                   *(f"- `{path}`" for path in stale), ""]
     return "\n".join(lines)
 

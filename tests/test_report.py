@@ -123,20 +123,26 @@ def test_records_of_other_configurations_are_stale_and_kept_out_of_the_tables(tm
         path.write_text(json.dumps(made))
     current = results / "blockfit" / "gpu" / "1-ctrlr.json"
     current.write_text(json.dumps(record("blockfit", "1-ctrlr", {s: (0.666, 0.01) for s in SPLITS})))
-    for slots, success in ((3, 0.024), (1, 0.002)):
-        path = results / "random_selections" / f"blockfit_{slots}.json"
+    for slots, success, start in ((3, 0.024, []), (1, 0.002, []),
+                                  (3, 0.5, ["task.start_region=near"])):
+        path = results / "random_selections" / f"blockfit_{slots}{''.join(start)}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({
-            "config": {"task": "blockfit", "slots": slots, "envs": 1024, "seed": 0, "fixed": []},
-            "configurations": tasks.configuration_digest("blockfit"), "success": success}))
+            "config": {"task": "blockfit", "slots": slots, "envs": 1024, "seed": 0, "fixed": [],
+                       "set": start},
+            "configurations": tasks.configuration_digest("blockfit"), "success": success,
+            "return_mean": 12.0}))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "report.md").read_text()
     tables, stale = text.split("## Stale records", 1)
     assert "0.777" not in tables and "0.666 (0.010)" in tables
     assert "`blockfit/gpu/ee-space.json`" in stale and "`blockfit/gpu/exp-single.json`" in stale
     assert "`blockfit/gpu/1-ctrlr.json`" not in stale
-    assert "| a random triple | 0.024 | 1024 | 3-Combo 0.294 |" in tables
-    assert "| one random controller | 0.002 | 1024 | 1-Ctrlr 0.778 |" in tables
+    assert ("| a random triple | the task's start | 0.024 | 12.0 | 1024 | 3-Combo 0.294 |"
+            in tables)
+    assert ("| one random controller | the task's start | 0.002 | 12.0 | 1024 | 1-Ctrlr 0.778 |"
+            in tables)
+    assert "| a random triple | task.start_region=near | 0.500 | 12.0 | 1024 |" in tables
 
 
 def test_hexscrew_sizes_show_the_papers_cell_beside_ours(tmp_path):

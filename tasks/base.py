@@ -73,6 +73,9 @@ class ControlSettings:
     timestep: float = 0.005  # s
     substeps: int = 2  # physics steps per control step
     control_steps: int = 10  # T (Table 4)
+    # Control steps a composed delta is held before it is composed again from the state
+    # (the original experiments' interpolation window); 1: composed at every control step.
+    compose_every: int = 1
     episode_length: int = 100  # policy steps
     solver_iterations: int = 4
     solver_ls_iterations: int = 8
@@ -118,7 +121,7 @@ class ControlSettings:
                      "rotation_cap_deg", *self.positive_fields):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("substeps", "control_steps", "episode_length",
+        for name in ("substeps", "control_steps", "compose_every", "episode_length",
                      "solver_iterations", "solver_ls_iterations", "contacts_per_world"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"{name} must be a positive integer, got {getattr(self, name)}")
@@ -455,11 +458,16 @@ class ControlledTask(Task):
         config_id, shift = state.info["config"], state.info.get("shift")
         model = self.model_for(config_id)
 
-        def control_step(loop, k):  # loop: (data, slots), and the last command if shifted
-            data, slots = loop[:2]
-            delta6, slots = delta_fn(data, slots)
+        def control_step(loop, k):  # loop: (data, slots, the held delta), and the last
+            data, slots, held = loop[:3]  # policy step's command if shifted
+            recompose = k % self.settings.compose_every == 0
+            delta6, composed_slots = delta_fn(data, slots)
+            delta6 = jnp.where(recompose, delta6, held)
+            slots = jax.tree.map(lambda new, old: jnp.where(recompose, new, old),
+                                 composed_slots, slots)
+            held = delta6
             if shift is not None:
-                delta6 = jnp.where(k < shift["latency"], loop[2], delta6)
+                delta6 = jnp.where(k < shift["latency"], loop[3], delta6)
             data = self.apply_torques(data, self.robot_torques(data, delta6))
             step_model = self.control_model(model, data, config_id)
             if shift is not None:
@@ -469,14 +477,14 @@ class ControlledTask(Task):
             else:
                 data = jax.lax.fori_loop(0, self.settings.substeps,
                                          lambda _, d: mjx.step(step_model, d), data)
-            return ((data, slots) if shift is None else (data, slots, delta6)), None
+            return ((data, slots, held) if shift is None else (data, slots, held, delta6)), None
 
         steps = self.settings.control_steps
-        start = (state.pipeline_state, state.info["integrals"])
+        start = (state.pipeline_state, state.info["integrals"], jnp.zeros(6, jnp.float32))
         if shift is None:
-            (data, slots), _ = jax.lax.scan(control_step, start, None, length=steps)
+            (data, slots, _), _ = jax.lax.scan(control_step, start, jnp.arange(steps))
             return self.finish(state, data, slots)
-        (data, slots, command), _ = jax.lax.scan(
+        (data, slots, _, command), _ = jax.lax.scan(
             control_step, start + (state.info["command"],), jnp.arange(steps))
         return self.finish(state.replace(info={**state.info, "command": command}), data, slots)
 

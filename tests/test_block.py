@@ -212,6 +212,27 @@ def test_without_wall_observations_the_observation_drops_exactly_the_walls(fit, 
         np.testing.assert_array_equal(obs, np.delete(state.obs, np.s_[5:5 + wall_entries]))
 
 
+def test_a_window_holds_the_delta_composed_at_its_start():
+    """compose_every = T: one policy step executes the delta composed from its first
+    state for all T control steps (the original's window), landing where a step that
+    composes at every control step lands when handed that delta throughout; with ours
+    (compose_every = 1) the two differ."""
+    held, ours = tasks.make("blockfit", compose_every=10), tasks.make("blockfit")
+    state = ours.reset_to(jax.random.PRNGKey(6), 0)
+    order = jnp.array([ours.controller_names.index("pos-error[4]"), 0, 0])
+    first = ours.selection_delta(state.pipeline_state, 0, order, state.info["integrals"])
+    frozen = jax.jit(lambda s: ours.advance(s, lambda data, slots: first))(state)
+    windowed = jax.jit(held.step_selection)(state, order)
+    composed = jax.jit(ours.step_selection)(state, order)
+    motion = np.abs(frozen.pipeline_state.qpos - state.pipeline_state.qpos).max()
+    assert motion > 1e-2
+    np.testing.assert_allclose(windowed.pipeline_state.qpos, frozen.pipeline_state.qpos,
+                               atol=1e-3 * motion)
+    assert np.abs(composed.pipeline_state.qpos - frozen.pipeline_state.qpos).max() > 1e-2 * motion
+    with pytest.raises(ValueError, match="compose_every must be a positive integer"):
+        tasks.make("blockfit", compose_every=0)
+
+
 def test_reset_draws_configurations_of_its_split_only():
     """Brax's `reset` (a random configuration of the env's split, then `reset_to`)."""
     env = tasks.make("blockfit", split="test-large")

@@ -12,6 +12,8 @@ import pytest
 
 import tasks
 from experiments import scripted
+from experiments.key_slip import IN_SOCKET
+from experiments.selection_sequences import screw_turns, sequences
 from objctrl import geometry
 from tasks.franka import hexscrew, panda
 from tests import rollouts
@@ -309,3 +311,19 @@ def test_the_key_turns_in_its_socket_only_within_the_clearance_free_play():
         hexscrew.HexScrewSettings(key_contact_timeconst=0.005)
     with pytest.raises(ValueError, match="0 < dmin <= dmax < 1"):
         hexscrew.HexScrewSettings(key_contact_dmin=0.99, key_contact_dmax=0.95)
+
+
+def test_one_controller_a_step_cannot_turn_the_screw_the_held_triple_can():
+    """From the seated key (experiments.selection_sequences): the held press-and-turn
+    turns the screw of size 1 by more than 20 deg in 30 policy steps, while force-down and
+    rotate-cw alternating (1-Ctrlr's only way to press and turn) turn it by less than
+    5 deg: a rotate-only selection composes no push, so the lock holds (our execution)."""
+    seated = tasks.make("hexscrew", **IN_SOCKET)
+    size_1 = [seated.config_names.index("x1")]
+    by_name = sequences(seated)
+    held, _ = screw_turns(seated, by_name["held (force-down, keep-vertical, rotate-cw)"], 2,
+                          30, jax.random.PRNGKey(0), size_1)
+    alternating, _ = screw_turns(seated, by_name["force-down, rotate-cw"], 2, 30,
+                                 jax.random.PRNGKey(0), size_1)
+    assert held.max() < -20.0, held
+    assert alternating.min() > -5.0, alternating

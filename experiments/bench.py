@@ -152,9 +152,8 @@ def time_train(config, env) -> TrainTiming:
     Warp loads its kernels for every new batch shape then)."""
     from train.run import compile_train
 
-    start = time.perf_counter()
-    compiled, keys, _ = compile_train(config, env)
-    compile_s = time.perf_counter() - start
+    compiled, keys, _, compiling = compile_train(config, env)
+    compile_s = compiling["s"]
     start = time.perf_counter()
     jax.block_until_ready(compiled(keys))
     first_s = time.perf_counter() - start

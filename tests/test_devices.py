@@ -23,7 +23,7 @@ config = make_config("reach1d", "exp-single", "cpu", seeds=4, num_envs=8, num_st
                      num_minibatches=2, total_env_steps=400, eval_episodes=4)
 env, report = make_env("reach1d"), {}
 for name, devices in (("one", jax.devices()[:1]), ("four", jax.devices())):
-    compiled, keys, mesh = compile_train(config, env, None, train_mesh(config, devices))
+    compiled, keys, mesh, _ = compile_train(config, env, None, train_mesh(config, devices))
     out = jax.device_get(compiled(keys))
     report[name] = {"devices": int(mesh.devices.size),
                     "curves": {k: np.asarray(v).tolist() for k, v in out.curves.items()},
@@ -34,7 +34,7 @@ for name, devices in (("one", jax.devices()[:1]), ("four", jax.devices())):
 from jax.sharding import PartitionSpec
 from train import ppo
 config = make_config("reach1d", "ee-space", "cpu", seeds=1, num_envs=32, total_env_steps=32_000)
-compiled, keys, mesh = compile_train(config, env)
+compiled, keys, mesh, _ = compile_train(config, env)
 out = jax.device_get(compiled(keys))
 copies = jax.jit(jax.shard_map(jax.vmap(ppo.make_train(config, env, env_shards=4)), mesh=mesh,
                                in_specs=PartitionSpec("seeds"),

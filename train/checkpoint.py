@@ -22,11 +22,12 @@ RESUME_DIR = "resume"
 
 
 def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
-                 next_update: int, train_s: float) -> None:
+                 next_update: int, train_s: float, compiles: list) -> None:
     """Checkpoint `learner` (orbax) and `curves` (one dict per segment, numpy) at
     `next_update` under `checkpoint`: both are written under new names, then `state.json`
-    names them with each file's SHA-256 (atomically), then older ones go, so a process
-    killed at any point leaves the last complete checkpoint."""
+    names them with each file's SHA-256 (atomically) beside the compile figures of every
+    process so far (`compiles`), then older ones go, so a process killed at any point
+    leaves the last complete checkpoint."""
     import orbax.checkpoint as ocp
 
     name = f"update_{next_update}"
@@ -42,7 +43,7 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
     write_json_atomic(checkpoint / "state.json", {
         "config": dataclasses.asdict(config), "revision": code_revision(),
         "code": code_digest(), "next_update": next_update, "segments": len(curves),
-        "train_s": train_s, "name": name, "files": files})
+        "train_s": train_s, "compiles": compiles, "name": name, "files": files})
     for old in checkpoint.glob("update_*"):
         if not old.name.startswith(f"{name}.") and old.name != name:
             shutil.rmtree(old) if old.is_dir() else old.unlink()
@@ -87,15 +88,16 @@ def checked_state(checkpoint: Path, config: TrainConfig, resume: bool) -> dict |
 
 
 def restore_segment(checkpoint: Path, state: dict, learner):
-    """(learner, curves, next update, train seconds) of the checkpoint under `checkpoint`
-    that `checked_state` gave `state`, the learner restored onto the shardings of
-    `learner` and checked finite."""
+    """(learner, curves, next update, train seconds, the compile figures of the processes
+    that made it) of the checkpoint under `checkpoint` that `checked_state` gave `state`,
+    the learner restored onto the shardings of `learner` and checked finite (a checkpoint
+    older than those figures gives none)."""
     restored = restore_checked(checkpoint / state["name"],
                                f"delete {checkpoint} to train afresh", learner)
     with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
         curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files
                    if key.startswith(f"{i}/")} for i in range(state["segments"])]
-    return restored, curves, state["next_update"], state["train_s"]
+    return restored, curves, state["next_update"], state["train_s"], state.get("compiles", [])
 
 
 def cut_off_learner(checkpoint: Path) -> tuple[TrainConfig, dict]:

@@ -30,10 +30,11 @@ from train.integrity import (DIGESTS, CheckpointError, folder_digests, read_json
 from train.ppo import RunningStats
 
 
-def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float,
+def summarize(config: TrainConfig, env, output, compiles: list, train_s: float,
               num_devices: int = 1) -> dict:
-    """The run record: config, code revision, devices, per-seed curves, final success by
-    configuration and split."""
+    """The run record: config, code revision, devices, the compile of each program in each
+    process (`train.run.process_compiles`; `compile_s` sums this process's), per-seed
+    curves, final success by configuration and split."""
     curves = output.curves
     env_steps = int(config.num_updates * config.env_steps_per_update)
     device = jax.devices()[0]
@@ -49,7 +50,8 @@ def summarize(config: TrainConfig, env, output, compile_s: float, train_s: float
         "revision": code_revision(), "code": code_digest(),
         "configurations": tasks.configuration_digest(config.task),
         "device": device.device_kind, "platform": device.platform, "num_devices": num_devices,
-        "compile_s": round(compile_s, 2), "train_s": round(train_s, 2),
+        "compile_s": round(sum(p["s"] for p in compiles[-1]["programs"].values()), 2),
+        "compiles": compiles, "train_s": round(train_s, 2),
         "env_steps_per_seed": env_steps,
         "env_steps_per_s": round(config.seeds * env_steps / train_s, 1),
         "curves": {"env_steps": np.asarray(curves["env_steps"][0]).tolist(),

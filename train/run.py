@@ -7,14 +7,20 @@ scalars and `checkpoints/seed_K` (orbax: each seed's final parameters and observ
 statistics, which `train.record.load_policy` turns back into a policy). A run with `checkpoint_every` >
 0 trains in segments and keeps `resume/` while it runs: the learner of every seed and the
 curves so far after the last finished segment, from which `run(..., resume=True)` goes on.
+Each process's compile of each program it built (seconds, and whether JAX's persistent
+cache held it: `timed_compile`) goes into the checkpoint and the record, so a run made in
+several processes keeps every one's; the final evaluation compiles only once the last
+segment has run.
 """
 
 from __future__ import annotations
 
+import collections
 import os
 import shutil
 import time
 from pathlib import Path
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -27,6 +33,41 @@ from train.envs import make_train_env
 from train.integrity import run_folder_lock
 from train.ppo import ENV_AXIS, make_segments, make_train
 from train.record import code_digest, code_revision, summarize, write_run
+
+
+CACHE_REQUEST = "/jax/compilation_cache/compile_requests_use_cache"
+CACHE_HIT = "/jax/compilation_cache/cache_hits"
+
+
+def cache_state(requests: int, hits: int) -> str:
+    """What JAX's persistent compilation cache did for one program: "off" (not asked),
+    "warm" (every module read from it), "cold" (none) or "partly"."""
+    if requests == 0:
+        return "off"
+    return "warm" if hits == requests else "cold" if hits == 0 else "partly"
+
+
+def timed_compile(lower: Callable) -> tuple:
+    """(executable, {"s": seconds to trace and compile, "cache": `cache_state`}) of the
+    program `lower()` lowers, the cache read from JAX's monitoring events meanwhile."""
+    counts = collections.Counter()
+
+    def listen(event: str, **_):
+        counts[event] += 1
+
+    jax.monitoring.register_event_listener(listen)
+    start = time.perf_counter()
+    try:
+        compiled = lower().compile()
+    finally:
+        jax.monitoring.unregister_event_listener(listen)
+    return compiled, {"s": round(time.perf_counter() - start, 2),
+                      "cache": cache_state(counts[CACHE_REQUEST], counts[CACHE_HIT])}
+
+
+def process_compiles(programs: dict) -> dict:
+    """One process's compile figures: its device and each program's `timed_compile`."""
+    return {"device": jax.devices()[0].device_kind, "programs": programs}
 
 
 class Progress:
@@ -81,7 +122,8 @@ def train_mesh(config: TrainConfig, devices=None) -> Mesh:
 
 
 def compile_train(config: TrainConfig, env, progress=None, mesh: Mesh | None = None):
-    """(compiled program, seed keys placed on the mesh, mesh), on `mesh` (default
+    """(compiled program, seed keys placed on the mesh, mesh, its `timed_compile`
+    figures), on `mesh` (default
     `train_mesh(config)` over every visible device). Each device runs
     `jax.vmap(train)` over its own seeds (`shard_map` over `train_mesh`), or over its share
     of their envs. Seeds are independent, so with whole seeds per device the program has
@@ -95,7 +137,8 @@ def compile_train(config: TrainConfig, env, progress=None, mesh: Mesh | None = N
     keys = np.asarray(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds))
     keys = jax.make_array_from_callback(keys.shape, NamedSharding(mesh, seeds),
                                         lambda index: keys[index])  # each host its shards
-    return program.lower(keys).compile(), keys, mesh
+    compiled, timing = timed_compile(lambda: program.lower(keys))
+    return compiled, keys, mesh, timing
 
 
 def init_distributed() -> None:
@@ -140,11 +183,10 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size, env.has_success)
     if config.checkpoint_every:
-        output, compile_s, train_s = run_segments(config, env, progress, mesh, out_dir, state)
+        output, compiles, train_s = run_segments(config, env, progress, mesh, out_dir, state)
     else:
-        start = time.perf_counter()
-        compiled, keys, _ = compile_train(config, env, progress, mesh)
-        compile_s = time.perf_counter() - start
+        compiled, keys, _, timing = compile_train(config, env, progress, mesh)
+        compiles = [process_compiles({"train": timing})]
         progress.started()
         start = time.perf_counter()
         output = gather_to_host(jax.block_until_ready(compiled(keys)))
@@ -152,7 +194,7 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
     check_nonfinite_steps(output.curves, config)
     check_finite(output)
     check_capacity(output, config)
-    results = summarize(config, env, output, compile_s, train_s, mesh.devices.size)
+    results = summarize(config, env, output, compiles, train_s, mesh.devices.size)
     if out_dir is not None:
         write_run(Path(out_dir), config, results, output)
         if config.checkpoint_every and jax.process_index() == 0:
@@ -162,12 +204,14 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
 
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
                  state: dict | None):
-    """(output, compile seconds, train seconds) of `config`'s run in segments of
-    `checkpoint_every` updates (`train.ppo.make_segments`), each seed's learner and the
-    curves so far checkpointed after every segment; from the checkpoint in `out_dir` that
-    `state` (`checked_state`'s) names, if any. A run resumed at any segment computes what
-    the uninterrupted run does, bit for bit; its train seconds add those of the processes
-    before it."""
+    """(output, every process's compile figures (`process_compiles`, this one's last),
+    train seconds) of `config`'s run in segments of `checkpoint_every` updates
+    (`train.ppo.make_segments`), each seed's learner and the curves so far checkpointed
+    after every segment; from the checkpoint in `out_dir` that `state` (`checked_state`'s)
+    names, if any. A run resumed at any segment computes what the uninterrupted run does,
+    bit for bit; its train seconds add those of the processes before it. The final
+    evaluation's program compiles after the last segment, so a process cut off before it
+    never builds it."""
     if jax.process_count() > 1:
         raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
                            "for a multi-host run")
@@ -176,21 +220,22 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     over_seeds = lambda fn, in_specs, axes: jax.jit(jax.shard_map(
         jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=in_specs, out_specs=seeds,
         check_vma=False))
-    began = time.perf_counter()
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
                           NamedSharding(mesh, seeds))
-    start = over_seeds(segments.start, seeds, 0).lower(keys).compile()
+    programs = {}
+    start, programs["start"] = timed_compile(
+        lambda: over_seeds(segments.start, seeds, 0).lower(keys))
     learner = start(keys)
-    step = over_seeds(segments.run, (seeds, PartitionSpec()), (0, None)).lower(
-        learner, jnp.int32(0)).compile()
-    finish = over_seeds(segments.finish, seeds, 0).lower(learner).compile()
-    compile_s = time.perf_counter() - began
+    step, programs["segment"] = timed_compile(lambda: over_seeds(
+        segments.run, (seeds, PartitionSpec()), (0, None)).lower(learner, jnp.int32(0)))
     checkpoint = Path(out_dir) / RESUME_DIR if out_dir is not None else None
-    first_update, curves, train_s = 0, [], 0.0
+    first_update, curves, train_s, earlier = 0, [], 0.0, []
     if state is not None:
-        learner, curves, first_update, train_s = restore_segment(checkpoint, state, learner)
+        learner, curves, first_update, train_s, earlier = restore_segment(
+            checkpoint, state, learner)
         print(f"resuming {config.task} {config.method} at update {first_update} of "
               f"{config.num_updates} from {checkpoint}", flush=True)
+    compiles = earlier + [process_compiles(programs)]
     progress.started(first_update)
     began = time.perf_counter()
     for first in range(first_update, config.num_updates, config.checkpoint_every):
@@ -200,11 +245,13 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
             [part["nonfinite_steps"] for part in curves], axis=1)}, config)
         if checkpoint is not None:
             save_segment(checkpoint, config, learner, curves, first + config.checkpoint_every,
-                         train_s + time.perf_counter() - began)
+                         train_s + time.perf_counter() - began, compiles)
+    finish, programs["evaluation"] = timed_compile(
+        lambda: over_seeds(segments.finish, seeds, 0).lower(learner))
     evaluation = jax.device_get(finish(learner))
-    train_s += time.perf_counter() - began
+    train_s += time.perf_counter() - began - programs["evaluation"]["s"]
     curves = jax.tree.map(lambda *parts: np.concatenate(parts, axis=1), *curves)
-    return evaluation._replace(curves=curves), compile_s, train_s
+    return evaluation._replace(curves=curves), compiles, train_s
 
 
 def check_nonfinite_steps(curves: dict, config: TrainConfig) -> None:

@@ -15,7 +15,8 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   seconds one round of `jobs` methods takes, compile included) and `checkpoint_s`. Done
   when every method has its record with this config (`experiments.sweep.finished`). A
   round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
-  seconds to its first checkpoint, compile included; `round_s` where not given) are left:
+  seconds to its first checkpoint, compile included; `round_s` where not given; measured
+  where a run of the task has measured it, `measured_checkpoint_s`) are left:
   cut off, its learner checkpoints come back under `<results>/resume/` and the next call
   goes on from them; a checkpoint is removed once its method's record lands. Such a round
   trains fewer than `jobs` methods where their checkpoints would not travel in one call
@@ -225,8 +226,43 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
     return State("partial" if done or notes else "waiting to run", detail, units)
 
 
+def run_measures(run: dict, num_updates: int) -> float | None:
+    """Seconds from a cold start to `run`'s first checkpoint (a record, or a checkpoint's
+    state.json, holding `compiles`, `config` and `train_s`): its processes' slowest compile
+    of the start and segment programs, plus `checkpoint_every` of its seconds per update;
+    None where it kept no compile figures."""
+    if not run.get("compiles"):
+        return None
+    compile_s = max(sum(p["programs"][name]["s"] for name in ("start", "segment")
+                        if name in p["programs"]) for p in run["compiles"])
+    per_update = run["train_s"] / max(num_updates, 1)
+    return compile_s + run["config"]["checkpoint_every"] * per_update
+
+
+def measured_checkpoint_s(config, results: Path, group: str) -> float | None:
+    """Seconds to `config`'s next checkpoint on a cold machine as measured: from its own
+    checkpoint where it was cut off, else the slowest of its task's records in `group`
+    made with the same envs per seed and checkpoint interval; None where neither exists."""
+    state_file = resume_dir(results, config.task, group, config.method) / "state.json"
+    if state_file.exists():
+        state = json.loads(state_file.read_text())
+        return run_measures(state, state["next_update"])
+    measures = []
+    for path in sorted((results / config.task / group).glob("*.json")):
+        made = json.loads(path.read_text()).get("config", {})
+        if (made.get("num_envs"), made.get("checkpoint_every")) == (config.num_envs,
+                                                                     config.checkpoint_every):
+            record = json.loads(path.read_text())
+            updates = made["total_env_steps"] // (made["num_envs"] * made["num_steps"])
+            measures.append(run_measures(record, updates))
+    measures = [m for m in measures if m is not None]
+    return max(measures) if measures else None
+
+
 def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
     """The unit that trains the configs `batch` of sweep `item` at once."""
+    from experiments.sweep import record_group
+
     preset, variant = item.get("preset", "gpu"), item.get("variant")
     methods = tuple(config.method for config in batch)
     command = (sys.executable, "-m", "experiments.sweep", "--task", item["task"],
@@ -236,7 +272,12 @@ def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
                *(["--variant", variant] if variant else []),
                *(f"--set={pair}" for pair in item.get("set", [])))
     checkpointed = all(config.checkpoint_every for config in batch)
-    start_s = item.get("checkpoint_s", item["round_s"]) if checkpointed else item["round_s"]
+    group = record_group(preset, variant)
+    measured = [measured_checkpoint_s(config, results, group) for config in batch]
+    if checkpointed and all(s is not None for s in measured):
+        start_s = max(measured)
+    else:
+        start_s = item.get("checkpoint_s", item["round_s"]) if checkpointed else item["round_s"]
     return Unit(item["id"], f"{item['task']} {','.join(methods)}", command, item["round_s"],
                 start_s, methods)
 

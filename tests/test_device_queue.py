@@ -10,6 +10,7 @@ import pytest
 
 import tasks
 from experiments import device_queue as dq
+from train.record import code_digest
 
 smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
 
@@ -140,8 +141,6 @@ def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_pa
 def test_a_sweep_item_whose_checkpoint_other_code_made_waits_for_that_code(tmp_path):
     """A kept checkpoint of other code (another `code_digest`) cannot be resumed by this
     code: its item waits, naming the revision to run, instead of failing on the device."""
-    from train.record import code_digest
-
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
         extra=', "checkpoint_every=1"', lines="round_s = 400"))
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
@@ -405,3 +404,33 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
     assert dq.item_state(items[0], results, runs).status == "waiting to run"
     write(kept, 4)
     assert dq.item_state(items[0], results, runs).status == "done"
+
+
+@smoke
+def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
+    """Where a record of the task (same envs, same checkpoint interval) kept its compile
+    figures, the round may start once its slowest cold compile of the start and segment
+    programs plus checkpoint_every of its seconds per update are left, not the item's
+    estimate; a cut-off method's own checkpoint measures it first."""
+    items = write_queue(tmp_path / "q.toml", SWEEP.format(
+        extra=', "checkpoint_every=1"', lines="round_s = 400\ncheckpoint_s = 250"))
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    (config,) = dq.sweep_configs(items[0])
+    made = {"config": {"num_envs": 4, "num_steps": 8, "total_env_steps": 64,
+                       "checkpoint_every": 1},
+            "train_s": 20.0, "compiles": [
+                {"device": "d", "programs": {"start": {"s": 30.0}, "segment": {"s": 50.0},
+                                             "evaluation": {"s": 9.0}}},
+                {"device": "d", "programs": {"start": {"s": 3.0}, "segment": {"s": 5.0}}}]}
+    path = results / "reach1d" / "cpu" / "1-ctrlr.json"
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps(made))
+    assert dq.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
+    assert dq.next_unit(items, results, runs, 89, set()) is None
+    checkpoint = dq.resume_dir(results, "reach1d", "cpu", "ee-space")
+    checkpoint.mkdir(parents=True)
+    (checkpoint / "state.json").write_text(json.dumps({
+        **made, "next_update": 1, "train_s": 100.0, "code": code_digest(),
+        "revision": "abc"}))
+    assert dq.next_unit(items, results, runs, 180, set()).item == "reach"  # 80 + 100
+    assert dq.next_unit(items, results, runs, 179, set()) is None

@@ -332,11 +332,16 @@ def scripted_path(results: Path, task: str, split: str, starts: int) -> Path:
 
 
 def scripted_state(item: dict, results: Path, runs: Path) -> State:
-    """Which splits have a GPU record of every impl; a unit per split left."""
+    """Which splits have a GPU record of every impl made on today's configurations; a unit
+    per split left."""
+    from train.config import of_todays_configurations
+
     units, done = [], 0
     for split in item["splits"]:
         path = scripted_path(results, item["task"], split, item["starts"])
-        if path.exists() and set(item["impls"]) <= set(json.loads(path.read_text())["success"]):
+        record = json.loads(path.read_text()) if path.exists() else None
+        if (record and set(item["impls"]) <= set(record["success"])
+                and of_todays_configurations(record)):
             done += 1
             continue
         command = (sys.executable, "-m", "experiments.scripted", "--task", item["task"],

@@ -157,6 +157,7 @@ def main(argv: list[str] | None = None) -> None:
                                         "starts": args.starts,
                                         "device": device.device_kind,
                                         "revision": code_revision(),
+                                        "configurations": tasks.configuration_digest(args.task),
                                         "task_config": dataclasses.asdict(jax_env.settings),
                                         "success": rates},
                                        indent=1))

@@ -57,9 +57,10 @@ class HexScrewSettings(panda.PandaSettings):
     """Hex-Screw's scene, controllers and rewards on the arm's `panda.PandaSettings`.
 
     The lock's conditions and the 250-step episode are the original experiments'. The
-    original's interpolation of the delta over
-    the control steps is left out: the delta here is composed afresh at every control
-    step, and a ramp on it only scaled the push down (experiments/results/NOTES.md).
+    delta is composed afresh at every control step (ours, `compose_every` = 1): the
+    original's window, the delta held for ten control steps, builds the force
+    controller's press ten times slower, and a ramp on the delta only scaled the push
+    down (experiments/results/NOTES.md).
     """
 
     positive_fields: ClassVar[tuple[str, ...]] = (

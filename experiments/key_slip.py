@@ -46,17 +46,25 @@ def key_turn_in_socket(env, starts: int, steps: int, key: jax.Array) -> np.ndarr
     return np.degrees(np.asarray(jax.jit(jax.vmap(turn))(keys, configs))).reshape(-1, starts)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.key_slip",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--starts", type=int, default=4)
-    parser.add_argument("--steps", type=int, default=15)
+def seated_command_line(prog: str, description: str, starts: int, steps: int,
+                        argv: list[str] | None) -> tuple[argparse.Namespace, object]:
+    """(arguments, env) of a command that runs Hex-Screw from the in-socket start
+    (`IN_SOCKET`): `--starts`, `--steps`, `--seed` and `--set` keys of its config, each
+    checked before anything compiles."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("--starts", type=int, default=starts)
+    parser.add_argument("--steps", type=int, default=steps)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help="a key of Hex-Screw's config")
     args = parser.parse_args(argv)
     settings = experiment_task_settings(parser, "hexscrew", args.overrides, IN_SOCKET)
-    env = tasks.make("hexscrew", **settings)
+    return args, tasks.make("hexscrew", **settings)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, env = seated_command_line("python -m experiments.key_slip",
+                                    __doc__.split("\n")[0], 4, 15, argv)
     turns = key_turn_in_socket(env, args.starts, args.steps, jax.random.PRNGKey(args.seed))
     play = key_free_play_deg(env.settings.socket_clearance)
     print(f"hexscrew: the key's largest turn in a held socket, {args.steps} policy steps of "

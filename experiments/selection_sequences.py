@@ -16,16 +16,12 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-import tasks
-from experiments.key_slip import IN_SOCKET
+from experiments.key_slip import seated_command_line
 from objctrl.actions import single_controller
-from train.cli import experiment_task_settings
 
 
 def sequences(env) -> dict[str, jax.Array]:
@@ -60,16 +56,8 @@ def screw_turns(env, sequence: jax.Array, starts: int, steps: int, key: jax.Arra
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.selection_sequences",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--starts", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=260)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="a key of Hex-Screw's config")
-    args = parser.parse_args(argv)
-    settings = experiment_task_settings(parser, "hexscrew", args.overrides, IN_SOCKET)
-    env = tasks.make("hexscrew", **settings)
+    args, env = seated_command_line("python -m experiments.selection_sequences",
+                                    __doc__.split("\n")[0], 8, 260, argv)
     print(f"hexscrew from the seated key, {args.steps} policy steps, {args.starts} starts a "
           f"size, compose_every={env.settings.compose_every}: the screw's turn (deg; target "
           f"{env.settings.screw_target_deg:g}), solved starts")

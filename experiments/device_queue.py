@@ -341,7 +341,7 @@ def scripted_state(item: dict, results: Path, runs: Path) -> State:
         path = scripted_path(results, item["task"], split, item["starts"])
         record = json.loads(path.read_text()) if path.exists() else None
         if (record and set(item["impls"]) <= set(record["success"])
-                and of_todays_configurations(record)):
+                and of_todays_configurations({**record, "task": item["task"]})):
             done += 1
             continue
         command = (sys.executable, "-m", "experiments.scripted", "--task", item["task"],

@@ -249,10 +249,10 @@ def measured_checkpoint_s(config, results: Path, group: str) -> float | None:
         return run_measures(state, state["next_update"])
     measures = []
     for path in sorted((results / config.task / group).glob("*.json")):
-        made = json.loads(path.read_text()).get("config", {})
+        record = json.loads(path.read_text())
+        made = record.get("config", {})
         if (made.get("num_envs"), made.get("checkpoint_every")) == (config.num_envs,
                                                                      config.checkpoint_every):
-            record = json.loads(path.read_text())
             updates = made["total_env_steps"] // (made["num_envs"] * made["num_steps"])
             measures.append(run_measures(record, updates))
     measures = [m for m in measures if m is not None]

@@ -86,21 +86,26 @@ def record_episode(env, advance: Callable, key: jax.Array, config_id) -> dict:
 
 
 def resumed_config(checkpoint: Path):
-    """The TrainConfig of the run that left the resume checkpoint `checkpoint`."""
-    from train.checkpoint import cut_off_learner
+    """The TrainConfig of the run that left the resume checkpoint `checkpoint`, read from
+    its state.json alone (its files are checked where its learner is read:
+    `resumed_learner`)."""
+    from train.config import TrainConfig
+    from train.integrity import read_json
 
-    return cut_off_learner(checkpoint)[0]
+    state = read_json(checkpoint / "state.json",
+                      f"take another checkpoint of that run than {checkpoint}")
+    return TrainConfig(**state["config"])
 
 
 def resumed_learner(checkpoint: Path) -> tuple:
-    """(params, obs_stats) of every seed of the learner in the resume checkpoint
-    `checkpoint` (the policy where its run was cut off), stacked on a leading seed axis,
-    its files checked (`train.checkpoint.cut_off_learner`)."""
+    """(config, params, obs_stats) of the run cut off at the resume checkpoint
+    `checkpoint`: every seed of its learner (the policy where it stopped), stacked on a
+    leading seed axis, its files checked (`train.checkpoint.cut_off_learner`)."""
     from train.checkpoint import cut_off_learner
     from train.ppo import RunningStats
 
-    learner = cut_off_learner(checkpoint)[1]
-    return learner["params"], RunningStats(**learner["obs_stats"])
+    config, learner = cut_off_learner(checkpoint)
+    return config, learner["params"], RunningStats(**learner["obs_stats"])
 
 
 def resumed_policy(checkpoint: Path, seed: int, task_settings: dict):
@@ -109,10 +114,9 @@ def resumed_policy(checkpoint: Path, seed: int, task_settings: dict):
     from train.agent import Agent
     from train.envs import make_env
 
-    config = resumed_config(checkpoint)
+    config, *learnt = resumed_learner(checkpoint)
     one = lambda tree: jax.tree.map(lambda x: x[seed], tree)
-    return (Agent(config, make_env(config.task, **task_settings)),
-            *one(resumed_learner(checkpoint)))
+    return (Agent(config, make_env(config.task, **task_settings)), *one(tuple(learnt)))
 
 
 def rollout(env, advance: Callable, config_id: int, start: int = 0) -> dict:

@@ -184,12 +184,12 @@ def trained_seeds(run_dir: Path, deterministic: bool = True) -> TrainedSeeds:
     by the mode (`deterministic`) or by samples."""
     import jax
 
-    from experiments.rollout import resumed_config, resumed_learner
+    from experiments.rollout import resumed_learner
     from train.agent import Agent
     from train.record import load_config, load_learnt
 
     if is_cut_off(run_dir):
-        config, stacked = resumed_config(run_dir), resumed_learner(run_dir)
+        config, *stacked = resumed_learner(run_dir)
     else:
         config = load_config(run_dir)
         learnt = [load_learnt(run_dir, seed) for seed in kept_seeds(run_dir)]

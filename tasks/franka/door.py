@@ -372,23 +372,30 @@ class Door(panda.PandaTask):
     def scripted_policy(self, state: State) -> jax.Array:
         """A hand-written selection: with the gripper open and the tip more than 10 cm from
         the grasp point, first turn the tool into the handle's frame where it is more than
-        10 deg off (align-z, align-y, null); then reach the grasp point aligned with the
-        handle (pos-grasp, align-z, align-y); there, close on the lever (close,
-        pos-grasp, align-y); holding it, turn it down (curl, align-y, align-z) until the
-        latch is clear, then pull the door open pressing the handle down (pull, curl,
-        align-y). A gripper closed away from the lever opens again."""
+        10 deg off, closing in meanwhile (align-z, align-y, pos-grasp); aligned but more
+        than 1.5 cm above or below the lever and over 2 cm in front of it, curl about the
+        axle to the lever's height, so the open fingers come in level with it (curl,
+        align-z, align-y); then reach the grasp point (pos-grasp, align-z, align-y); there,
+        close on the lever (close, pos-grasp, align-y); holding it, turn it down (curl,
+        align-y, align-z) until the latch is clear, then pull the door open pressing the
+        handle down (pull, curl, align-y). A gripper closed away from the lever opens
+        again."""
         i = self.controller_index
-        metrics = state.metrics
+        metrics, data = state.metrics, state.pipeline_state
         closed = state.info["gripper"] > 0
         at_grasp = metrics["approach_distance"] < 0.006
         holding = closed & (metrics["approach_distance"] < 0.04)
         unlatched = metrics["handle_angle"] > np.radians(self.settings.latch_release_deg + 2.0)
         opening = metrics["panel_angle"] > np.radians(1.0)
         misaligned = (metrics["approach_distance"] > 0.1) & (
-            self.misalignment(state.pipeline_state) > np.radians(10.0))
-        align = jnp.array([i("align-z"), i("align-y"), i("null")])
-        reach = jnp.where(misaligned, align,
-                          jnp.array([i("pos-grasp"), i("align-z"), i("align-y")]))
+            self.misalignment(data) > np.radians(10.0))
+        _, height, depth = self.handle_frame(data).T @ (
+            data.site_xpos[self._tip_site] - data.site_xpos[self._grasp_site])
+        off_height = (jnp.abs(height) > 0.015) & (depth < -0.02)
+        align = jnp.array([i("align-z"), i("align-y"), i("pos-grasp")])
+        level = jnp.array([i("curl"), i("align-z"), i("align-y")])
+        approach = jnp.array([i("pos-grasp"), i("align-z"), i("align-y")])
+        reach = jnp.where(misaligned, align, jnp.where(off_height, level, approach))
         reopen = jnp.array([i("open"), i("pos-grasp"), i("align-z")])
         grasp = jnp.array([i("close"), i("pos-grasp"), i("align-y")])
         turn = jnp.array([i("curl"), i("align-y"), i("align-z")])

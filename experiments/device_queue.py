@@ -747,21 +747,33 @@ class _Relay:
         self.log.flush()
 
 
+def replaced_folder(path: Path) -> Path | None:
+    """The folder that a returned file at `path` (relative to the tree) replaces whole: its
+    method's resume checkpoint (`<results>/resume/<task>/<group>/<method>`) or a kept
+    policy's checkpoints (`<results>/policies/<name>/checkpoints`); None for any other."""
+    parts = path.parts
+    if "resume" in parts[:-4]:
+        return Path(*parts[:parts.index("resume") + 4])
+    if "policies" in parts[:-3] and parts[parts.index("policies") + 2] == "checkpoints":
+        return Path(*parts[:parts.index("policies") + 3])
+    return None
+
+
 def unpack(folder: Path, root: Path = ROOT) -> list[str]:
     """Lay a call's returned archives (those cut in parts joined) into the tree at `root`
     and drop the kept checkpoint of every method whose record came back; the names of
-    what landed."""
+    what landed. A checkpoint that comes back (`replaced_folder`) replaces the one there
+    whole: its files are named by their contents, so one laid over another would leave
+    the old one's files beside it."""
     landed = []
     with tempfile.TemporaryDirectory() as scratch:
         for archive in joined_archives(Path(folder), Path(scratch)):
-            if archive.name.startswith("resume_"):
-                with tarfile.open(archive) as tar:
-                    first = Path(tar.getnames()[0])
-                kept = root / Path(*first.parts[:first.parts.index("resume") + 4])
-                shutil.rmtree(kept, ignore_errors=True)
             with tarfile.open(archive) as tar:
+                names = tar.getnames()
+                for replaced in sorted({replaced_folder(Path(name)) for name in names} - {None}):
+                    shutil.rmtree(root / replaced, ignore_errors=True)
                 tar.extractall(root, filter="data")
-                landed += tar.getnames()
+                landed += names
     results = root / RESULTS_DIR.relative_to(ROOT)
     for kept in sorted((results / "resume").glob("*/*/*")):
         task, group, method = kept.relative_to(results / "resume").parts

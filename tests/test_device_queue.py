@@ -138,6 +138,33 @@ def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_pa
 
 
 @smoke
+def test_a_returned_policy_replaces_the_kept_one_and_leaves_none_of_its_files(tmp_path):
+    """Checkpoint files are named by their contents: a kept policy trained again lands as
+    the new checkpoint alone, and a record returned alone leaves the checkpoint there."""
+    device, here = tmp_path / "device", tmp_path / "here"
+    for tree, name in ((device, "new"), (here, "old")):
+        seed = tree / "experiments/results/policies/blockfit_gpu_ee-space/checkpoints/seed_0"
+        (seed / "d").mkdir(parents=True)
+        (seed / "d" / name).write_bytes(name.encode())
+        (seed.parents[1] / "results.json").write_text(name)
+    out = tmp_path / "out"
+    out.mkdir()
+    dq.pack(device / "experiments" / "results", 0, out)
+    dq.unpack(out, here)
+    kept = here / "experiments/results/policies/blockfit_gpu_ee-space"
+    assert sorted(p.name for p in (kept / "checkpoints/seed_0/d").iterdir()) == ["new"]
+    (device / "experiments/results/policies/blockfit_gpu_ee-space/results.json").write_text("r")
+    since = (device / "experiments/results/policies/blockfit_gpu_ee-space/results.json"
+             ).stat().st_mtime
+    again = tmp_path / "again"
+    again.mkdir()
+    dq.pack(device / "experiments" / "results", since, again)
+    dq.unpack(again, here)
+    assert (kept / "results.json").read_text() == "r"
+    assert (kept / "checkpoints/seed_0/d/new").exists()
+
+
+@smoke
 def test_a_sweep_item_whose_checkpoint_other_code_made_waits_for_that_code(tmp_path):
     """A kept checkpoint of other code (another `code_digest`) cannot be resumed by this
     code: its item waits, naming the revision to run, instead of failing on the device."""

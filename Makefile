@@ -32,10 +32,10 @@ train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)
 
 sweep: install
-	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS))
+	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESULTS),--results $(RESULTS))
 
 report: install
-	$(PY) -m experiments.report --readme README.md $(if $(PRESET),--preset $(PRESET))
+	$(PY) -m experiments.report $(if $(RESULTS),--results $(RESULTS) --out runs/report,--readme README.md) $(if $(PRESET),--preset $(PRESET))
 
 rollout: install
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m experiments.rollout --task $(TASK) $(if $(RUN),--run $(RUN))

@@ -12,9 +12,10 @@ time spent acting (policy and env); compile times
 throughout, and the device's peak memory. On a GPU (or with --peer), Brax's own PPO and
 ours train Block Fit EE-Space with the same sizes, side by side. Prints one line per
 measurement and merges them, with the device's name and the code revision, into
-experiments/results/bench/<device>.json and its Markdown table <device>.md: a bench split
-over several calls (`--tasks`, `--impls`, `--batches`, `--no-train`) fills one table, each
-ratio taken within one call.
+runs/results/bench/<device>.json and its Markdown table <device>.md (`--out DIR`; the
+committed rows are experiments/results/bench/): a bench split over several calls
+(`--tasks`, `--impls`, `--batches`, `--no-train`) fills one table, each ratio taken
+within one call.
 """
 
 from __future__ import annotations
@@ -34,13 +35,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from experiments import WORK_RESULTS
 from objctrl.compose import compose
 import tasks
 from tasks import physics
 from train.compilation_cache import enable_compilation_cache
 from train.record import code_revision
 
-RESULTS = Path(__file__).parent / "results" / "bench"
+RESULTS = WORK_RESULTS / "bench"
 
 
 def time_call(fn, *args, repeats: int = 20) -> tuple[float, float]:

@@ -73,9 +73,11 @@ import time
 import tomllib
 from pathlib import Path
 
+from experiments import EVIDENCE
+
 QUEUE_FILE = Path(__file__).resolve().parent / "device" / "queue.toml"
 CPU_QUEUE_FILE = Path(__file__).resolve().parent / "cpu_queue.toml"  # the CPU-budget sweeps
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = EVIDENCE  # the queue's items are the tables' evidence
 ROOT = RESULTS_DIR.parents[1]  # the project root: the tree a device call sends
 RUNS_DIR = Path("runs") / "sweep"
 KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),

@@ -30,7 +30,8 @@ from experiments import paper
 from tasks import spec as task_spec
 from tasks import task_settings
 from tasks.base import SPLITS
-from experiments.sweep import (RESULTS_DIR, TASK_VARIANTS, VARIANTS, record_group,
+from experiments import EVIDENCE
+from experiments.sweep import (TASK_VARIANTS, VARIANTS, record_group,
                                variant_settings)
 from train.config import METHODS, of_todays_configurations
 
@@ -457,7 +458,7 @@ def presets_table() -> list[str]:
     return lines
 
 
-def render(records: dict, preset: str, out_dir: Path, results_dir: Path = RESULTS_DIR) -> str:
+def render(records: dict, preset: str, out_dir: Path, results_dir: Path = EVIDENCE) -> str:
     """The report's Markdown; writes each task's curves PNG into `out_dir`."""
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = [f"# objctrl results beside the paper's (preset `{preset}`)", "",
@@ -534,11 +535,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.report",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--preset", default="gpu")
-    parser.add_argument("--results", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--results", type=Path, default=EVIDENCE)
     parser.add_argument("--out", type=Path, default=REPORT_DIR)
     parser.add_argument("--readme", type=Path, help="a file whose results section to rewrite")
     args = parser.parse_args(argv)
     records = load_records(args.results, args.preset)
+    args.out.mkdir(parents=True, exist_ok=True)
     text = render(records, args.preset, args.out, args.results)
     (args.out / "report.md").write_text(text)
     if args.readme:

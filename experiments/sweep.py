@@ -4,7 +4,8 @@
 
 Trains every method (default: all seven) on one task, each method's seeds in one program
 (`train.run.run`), and writes one record per (task, method) to
-`DIR/<task>/<preset>/<method>.json` (default DIR: experiments/results). It resumes: a method
+`DIR/<task>/<preset>/<method>.json` (default DIR: runs/results; the committed records,
+which `make report` reads, are experiments/results). It resumes: a method
 whose record exists with the same config is skipped, so an interrupted sweep (Ctrl-C or a
 killed process) starts again at the first unfinished method and never recomputes or loses
 a finished one; records are written atomically. A method whose config checkpoints
@@ -12,7 +13,8 @@ a finished one; records are written atomically. A method whose config checkpoint
 methods train at once, each in its own process on the same device. `--variant NAME` applies
 one of `VARIANTS` to every method and records under `<task>/<preset>_<variant>/`.
 Checkpoints and tensorboard scalars go to `runs/sweep/<task>/<group>/<method>/` (group: the
-preset or preset_variant). `make report` reads the records.
+preset or preset_variant). `make report` reads the committed records; `python -m
+experiments.report --results runs/results --out runs/report` reads these.
 """
 
 from __future__ import annotations
@@ -33,12 +35,12 @@ import threading
 import time
 from pathlib import Path
 
+from experiments import EVIDENCE, WORK_RESULTS
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
 from train.config import (METHODS, ConfigError, TrainConfig, make_config,
                           of_todays_configurations, task_spec)
 from tasks import shifts, task_settings
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
 # Named changes of every method's config (`--variant`), as --set texts; a variant's records
 # live beside the preset's, under <task>/<preset>_<variant>/. They ask the block tables'
@@ -204,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", required=True)
     parser.add_argument("--methods", default=",".join(METHODS),
                         help="comma-separated; default all: " + ",".join(METHODS))
-    parser.add_argument("--results", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--results", type=Path, default=WORK_RESULTS,
+                        help=f"where records go (default {WORK_RESULTS}; the committed ones: {EVIDENCE.relative_to(EVIDENCE.parents[1])})")
     parser.add_argument("--runs", type=Path, default=Path("runs") / "sweep")
     parser.add_argument("--jobs", type=int, default=1,
                         help="methods trained at once, each in its own process (default 1)")

@@ -20,9 +20,10 @@ task's evaluation bit for bit (the shifted program at nominal values agrees with
 float rounding only: XLA rounds a model whose fields are values differently from one whose
 fields are constants, and a contact-rich episode amplifies that). A shift the task's model
 has nothing for (joint damping on the block, say) is skipped and said. Results go to
-experiments/results/transfer/<task>/<name>.json (or `--record`; `record_name`) as each
-group is done; a shift already there for the same policy and episodes is not evaluated
-again (each keeps the code revision and device it was evaluated at).
+runs/results/transfer/<task>/<name>.json (or `--record`; `record_name`; the committed
+records are experiments/results/transfer/) as each group is done; a shift already there
+for the same policy and episodes is not evaluated again (each keeps the code revision
+and device it was evaluated at).
 """
 
 from __future__ import annotations
@@ -42,9 +43,10 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
+from experiments import WORK_RESULTS
 from experiments.scripted import MAX_BATCH
 
-RESULTS = Path(__file__).resolve().parent / "results" / "transfer"
+RESULTS = WORK_RESULTS / "transfer"
 # Table 4: real-world K_S, K_D and T over simulation's (600 / 1000, 2 sqrt(600) / 2 sqrt(1000),
 # 30 / 10). Our control step keeps its simulated length, so a policy step lasts 3x longer.
 REAL_TO_SIMULATION = {"stiffness": 0.6, "damping": math.sqrt(0.6), "control_steps": 3}
@@ -390,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", action="store_true",
                         help="with --run: act by actions drawn from the policy, not its mode")
     parser.add_argument("--record", type=Path,
-                        help="default experiments/results/transfer/TASK/NAME.json: NAME "
+                        help=f"default {RESULTS}/TASK/NAME.json: NAME "
                              "scripted, or the run's folder name less TASK_ (samples_ "
                              "before it with --samples)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 import tasks
+from experiments import EVIDENCE
 from experiments.sweep import VARIANTS, finished, plan, variant_settings
 from experiments.sweep import main as sweep
 from tasks import task_settings
@@ -54,6 +55,17 @@ def test_killed_sweep_resumes_and_matches_an_uninterrupted_one(tmp_path, capsys)
         assert got["config"] == want["config"] and got["revision"] == want["revision"]
         assert got["final"] == want["final"] and got["curves"] == want["curves"]
         assert got["env_steps_per_s"] > 0 and got["device"]
+
+
+def test_a_sweep_without_results_writes_under_runs_not_the_committed_records(
+        tmp_path, monkeypatch):
+    """Without --results a sweep writes to runs/results/ of its working directory: a
+    committed record in experiments/results/ can neither stop it nor be overwritten."""
+    monkeypatch.chdir(tmp_path)
+    assert sweep(["--task", "reach1d", "--methods", "ee-space", "--seeds", "1",
+                  "--preset", "cpu", "--set", "total_env_steps=800"]) == 0
+    assert (tmp_path / "runs" / "results" / "reach1d" / "cpu" / "ee-space.json").exists()
+    assert not (EVIDENCE / "reach1d").exists()
 
 
 def test_a_record_made_with_another_config_is_a_one_line_error(tmp_path, capsys):

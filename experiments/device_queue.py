@@ -614,9 +614,10 @@ def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
             run_dir = runs / item["task"] / group / method
             if method in item.get("keep_policies", []) and (run_dir / "results.json").exists():
                 keep_policy(run_dir, policy_dir(results, item["task"], group, method))
-        elif (fresh / "state.json").exists():
+        elif (fresh / "state.json").exists():  # without its envs: a call's carry holds the
+            #  learner (`resume_mib`), and a resume without envs restarts them, on record
             shutil.rmtree(kept, ignore_errors=True)
-            shutil.copytree(fresh, kept)
+            shutil.copytree(fresh, kept, ignore=shutil.ignore_patterns("*.envs"))
 
 
 def restore_checkpoints(results: Path, runs: Path) -> None:

@@ -90,6 +90,23 @@ def test_a_truncated_state_or_curves_file_is_refused_before_compiling(runs, tmp_
     assert str(path) in refused(config, folder, capsys)
 
 
+def test_a_checkpoint_come_without_its_envs_restarts_them_and_the_record_says_where(
+        runs, tmp_path, capsys):
+    """A transport may carry a checkpoint without its envs (the largest part): the run goes
+    on from the learner on fresh resets at that update, says so, and its record lists the
+    update; with the envs there it lists none."""
+    config, root = runs
+    folder = copy(runs, "cut", tmp_path)
+    state = json.loads((folder / "resume" / "state.json").read_text())
+    shutil.rmtree(folder / "resume" / f"{state['name']}.envs")
+    restarted = train_run.run(config, folder, resume=True)
+    assert "holds no envs: they restart from fresh resets at update 2" in capsys.readouterr().out
+    assert restarted["env_restarts"] == [state["next_update"]]
+    finished = json.loads((root / "finished" / "results.json").read_text())
+    assert finished["env_restarts"] == []
+    assert restarted["curves"]["return"] != finished["curves"]["return"]
+
+
 def test_non_finite_parameters_in_a_checkpoint_are_refused(runs, tmp_path, capsys):
     """A checkpoint whose parameters are NaN (written so, its SHA-256s matching) is refused
     once restored, before the run trains on."""

@@ -2,6 +2,7 @@
 transcription, the action-space adapters, config errors, learning a tiny task, and one
 full update of every method on Block Fit."""
 
+import dataclasses
 import json
 
 import jax
@@ -11,6 +12,7 @@ import optax
 import pytest
 
 from objctrl import actions
+from tasks import reach1d
 from tasks.base import evaluation_ids
 from train import ppo
 from train import run as train_run
@@ -283,14 +285,19 @@ def test_every_method_runs_a_full_update(envs, task, method):
 
 def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_path,
                                                                           monkeypatch, capsys):
-    """A run in segments (checkpoint_every) killed right after its first checkpoint and
-    resumed with `resume=True` trains only the segment left and ends with the
-    uninterrupted run's curves, final success and parameters, bit for bit; the checkpoint
-    is gone once the run is written."""
-    config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
-                         num_minibatches=2, total_env_steps=320, eval_episodes=2,
+    """A run in segments (checkpoint_every) killed right after its first checkpoint, its
+    envs mid-episode, and resumed with `resume=True` trains only the segment left and ends
+    with the uninterrupted run's curves, final success and parameters, bit for bit, which
+    are the run in one piece's: segments do not change the algorithm. The checkpoint is
+    gone once the run is written."""
+    config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=7,
+                         num_minibatches=2, total_env_steps=224, eval_episodes=2,
                          checkpoint_every=2)
+    assert config.checkpoint_every * config.num_steps % reach1d.EPISODE_LENGTH  # mid-episode
     whole = train_run.run(config, tmp_path / "whole")
+    one_piece = train_run.run(dataclasses.replace(config, checkpoint_every=0))
+    assert whole["curves"] == one_piece["curves"] and whole["final"] == one_piece["final"]
+    assert whole["env_restarts"] == []
     seen = np.array(whole["curves"]["episodes_seen"][0])  # counted across the segments
     assert np.all(np.diff(seen) > 0) and seen[-1] == np.sum(whole["curves"]["episodes"][0])
     save = train_run.save_segment
@@ -305,7 +312,7 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
     state = json.loads((tmp_path / "resumed" / "resume" / "state.json").read_text())
     assert state["next_update"] == 2 and config.num_updates == 4
     saved = []
-    monkeypatch.setattr(train_run, "save_segment", lambda *args: saved.append(args[4]) or save(*args))
+    monkeypatch.setattr(train_run, "save_segment", lambda *args: saved.append(args[5]) or save(*args))
     resumed = train_run.run(config, tmp_path / "resumed", resume=True)
     assert "at update 2 of 4" in capsys.readouterr().out and saved == [4]
     assert resumed["curves"] == whole["curves"]
@@ -335,7 +342,7 @@ def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path
 
     def save_then_die_at_the_end(*args):
         save(*args)
-        if args[4] == config.num_updates:
+        if args[5] == config.num_updates:
             raise KeyboardInterrupt
 
     monkeypatch.setattr(train_run, "save_segment", save_then_die_at_the_end)

@@ -1,6 +1,8 @@
-"""A run's resume checkpoint (`resume/` in its directory): each seed's learner (orbax)
-and the curves so far after the last finished segment, with `state.json` naming them, each
-file's SHA-256, the config and the code that made them.
+"""A run's resume checkpoint (`resume/` in its directory): each seed's learner (orbax),
+its envs mid-episode (orbax, `update_N.envs`) and the curves so far after the last
+finished segment, with `state.json` naming them, each file's SHA-256, the config and the
+code that made them. The envs are the one part a checkpoint may travel without (they are
+the largest): a resume without them restarts the envs (`train.run.run_segments`).
 """
 
 from __future__ import annotations
@@ -21,18 +23,21 @@ from train.record import code_digest, code_revision, write_json_atomic
 RESUME_DIR = "resume"
 
 
-def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
-                 next_update: int, train_s: float, compiles: list) -> None:
-    """Checkpoint `learner` (orbax) and `curves` (one dict per segment, numpy) at
-    `next_update` under `checkpoint`: both are written under new names, then `state.json`
-    names them with each file's SHA-256 (atomically) beside the compile figures of every
-    process so far (`compiles`), then older ones go, so a process killed at any point
+def save_segment(checkpoint: Path, config: TrainConfig, learner, rollouts, curves: list,
+                 next_update: int, train_s: float, compiles: list,
+                 env_restarts: list[int]) -> None:
+    """Checkpoint `learner` and `rollouts` (orbax) and `curves` (one dict per segment,
+    numpy) at `next_update` under `checkpoint`: all are written under new names, then
+    `state.json` names them with each file's SHA-256 (atomically; the envs' apart, as
+    `env_files`) beside the compile figures of every process so far (`compiles`) and the
+    updates at which envs restarted, then older ones go, so a process killed at any point
     leaves the last complete checkpoint."""
     import orbax.checkpoint as ocp
 
     name = f"update_{next_update}"
     checkpointer = ocp.StandardCheckpointer()
     checkpointer.save((checkpoint / name).resolve(), learner, force=True)
+    checkpointer.save((checkpoint / f"{name}.envs").resolve(), rollouts, force=True)
     checkpointer.wait_until_finished()
     parts = {f"{i}/{key}": value for i, part in enumerate(curves) for key, value in part.items()}
     temporary = checkpoint / f".{name}.curves.npz"
@@ -40,10 +45,13 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, curves: list,
     os.replace(temporary, checkpoint / f"{name}.curves.npz")
     files = {f"{name}/{path}": digest for path, digest in folder_digests(checkpoint / name).items()}
     files[f"{name}.curves.npz"] = file_digest(checkpoint / f"{name}.curves.npz")
+    env_files = {f"{name}.envs/{path}": digest
+                 for path, digest in folder_digests(checkpoint / f"{name}.envs").items()}
     write_json_atomic(checkpoint / "state.json", {
         "config": dataclasses.asdict(config), "revision": code_revision(),
         "code": code_digest(), "next_update": next_update, "segments": len(curves),
-        "train_s": train_s, "compiles": compiles, "name": name, "files": files})
+        "train_s": train_s, "compiles": compiles, "name": name, "files": files,
+        "env_files": env_files, "env_restarts": env_restarts})
     for old in checkpoint.glob("update_*"):
         if not old.name.startswith(f"{name}.") and old.name != name:
             shutil.rmtree(old) if old.is_dir() else old.unlink()
@@ -79,6 +87,8 @@ def checked_state(checkpoint: Path, config: TrainConfig, resume: bool) -> dict |
                               f"{state.get('revision')}); run that code to go on, or {delete}")
     if "files" in state:  # a checkpoint written before checksums: its restore is checked
         verify_digests(checkpoint, state["files"], delete)
+    if has_envs(checkpoint, state):
+        verify_digests(checkpoint, state["env_files"], delete)
     try:
         np.load(checkpoint / f"{state['name']}.curves.npz").close()
     except (OSError, ValueError, KeyError) as error:
@@ -87,17 +97,26 @@ def checked_state(checkpoint: Path, config: TrainConfig, resume: bool) -> dict |
     return state
 
 
-def restore_segment(checkpoint: Path, state: dict, learner):
-    """(learner, curves, next update, train seconds, the compile figures of the processes
-    that made it) of the checkpoint under `checkpoint` that `checked_state` gave `state`,
-    the learner restored onto the shardings of `learner` and checked finite (a checkpoint
-    older than those figures gives none)."""
-    restored = restore_checked(checkpoint / state["name"],
-                               f"delete {checkpoint} to train afresh", learner)
+def has_envs(checkpoint: Path, state: dict) -> bool:
+    """Whether the checkpoint that `state` names came with its envs (`save_segment`)."""
+    return bool(state.get("env_files")) and (checkpoint / f"{state['name']}.envs").is_dir()
+
+
+def restore_segment(checkpoint: Path, state: dict, learner, rollouts):
+    """(learner, rollouts or None where the checkpoint came without its envs, curves,
+    next update, train seconds, the compile figures of the processes that made it, the
+    updates at which envs restarted) of the checkpoint under `checkpoint` that
+    `checked_state` gave `state`, restored onto the shardings of `learner` and `rollouts`
+    and checked finite (a checkpoint older than those figures gives none)."""
+    delete = f"delete {checkpoint} to train afresh"
+    restored = restore_checked(checkpoint / state["name"], delete, learner)
+    envs = (restore_checked(checkpoint / f"{state['name']}.envs", delete, rollouts)
+            if has_envs(checkpoint, state) else None)
     with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
         curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files
                    if key.startswith(f"{i}/")} for i in range(state["segments"])]
-    return restored, curves, state["next_update"], state["train_s"], state.get("compiles", [])
+    return (restored, envs, curves, state["next_update"], state["train_s"],
+            state.get("compiles", []), state.get("env_restarts", []))
 
 
 def cut_off_learner(checkpoint: Path) -> tuple[TrainConfig, dict]:

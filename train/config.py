@@ -66,8 +66,9 @@ class TrainConfig:
     implementation) did, which the paper's tasks keep as their setting. `impl` is the MJX physics
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
     and warp-lang are present. `checkpoint_every` > 0 trains in segments of that many
-    updates, checkpointing the learner after each (`train.run`, `--resume`); each segment
-    starts its envs afresh, so it is part of what a run computes. An env step whose
+    updates, checkpointing the learner and its envs after each (`train.run`, `--resume`);
+    the result is the run in one piece's, unless a resume came without its envs (the
+    record's `env_restarts`). An env step whose
     observation or reward is not finite ends that env's episode, as with reward 0
     (`train.ppo.end_nonfinite_steps`); a seed with more than `nonfinite_limit` of them stops
     the run. `features_pool` is how 3-Exp-Features' value pools the controllers: "sum"

@@ -5,10 +5,11 @@ every seed in one XLA program: rollout, GAE, the epochs of minibatch updates and
 evaluation on every split all run inside one `lax.scan` over updates, with no host round
 trip except a coarse progress callback. `make_segments` cuts the same run into segments
 of `checkpoint_every` updates, one program call each, so that the host can checkpoint the
-learner between them and a run can resume (`train.run`). With `env_shards` > 1 one seed's envs are split
-over the devices of mesh axis ENV_AXIS (under `shard_map`): each device rolls out its share,
-and gradients, advantage and observation statistics, episode counts and evaluation are
-averaged or summed over the axis, so every device holds the same parameters.
+learner and its envs between them and a run can resume (`train.run`) into the same
+result. With `env_shards` > 1 one seed's envs are split over the devices of mesh axis
+ENV_AXIS (under `shard_map`): each device rolls out its share, and gradients, advantage
+and observation statistics, episode counts and evaluation are averaged or summed over the
+axis, so every device holds the same parameters.
 
 Expanded-MDP methods (section 3.3) ask the policy N_c = 3 times per environment step, the
 sub-steps synchronised across the batch, and step the physics once for every env after the
@@ -263,15 +264,23 @@ class Learner(NamedTuple):
     opt_state: Any
     obs_stats: RunningStats
     key: jax.Array  # the rollouts' and minibatches' key, split at every env step and epoch
-    reset_key: jax.Array  # each segment's envs are reset from it (`Segments.run`)
+    reset_key: jax.Array  # the first envs are reset from it, envs restarted at a later
+    #                       update from it folded with that update (`Segments.restart`)
     episodes: jax.Array  # (latest ended episodes' mean return, episodes seen) so far
+
+
+class Rollouts(NamedTuple):
+    """The envs between two segments, mid-episode: what the next segment steps on from."""
+
+    states: Any  # the envs' `brax.envs.State`s
+    episode_return: jax.Array  # each env's return so far in its running episode
 
 
 class TrainOutput(NamedTuple):
     params: Any
     obs_stats: RunningStats
     curves: dict  # per update: env_steps, success, return (of the latest update in which
-    # episodes ended), episodes (ended in the update), episodes_seen (in the segment so far),
+    # episodes ended), episodes (ended in the update), episodes_seen (so far),
     # losses, finite, and nonfinite_steps (env steps ended by `end_nonfinite_steps`)
     eval_success: jax.Array  # (C,) the policy's mode, per configuration (`evaluation_ids`)
     eval_sampled_success: jax.Array  # (C,) the policy's samples, on the same starts
@@ -281,13 +290,16 @@ class TrainOutput(NamedTuple):
 
 
 class Segments(NamedTuple):
-    """A training run as pure pieces: `start(key) -> Learner`; `run(learner, first_update)
-    -> (learner, curves)`, `segment_updates` updates from update index `first_update` on
-    envs reset afresh; `finish(learner) -> TrainOutput` (without curves), the final
-    evaluation."""
+    """A training run as pure pieces: `start(key) -> (Learner, Rollouts)`, the fresh
+    learner and its envs just reset; `run(learner, rollouts, first_update) -> (learner,
+    rollouts, curves)`, `segment_updates` updates from update index `first_update` on,
+    the envs going on from `rollouts`; `restart(learner, first_update) -> Rollouts`, envs
+    reset afresh for a segment whose envs were lost; `finish(learner) -> TrainOutput`
+    (without curves), the final evaluation."""
 
     start: Callable
     run: Callable
+    restart: Callable
     finish: Callable
 
 
@@ -303,7 +315,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
     segments = make_segments(config, env, progress, env_shards, config.num_updates)
 
     def train(key):
-        learner, curves = segments.run(segments.start(key), 0)
+        learner, _, curves = segments.run(*segments.start(key), 0)
         return segments.finish(learner)._replace(curves=curves)
 
     return train
@@ -312,11 +324,11 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 def make_segments(config: TrainConfig, env, progress: Callable | None = None,
                   env_shards: int = 1, segment_updates: int | None = None) -> Segments:
     """`make_train`'s run cut into segments of `segment_updates` updates (default
-    `config.checkpoint_every`), between which the host may checkpoint the `Learner`. A
-    segment's envs start from resets drawn from the learner's reset key folded with the
-    segment's first update (the first segment's from the key itself), so a run's result
-    depends on its segments' length, and a run resumed from any segment boundary is the
-    uninterrupted run's, bit for bit. Under `config.hide_controllers` the training
+    `config.checkpoint_every`), between which the host may checkpoint the `Learner` and
+    the `Rollouts`. A segment's envs go on where the last one's stopped, mid-episode, so
+    a run in segments, resumed at any boundary or not, is the run in one piece, bit for
+    bit; only where the envs are lost (`restart`) does a segment begin on fresh resets,
+    drawn from the learner's reset key folded with its first update. Under `config.hide_controllers` the training
     episodes hide controllers (`train.envs.HidingControllers`); the evaluation's do not."""
     segment_updates = segment_updates or config.checkpoint_every
     if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
@@ -363,8 +375,15 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
         params = agent.init(init_key, env.reset(jax.random.split(reset_key, num_envs)[0]))
         no_episode_yet = jnp.zeros(2)  # (return, episodes seen)
-        return Learner(params, optimizer.init(params), init_stats(env.observation_size), key,
-                       reset_key, no_episode_yet)
+        learner = Learner(params, optimizer.init(params), init_stats(env.observation_size),
+                          key, reset_key, no_episode_yet)
+        return learner, restart(learner, 0)
+
+    def restart(learner: Learner, first_update) -> Rollouts:
+        reset_key = jnp.where(first_update == 0, learner.reset_key,
+                              jax.random.fold_in(learner.reset_key, first_update))
+        return Rollouts(jax.vmap(env.reset)(jax.random.split(reset_key, num_envs)),
+                        jnp.zeros(num_envs))
 
     def env_step(carry, _):
         params, opt_state, stats, states, episode_return, key = carry
@@ -447,18 +466,16 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         runner = (params, opt_state, stats, states, episode_return, key)
         return (runner, (last_return, seen)), curve
 
-    def run(learner: Learner, first_update):
-        reset_key = jnp.where(first_update == 0, learner.reset_key,
-                              jax.random.fold_in(learner.reset_key, first_update))
-        states = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-        runner = (learner.params, learner.opt_state, learner.obs_stats, states,
-                  jnp.zeros(num_envs), learner.key)
+    def run(learner: Learner, rollouts: Rollouts, first_update):
+        runner = (learner.params, learner.opt_state, learner.obs_stats, rollouts.states,
+                  rollouts.episode_return, learner.key)
         (runner, (last_return, seen)), curves = jax.lax.scan(
             update, (runner, (learner.episodes[0], learner.episodes[1])),
             first_update + jnp.arange(segment_updates))
-        params, opt_state, stats, _, _, key = runner
-        return Learner(params, opt_state, stats, key, learner.reset_key,
-                       jnp.stack([last_return, seen])), curves
+        params, opt_state, stats, states, episode_return, key = runner
+        return (Learner(params, opt_state, stats, key, learner.reset_key,
+                        jnp.stack([last_return, seen])), Rollouts(states, episode_return),
+                curves)
 
     def finish(learner: Learner) -> TrainOutput:
         params, stats, key = learner.params, learner.obs_stats, learner.key
@@ -472,4 +489,4 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
                            across_envs(jax.lax.psum, mode_overflowed + sampled_overflowed,
                                        env_axis), mean(mode_return), mean(sampled_return))
 
-    return Segments(start, run, finish)
+    return Segments(start, run, restart, finish)

@@ -183,7 +183,8 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size, env.has_success)
     if config.checkpoint_every:
-        output, compiles, train_s = run_segments(config, env, progress, mesh, out_dir, state)
+        output, compiles, train_s, restarts = run_segments(config, env, progress, mesh,
+                                                           out_dir, state)
     else:
         compiled, keys, _, timing = compile_train(config, env, progress, mesh)
         compiles = [process_compiles({"train": timing})]
@@ -195,6 +196,8 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
     check_finite(output)
     check_capacity(output, config)
     results = summarize(config, env, output, compiles, train_s, mesh.devices.size)
+    if config.checkpoint_every:
+        results["env_restarts"] = restarts  # updates whose envs began on fresh resets
     if out_dir is not None:
         write_run(Path(out_dir), config, results, output)
         if config.checkpoint_every and jax.process_index() == 0:
@@ -205,53 +208,67 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
                  state: dict | None):
     """(output, every process's compile figures (`process_compiles`, this one's last),
-    train seconds) of `config`'s run in segments of `checkpoint_every` updates
-    (`train.ppo.make_segments`), each seed's learner and the curves so far checkpointed
-    after every segment; from the checkpoint in `out_dir` that `state` (`checked_state`'s)
-    names, if any. A run resumed at any segment computes what the uninterrupted run does,
-    bit for bit; its train seconds add those of the processes before it. The final
-    evaluation's program compiles after the last segment, so a process cut off before it
-    never builds it."""
+    train seconds, the updates at which envs restarted) of `config`'s run in segments of
+    `checkpoint_every` updates (`train.ppo.make_segments`), each seed's learner, its envs
+    and the curves so far checkpointed after every segment; from the checkpoint in
+    `out_dir` that `state` (`checked_state`'s) names, if any. A run resumed at any segment
+    computes what the run in one piece does, bit for bit; where the checkpoint came
+    without its envs (a transport may leave them behind), the envs restart from fresh
+    resets at that update, which the last list names. Its train seconds add those of the
+    processes before it. The final evaluation's program compiles after the last segment,
+    so a process cut off before it never builds it."""
     if jax.process_count() > 1:
         raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
                            "for a multi-host run")
-    seeds = PartitionSpec("seeds")
+    seeds, update = PartitionSpec("seeds"), PartitionSpec()
+    envs = PartitionSpec("seeds", ENV_AXIS)  # a seed's envs split over its env shards
     segments = make_segments(config, env, progress, env_shards=mesh.shape[ENV_AXIS])
-    over_seeds = lambda fn, in_specs, axes: jax.jit(jax.shard_map(
-        jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=in_specs, out_specs=seeds,
+    over_seeds = lambda fn, in_specs, axes, out_specs=seeds: jax.jit(jax.shard_map(
+        jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=in_specs, out_specs=out_specs,
         check_vma=False))
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
                           NamedSharding(mesh, seeds))
     programs = {}
     start, programs["start"] = timed_compile(
-        lambda: over_seeds(segments.start, seeds, 0).lower(keys))
-    learner = start(keys)
+        lambda: over_seeds(segments.start, seeds, 0, (seeds, envs)).lower(keys))
+    learner, rollouts = start(keys)
     step, programs["segment"] = timed_compile(lambda: over_seeds(
-        segments.run, (seeds, PartitionSpec()), (0, None)).lower(learner, jnp.int32(0)))
+        segments.run, (seeds, envs, update), (0, 0, None), (seeds, envs, seeds)).lower(
+            learner, rollouts, jnp.int32(0)))
     checkpoint = Path(out_dir) / RESUME_DIR if out_dir is not None else None
-    first_update, curves, train_s, earlier = 0, [], 0.0, []
+    first_update, curves, train_s, earlier, restarts = 0, [], 0.0, [], []
     if state is not None:
-        learner, curves, first_update, train_s, earlier = restore_segment(
-            checkpoint, state, learner)
+        (learner, restored, curves, first_update, train_s, earlier,
+         restarts) = restore_segment(checkpoint, state, learner, rollouts)
         print(f"resuming {config.task} {config.method} at update {first_update} of "
               f"{config.num_updates} from {checkpoint}", flush=True)
+        if restored is None:
+            print(f"{checkpoint} holds no envs: they restart from fresh resets at update "
+                  f"{first_update}", flush=True)
+            restart, programs["restart"] = timed_compile(lambda: over_seeds(
+                segments.restart, (seeds, update), (0, None), envs).lower(
+                    learner, jnp.int32(first_update)))
+            restored, restarts = restart(learner, jnp.int32(first_update)), [
+                *restarts, first_update]
+        rollouts = restored
     compiles = earlier + [process_compiles(programs)]
     progress.started(first_update)
     began = time.perf_counter()
     for first in range(first_update, config.num_updates, config.checkpoint_every):
-        learner, segment_curves = step(learner, jnp.int32(first))
+        learner, rollouts, segment_curves = step(learner, rollouts, jnp.int32(first))
         curves.append(jax.device_get(segment_curves))
         check_nonfinite_steps({"nonfinite_steps": np.concatenate(
             [part["nonfinite_steps"] for part in curves], axis=1)}, config)
         if checkpoint is not None:
-            save_segment(checkpoint, config, learner, curves, first + config.checkpoint_every,
-                         train_s + time.perf_counter() - began, compiles)
+            save_segment(checkpoint, config, learner, rollouts, curves,
+                         first + config.checkpoint_every,
+                         train_s + time.perf_counter() - began, compiles, restarts)
     finish, programs["evaluation"] = timed_compile(
         lambda: over_seeds(segments.finish, seeds, 0).lower(learner))
     evaluation = jax.device_get(finish(learner))
     train_s += time.perf_counter() - began - programs["evaluation"]["s"]
     curves = jax.tree.map(lambda *parts: np.concatenate(parts, axis=1), *curves)
-    return evaluation._replace(curves=curves), compiles, train_s
+    return evaluation._replace(curves=curves), compiles, train_s, restarts
 
 
 def check_nonfinite_steps(curves: dict, config: TrainConfig) -> None:

@@ -200,9 +200,9 @@ def test_a_damaged_final_checkpoint_is_refused_where_a_policy_is_loaded(runs, tm
 
 def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(runs, tmp_path):
     """The cut-off process compiled the start and segment programs and never the final
-    evaluation (its checkpoint says so); the resuming process's record keeps both
-    processes' figures, the evaluation's in the second only, and `compile_s` is the
-    second's sum."""
+    evaluation (its checkpoint says so); the resuming process compiled no start program
+    (it restores onto the start's shapes); its record keeps both processes' figures, the
+    evaluation's in the second only, and `compile_s` is the second's sum."""
     config, _ = runs
     folder = copy(runs, "cut", tmp_path)
     state = json.loads((folder / "resume" / "state.json").read_text())
@@ -210,7 +210,7 @@ def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(r
     assert set(cut["programs"]) == {"start", "segment"}
     results = train_run.run(config, folder, resume=True)
     first, second = results["compiles"]
-    assert first == cut and set(second["programs"]) == {"start", "segment", "evaluation"}
+    assert first == cut and set(second["programs"]) == {"segment", "evaluation"}
     assert results["compile_s"] == pytest.approx(
         sum(p["s"] for p in second["programs"].values()), abs=0.02)
     assert all(p["cache"] in ("off", "cold", "warm", "partly")

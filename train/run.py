@@ -215,8 +215,9 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     computes what the run in one piece does, bit for bit; where the checkpoint came
     without its envs (a transport may leave them behind), the envs restart from fresh
     resets at that update, which the last list names. Its train seconds add those of the
-    processes before it. The final evaluation's program compiles after the last segment,
-    so a process cut off before it never builds it."""
+    processes before it. A resume neither compiles nor runs the start's program, and the
+    final evaluation's compiles after the last segment, so a process cut off before it
+    never builds it."""
     if jax.process_count() > 1:
         raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
                            "for a multi-host run")
@@ -229,9 +230,12 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
                           NamedSharding(mesh, seeds))
     programs = {}
-    start, programs["start"] = timed_compile(
-        lambda: over_seeds(segments.start, seeds, 0, (seeds, envs)).lower(keys))
-    learner, rollouts = start(keys)
+    begin = over_seeds(segments.start, seeds, 0, (seeds, envs))
+    if state is None:
+        start, programs["start"] = timed_compile(lambda: begin.lower(keys))
+        learner, rollouts = start(keys)
+    else:  # a resume restores onto the start's shapes and shardings: nothing to run
+        learner, rollouts = begin.eval_shape(keys)
     step, programs["segment"] = timed_compile(lambda: over_seeds(
         segments.run, (seeds, envs, update), (0, 0, None), (seeds, envs, seeds)).lower(
             learner, rollouts, jnp.int32(0)))

@@ -1,7 +1,8 @@
 """Several devices (train/run.py: `shard_map` over a seeds x envs mesh): whole seeds per
 device give the single-device numbers; one seed's envs split over 4 devices keep one set
-of parameters, count every env's observations and still learn. Run in a subprocess with 4
-forced host devices, since the device count is fixed when JAX starts."""
+of parameters, count every env's observations and still learn, in segments as in one
+piece. Run in a subprocess with 4 forced host devices, since the device count is fixed
+when JAX starts."""
 
 import json
 import os
@@ -47,6 +48,20 @@ report["split"] = {"mesh": dict(mesh.shape), "eval_success": np.asarray(out.eval
                    "copies_equal": all(bool((np.asarray(leaf) == np.asarray(leaf)[:1]).all())
                                        for leaf in jax.tree.leaves(copies.params)),
                    "copies": int(jax.tree.leaves(copies.params)[0].shape[0])}
+
+# The same seed's envs split over the 4 devices, trained in segments that end mid-episode
+# (their envs carried across) and in one piece.
+import dataclasses
+from train import run as train_run
+config = make_config("reach1d", "ee-space", "cpu", seeds=1, num_envs=32, num_steps=7,
+                     num_minibatches=2, total_env_steps=896, eval_episodes=4,
+                     checkpoint_every=2)
+pieces = train_run.run(config)
+whole = train_run.run(dataclasses.replace(config, checkpoint_every=0))
+report["segments"] = {"mesh": dict(train_mesh(config).shape),
+                      "curves_equal": pieces["curves"] == whole["curves"],
+                      "final_equal": pieces["final"] == whole["final"],
+                      "env_restarts": pieces["env_restarts"]}
 print(json.dumps(report))
 """
 
@@ -108,3 +123,12 @@ def test_two_hosts_train_as_one_and_match_a_single_host_run(tmp_path):
     for name in ("success", "return", "episodes", "env_steps"):
         assert two["curves"][name] == one["curves"][name], name
     assert "update 2/2" in logs[0] and "update 2/2" in logs[1]  # each host reports progress
+
+
+def test_a_seed_split_over_four_devices_trains_in_segments_as_in_one_piece(report):
+    """Each device's share of the envs carries across the segments' boundaries (mid-episode
+    here): the run in segments is the run in one piece."""
+    segments = report["segments"]
+    assert segments["mesh"] == {"seeds": 1, "envs": 4}
+    assert segments["curves_equal"] and segments["final_equal"]
+    assert segments["env_restarts"] == []

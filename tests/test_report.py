@@ -59,8 +59,9 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
         "train": (0.079, 0.034), "test-small": (0.062, 0.053), "test-large": (0.016, 0.021)})))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "report.md").read_text()
-    assert "||" not in text  # every table row well formed
-    assert "| blockpush_exp-multi_256envs | cpu | 3 x 4 | 300 | 0.079 (0.034) |" in text
+    studies = (tmp_path / "out" / "studies.md").read_text()
+    assert "||" not in text + studies  # every table row well formed
+    assert "| blockpush_exp-multi_256envs | cpu | 3 x 4 | 300 | 0.079 (0.034) |" in studies
     table_1 = text.split("## Table 1 (block tasks), the policy's mode", 1)[1].split("##", 1)[0]
     rows = {tuple(c.strip() for c in line.split("|")[1:3]): line
             for line in table_1.splitlines() if line.startswith("| Block Fit |")}
@@ -78,12 +79,14 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     assert "| train/A | 0.500 (0.408) | 0.500 (0.408) |" in text
     assert (tmp_path / "out" / "blockfit_curves.png").stat().st_size > 1000
     assert paper.PER_SPLIT["blockpush"]["test-large"]["exp-multi"] == (0.788, 0.132)
-    variant = text.split("## Variant `paper-horizon` (task.episode_length=120,", 1)[1]
+    variant = studies.split("## Variant `paper-horizon` (task.episode_length=120,", 1)[1]
     assert "| Block Fit | test-large | 0.400 (0.200) / 0.371 (0.246) |" in variant
-    randomised = text.split("## Variant `budget-randomised` (seeds=3,", 1)[1].split("\n## ")[0]
+    randomised = studies.split("## Variant `budget-randomised` (seeds=3,", 1)[1].split("\n## ")[0]
     assert "task.randomize=friction=0.5:2" in randomised  # the ranges, written out
     assert "0.750 (0.100) / 0.974 (0.048)" in randomised  # 3-Exp-Single's test-large
-    assert text.count("| Block Fit | test-large |") == 4  # mode, samples, both variants
+    assert text.count("| Block Fit | test-large |") == 2  # mode, samples
+    assert studies.count("| Block Fit | test-large |") == 2  # both variants
+    assert "[studies.md](studies.md)" in text
 
 
 def test_report_rewrites_only_the_readme_results_section(tmp_path):
@@ -172,7 +175,7 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
                                                for s, m in sampled.items()}, "per_config": {}}
         path.write_text(json.dumps(made))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
-    text = (tmp_path / "out" / "report.md").read_text()
+    text = (tmp_path / "out" / "studies.md").read_text()
     section = text.split("## CPU budget: Block Fit", 1)[1]
     by_samples = section.split("Orderings (the policy's samples):", 1)[1]
     assert "- test-large: ours led by EE-Space (0.200)" in by_samples
@@ -201,7 +204,7 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
     (results / "train").mkdir()  # a stopped run's curves, no final evaluation: no row
     (results / "train" / "stopped.json").write_text(json.dumps({"about": "x", "curves": {}}))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
-    section = (tmp_path / "out" / "report.md").read_text().split(
+    section = (tmp_path / "out" / "studies.md").read_text().split(
         "## Block Fit 3-Exp-Features on banks it never trained on", 1)[1]
     assert "hide_controllers=0.3, observe_walls=False" in section.split("\n", 1)[0]
     assert report.PAPER_ON_UNSEEN in section
@@ -248,7 +251,7 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
         (results / "transfer" / "hexscrew" / f"{name}.json").write_text(
             json.dumps({"task": "hexscrew", **record}))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
-    section = (tmp_path / "out" / "report.md").read_text().split(
+    section = (tmp_path / "out" / "studies.md").read_text().split(
         "## Hex-Screw: success under shifts it never trained on", 1)[1].split("\n## ", 1)[0]
     assert ("| shift | scripted | 3-Exp-Single | 3-Exp-Single (gpu_randomised) | "
             "3-Exp-Single (gpu, samples) |") in section

@@ -408,12 +408,14 @@ def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
 
 def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> None:
     """The finished run `run_dir`'s record and its first `seeds` seeds' policies (what
-    `experiments.transfer --run` reads) as `target`, in place of what was there: each
+    `experiments.transfer --run` reads) as `target`, in place of what was there (and the
+    manifest of `target`'s folder written again, `experiments.artifacts`): each
     seed's checkpoint with the parameters its action distribution does not read set to
     zero (`policy_only`), which orbax's compressed store keeps in next to no bytes (half a
     kept MLP policy is its value network, and every kept policy travels in each call)."""
     import orbax.checkpoint as ocp
 
+    from experiments.artifacts import write_manifest
     from train.record import load_learnt, load_policy, write_digests
 
     shutil.rmtree(target, ignore_errors=True)
@@ -431,6 +433,7 @@ def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> 
         checkpointer.save((target / "checkpoints" / f"seed_{seed}").resolve(), state)
     checkpointer.wait_until_finished()
     write_digests(target / "checkpoints")
+    write_manifest(target.parent)
 
 
 def policy_only(agent, params):

@@ -328,8 +328,9 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
     the `Rollouts`. A segment's envs go on where the last one's stopped, mid-episode, so
     a run in segments, resumed at any boundary or not, is the run in one piece, bit for
     bit; only where the envs are lost (`restart`) does a segment begin on fresh resets,
-    drawn from the learner's reset key folded with its first update. Under `config.hide_controllers` the training
-    episodes hide controllers (`train.envs.HidingControllers`); the evaluation's do not."""
+    drawn from the learner's reset key folded with its first update. Under
+    `config.hide_controllers` the training episodes hide controllers
+    (`train.envs.HidingControllers`); the evaluation's do not."""
     segment_updates = segment_updates or config.checkpoint_every
     if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
         raise ValueError(f"num_envs={config.num_envs} with {config.num_minibatches} minibatches "
@@ -368,22 +369,26 @@ def make_segments(config: TrainConfig, env, progress: Callable | None = None,
         parts, metrics = across_envs(jax.lax.pmean, (parts, metrics), env_axis)
         return sum_clipped_apart(parts, config.max_grad_norm), metrics
 
-    def start(key) -> Learner:
+    def start(key) -> tuple[Learner, Rollouts]:
         init_key, reset_key, key = jax.random.split(key, 3)
         if env_axis is not None:  # the same parameters everywhere, each shard its own envs
             shard = jax.lax.axis_index(env_axis)
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
-        params = agent.init(init_key, env.reset(jax.random.split(reset_key, num_envs)[0]))
+        rollouts = fresh_envs(reset_key, 0)
+        params = agent.init(init_key, jax.tree.map(lambda leaf: leaf[0], rollouts.states))
         no_episode_yet = jnp.zeros(2)  # (return, episodes seen)
-        learner = Learner(params, optimizer.init(params), init_stats(env.observation_size),
-                          key, reset_key, no_episode_yet)
-        return learner, restart(learner, 0)
+        return Learner(params, optimizer.init(params), init_stats(env.observation_size), key,
+                       reset_key, no_episode_yet), rollouts
 
-    def restart(learner: Learner, first_update) -> Rollouts:
-        reset_key = jnp.where(first_update == 0, learner.reset_key,
-                              jax.random.fold_in(learner.reset_key, first_update))
+    def fresh_envs(reset_key, first_update) -> Rollouts:
+        """Every env reset from `reset_key` (folded with `first_update` after the first)."""
+        reset_key = jnp.where(first_update == 0, reset_key,
+                              jax.random.fold_in(reset_key, first_update))
         return Rollouts(jax.vmap(env.reset)(jax.random.split(reset_key, num_envs)),
                         jnp.zeros(num_envs))
+
+    def restart(learner: Learner, first_update) -> Rollouts:
+        return fresh_envs(learner.reset_key, first_update)
 
     def env_step(carry, _):
         params, opt_state, stats, states, episode_return, key = carry

@@ -5,8 +5,9 @@ A run directory holds `results.json` (config, per-seed curves, final success per
 configuration and per split, wall-clock, env steps per second, device), `tensorboard/seed_K`
 scalars and `checkpoints/seed_K` (orbax: each seed's final parameters and observation
 statistics, which `train.record.load_policy` turns back into a policy). A run with `checkpoint_every` >
-0 trains in segments and keeps `resume/` while it runs: the learner of every seed and the
-curves so far after the last finished segment, from which `run(..., resume=True)` goes on.
+0 trains in segments and keeps `resume/` while it runs: the learner of every seed, its
+envs mid-episode and the curves so far after the last finished segment, from which
+`run(..., resume=True)` goes on.
 Each process's compile of each program it built (seconds, and whether JAX's persistent
 cache held it: `timed_compile`) goes into the checkpoint and the record, so a run made in
 several processes keeps every one's; the final evaluation compiles only once the last
@@ -242,19 +243,18 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     checkpoint = Path(out_dir) / RESUME_DIR if out_dir is not None else None
     first_update, curves, train_s, earlier, restarts = 0, [], 0.0, [], []
     if state is not None:
-        (learner, restored, curves, first_update, train_s, earlier,
+        (learner, rollouts, curves, first_update, train_s, earlier,
          restarts) = restore_segment(checkpoint, state, learner, rollouts)
         print(f"resuming {config.task} {config.method} at update {first_update} of "
               f"{config.num_updates} from {checkpoint}", flush=True)
-        if restored is None:
+        if rollouts is None:
             print(f"{checkpoint} holds no envs: they restart from fresh resets at update "
                   f"{first_update}", flush=True)
             restart, programs["restart"] = timed_compile(lambda: over_seeds(
                 segments.restart, (seeds, update), (0, None), envs).lower(
                     learner, jnp.int32(first_update)))
-            restored, restarts = restart(learner, jnp.int32(first_update)), [
-                *restarts, first_update]
-        rollouts = restored
+            rollouts, restarts = restart(learner, jnp.int32(first_update)), [*restarts,
+                                                                              first_update]
     compiles = earlier + [process_compiles(programs)]
     progress.started(first_update)
     began = time.perf_counter()

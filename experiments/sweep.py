@@ -207,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--methods", default=",".join(METHODS),
                         help="comma-separated; default all: " + ",".join(METHODS))
     parser.add_argument("--results", type=Path, default=WORK_RESULTS,
-                        help=f"where records go (default {WORK_RESULTS}; the committed ones: {EVIDENCE.relative_to(EVIDENCE.parents[1])})")
+                        help=f"where records go (default {WORK_RESULTS}; the committed "
+                             f"ones: {EVIDENCE.relative_to(EVIDENCE.parents[1])})")
     parser.add_argument("--runs", type=Path, default=Path("runs") / "sweep")
     parser.add_argument("--jobs", type=int, default=1,
                         help="methods trained at once, each in its own process (default 1)")

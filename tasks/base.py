@@ -450,21 +450,24 @@ class ControlledTask(Task):
     def advance(self, state: State, delta_fn: Callable) -> State:
         """T control steps of `delta_fn(data, slots) -> (delta6, slots)`, each holding its
         impedance torques for `substeps` physics steps of that step's `control_model`,
-        then `finish`. Where the env carries shifts, the model is shifted
-        (`shifts.shifted_model`) and, for the first `latency` control steps, the previous
-        policy step's last command (delta6) holds."""
+        then `finish`. With `compose_every` > 1, `delta_fn` runs at the first control step
+        of each window of that many and its delta holds for the rest (`lax.cond` on the
+        step index, which no env batches). Where the env carries shifts, the model is
+        shifted (`shifts.shifted_model`) and, for the first `latency` control steps, the
+        previous policy step's last command (delta6) holds."""
         from mujoco import mjx
 
         config_id, shift = state.info["config"], state.info.get("shift")
         model = self.model_for(config_id)
+        every = self.settings.compose_every
 
         def control_step(loop, k):  # loop: (data, slots, the held delta), and the last
             data, slots, held = loop[:3]  # policy step's command if shifted
-            recompose = k % self.settings.compose_every == 0
-            delta6, composed_slots = delta_fn(data, slots)
-            delta6 = jnp.where(recompose, delta6, held)
-            slots = jax.tree.map(lambda new, old: jnp.where(recompose, new, old),
-                                 composed_slots, slots)
+            if every == 1:
+                delta6, slots = delta_fn(data, slots)
+            else:
+                delta6, slots = jax.lax.cond(k % every == 0, delta_fn,
+                                             lambda _, kept: (held, kept), data, slots)
             held = delta6
             if shift is not None:
                 delta6 = jnp.where(k < shift["latency"], loop[3], delta6)

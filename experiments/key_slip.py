@@ -28,22 +28,33 @@ from train.cli import experiment_task_settings
 IN_SOCKET = {"start_above_socket": -0.006, "start_joint_noise": 0.005}
 
 
+def fixed_selections(env, sequence: jax.Array, starts: int, steps: int, key: jax.Array,
+                     observe, config_ids=None):
+    """`observe(start, state)` after each of `steps` policy steps of `sequence` (period x
+    N_c selections, repeated), from `starts` resets of each of `config_ids` (default every
+    configuration), all in one program: leaves of (configurations x starts, steps, ...)."""
+    ids = np.arange(len(env.config_names)) if config_ids is None else np.asarray(config_ids)
+    configs = jnp.repeat(jnp.asarray(ids), starts)
+
+    def run(key, config_id):
+        start = env.reset_to(key, config_id)
+
+        def step(state, k):
+            state = env.step_selection(state, sequence[k % sequence.shape[0]])
+            return state, observe(start, state)
+        return jax.lax.scan(step, start, jnp.arange(steps))[1]
+
+    return jax.jit(jax.vmap(run))(jax.random.split(key, len(configs)), configs)
+
+
 def key_turn_in_socket(env, starts: int, steps: int, key: jax.Array) -> np.ndarray:
     """(configurations, starts): the largest |key yaw - screw angle| (deg) over `steps`
     policy steps of a held turn from each start, every configuration in one program."""
     i = env.controller_index
-    order = jnp.array([i("no-vertical-move"), i("keep-vertical"), i("rotate-cw")])
-    configs = jnp.repeat(jnp.arange(len(env.config_names)), starts)
-
-    def turn(key, config_id):
-        def step(state, _):
-            state = env.step_selection(state, order)
-            data = state.pipeline_state
-            return state, env.key_yaw(data) - env.screw_angle(data)
-        return jnp.abs(jax.lax.scan(step, env.reset_to(key, config_id), None, steps)[1]).max()
-
-    keys = jax.random.split(key, len(configs))
-    return np.degrees(np.asarray(jax.jit(jax.vmap(turn))(keys, configs))).reshape(-1, starts)
+    order = jnp.array([[i("no-vertical-move"), i("keep-vertical"), i("rotate-cw")]])
+    slip = fixed_selections(env, order, starts, steps, key, lambda _, state: env.key_yaw(
+        state.pipeline_state) - env.screw_angle(state.pipeline_state))
+    return np.degrees(np.abs(np.asarray(slip)).max(axis=1)).reshape(-1, starts)
 
 
 def seated_command_line(prog: str, description: str, starts: int, steps: int,

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.key_slip import seated_command_line
+from experiments.key_slip import fixed_selections, seated_command_line
 from objctrl.actions import single_controller
 
 
@@ -38,21 +38,13 @@ def screw_turns(env, sequence: jax.Array, starts: int, steps: int, key: jax.Arra
                 config_ids=None) -> tuple[np.ndarray, np.ndarray]:
     """(turn (configurations, starts) in deg after `steps` policy steps of `sequence`,
     whether each start succeeded at some step) on `config_ids` (default every
-    configuration), all in one program."""
-    ids = np.arange(len(env.config_names)) if config_ids is None else np.asarray(config_ids)
-    configs = jnp.repeat(jnp.asarray(ids), starts)
-
-    def run(key, config_id):
-        def step(state, k):
-            state = env.step_selection(state, sequence[k % sequence.shape[0]])
-            return state, state.metrics["success"]
-        start = env.reset_to(key, config_id)
-        final, success = jax.lax.scan(step, start, jnp.arange(steps))
-        return final.metrics["screw_angle"] - start.metrics["screw_angle"], success.max()
-
-    turn, solved = jax.jit(jax.vmap(run))(jax.random.split(key, len(configs)), configs)
-    return (np.degrees(np.asarray(turn)).reshape(-1, starts),
-            np.asarray(solved).reshape(-1, starts) > 0)
+    configuration), all in one program (`fixed_selections`)."""
+    turn, success = fixed_selections(
+        env, sequence, starts, steps, key, lambda start, state: (
+            state.metrics["screw_angle"] - start.metrics["screw_angle"],
+            state.metrics["success"]), config_ids)
+    return (np.degrees(np.asarray(turn)[:, -1]).reshape(-1, starts),
+            np.asarray(success).max(axis=1).reshape(-1, starts) > 0)
 
 
 def main(argv: list[str] | None = None) -> int:

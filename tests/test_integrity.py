@@ -215,3 +215,31 @@ def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(r
         sum(p["s"] for p in second["programs"].values()), abs=0.02)
     assert all(p["cache"] in ("off", "cold", "warm", "partly")
                for p in second["programs"].values())
+
+
+@pytest.mark.smoke
+def test_envs_with_zero_size_arrays_checkpoint_and_restore_bit_for_bit(tmp_path, monkeypatch):
+    """MJX's env state holds arrays of zero size (`act` of a model without activations),
+    which orbax refuses to save where it runs without a dispatcher: a checkpoint stores the
+    envs without them and a resume rebuilds them, every other leaf bit for bit, onto the
+    template's shapes."""
+    from orbax.checkpoint._src.serialization import jax_array_handlers
+
+    from train.checkpoint import checked_state, restore_segment, save_segment
+
+    strict = jax_array_handlers.check_array_values
+    monkeypatch.setattr(jax_array_handlers, "check_array_values",
+                        lambda values, infos, raise_error=True: strict(values, infos, True))
+    config = make_config("reach1d", "exp-single", "cpu", **SMALL)
+    learner = {"w": jax.numpy.arange(3.0)}
+    rollouts = {"qpos": jax.random.normal(jax.random.key(0), (2, 4, 3)),
+                "act": jax.numpy.zeros((2, 4, 0)), "step": jax.numpy.arange(8).reshape(2, 4)}
+    save_segment(tmp_path, config, learner, rollouts, [{"success": np.zeros((2, 2))}], 2,
+                 1.0, [], [])
+    state = checked_state(tmp_path, config, resume=True)
+    _, envs, *_ = restore_segment(tmp_path, state, jax.eval_shape(lambda: learner),
+                                  jax.eval_shape(lambda: rollouts))
+    assert jax.tree.structure(envs) == jax.tree.structure(rollouts)
+    for restored, saved in zip(jax.tree.leaves(envs), jax.tree.leaves(rollouts)):
+        assert restored.shape == saved.shape and restored.dtype == saved.dtype
+        np.testing.assert_array_equal(restored, saved)

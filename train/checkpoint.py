@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import shutil
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from train.config import TrainConfig
@@ -37,7 +40,8 @@ def save_segment(checkpoint: Path, config: TrainConfig, learner, rollouts, curve
     name = f"update_{next_update}"
     checkpointer = ocp.StandardCheckpointer()
     checkpointer.save((checkpoint / name).resolve(), learner, force=True)
-    checkpointer.save((checkpoint / f"{name}.envs").resolve(), rollouts, force=True)
+    checkpointer.save((checkpoint / f"{name}.envs").resolve(), sized_leaves(rollouts),
+                      force=True)
     checkpointer.wait_until_finished()
     parts = {f"{i}/{key}": value for i, part in enumerate(curves) for key, value in part.items()}
     temporary = checkpoint / f".{name}.curves.npz"
@@ -102,6 +106,24 @@ def has_envs(checkpoint: Path, state: dict) -> bool:
     return bool(state.get("env_files")) and (checkpoint / f"{state['name']}.envs").is_dir()
 
 
+def sized_leaves(tree) -> dict:
+    """`tree`'s leaves that hold values, by their index among its leaves: what a checkpoint
+    stores of the envs. Orbax refuses arrays of zero size (MJX's `act` where a model has no
+    activations), which `with_empty_leaves` rebuilds from the shapes alone."""
+    return {str(i): leaf for i, leaf in enumerate(jax.tree.leaves(tree))
+            if math.prod(leaf.shape)}
+
+
+def with_empty_leaves(sized: dict, template):
+    """`template`'s tree (arrays or shape structs) with `sized_leaves`' values in place and
+    zeros of its zero-size leaves' shapes, dtypes and shardings."""
+    leaves, tree = jax.tree.flatten(template)
+    return jax.tree.unflatten(tree, [
+        sized[str(i)] if math.prod(leaf.shape)
+        else jnp.zeros(leaf.shape, leaf.dtype, device=getattr(leaf, "sharding", None))
+        for i, leaf in enumerate(leaves)])
+
+
 def restore_segment(checkpoint: Path, state: dict, learner, rollouts):
     """(learner, rollouts or None where the checkpoint came without its envs, curves,
     next update, train seconds, the compile figures of the processes that made it, the
@@ -110,7 +132,8 @@ def restore_segment(checkpoint: Path, state: dict, learner, rollouts):
     and checked finite (a checkpoint older than those figures gives none)."""
     delete = f"delete {checkpoint} to train afresh"
     restored = restore_checked(checkpoint / state["name"], delete, learner)
-    envs = (restore_checked(checkpoint / f"{state['name']}.envs", delete, rollouts)
+    envs = (with_empty_leaves(restore_checked(checkpoint / f"{state['name']}.envs", delete,
+                                              sized_leaves(rollouts)), rollouts)
             if has_envs(checkpoint, state) else None)
     with np.load(checkpoint / f"{state['name']}.curves.npz") as parts:
         curves = [{key.split("/", 1)[1]: parts[key] for key in parts.files

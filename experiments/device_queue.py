@@ -694,11 +694,15 @@ def joined_archives(folder: Path, scratch: Path) -> list[Path]:
 
 
 def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out: Path,
-              environment: dict | None = None) -> str:
+              environment: dict | None = None, earlier: Path | None = None) -> str:
     """The device call's work: the start check, then units in queue order while they fit
     `seconds`, each packed under `out` as it ends; every command runs in a process of its
     own under `environment` (this one's by default), so that this process never holds the
-    accelerator. Returns the call's summary line (also `out/summary.txt`)."""
+    accelerator. With `earlier` (a folder on the machine that outlives a call), what
+    earlier calls to this machine returned is laid into the tree first, as `unpack` lays
+    it here, and this call's returns are kept there too: a unit one call finished is not
+    run again by the next, whose tree is this machine's copy of the uncommitted one.
+    Returns the call's summary line (also `out/summary.txt`)."""
     began, since = time.monotonic(), time.time() - 1
     out.mkdir(parents=True, exist_ok=True)
     log = (out / "next.log").open("a")
@@ -712,6 +716,11 @@ def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out:
         (out / "summary.txt").write_text(summary + "\n")
         return summary
     say(lines[-1])
+    root = results.resolve().parents[1]
+    if earlier is not None:
+        for call in sorted(earlier.glob("call_*")):
+            unpack(call, root)
+        kept_here = earlier / f"call_{time.time_ns()}"
     restore_checkpoints(results, runs)
     did, tried = [], set()
     while True:
@@ -729,7 +738,12 @@ def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out:
         outcome = {0: "finished", 124: "cut off at the call's limit"}.get(code, f"failed ({code})")
         say(f"queue: {unit.label}: {outcome} in {time.monotonic() - unit_began:.0f} s")
         did.append(f"{unit.label} {outcome}")
-        pack(results, since, out)
+        returned = pack(results, since, out)
+        if earlier is not None:
+            shutil.rmtree(kept_here, ignore_errors=True)
+            kept_here.mkdir(parents=True)
+            for path in returned:
+                shutil.copy2(path, kept_here / path.name)
     pending = [line for line in queue_lines(items, results, runs) if ": done (" not in line]
     summary = (f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
                f"{pending[0] if pending else 'the queue is done'}")
@@ -801,6 +815,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=CALL_S,
                         help="run: the call's time for work and packing")
     parser.add_argument("--out", type=Path, default=Path(os.environ.get("OUT", "/tmp/out")))
+    parser.add_argument("--earlier", type=Path,
+                        default=os.environ.get("OBJCTRL_EARLIER_RETURNS") or None,
+                        help="run: where this machine keeps what its calls returned")
     args = parser.parse_args(argv)
     environment = dict(os.environ)  # the units' own: this process keeps off the accelerator
     if args.action in ("status", "run"):
@@ -814,7 +831,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.action == "check":
             print(start_check())
         elif args.action == "run":
-            run_queue(items, args.results, args.runs, args.seconds, args.out, environment)
+            run_queue(items, args.results, args.runs, args.seconds, args.out, environment,
+                      args.earlier and Path(args.earlier))
         else:
             if args.folder is None:
                 parser.error("unpack needs the folder a call's files came back to")

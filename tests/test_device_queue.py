@@ -3,6 +3,7 @@ call's results travel back and land, and finished work is never run again."""
 
 import io
 import json
+import shutil
 import sys
 import tarfile
 
@@ -301,6 +302,26 @@ def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):
     assert again.startswith("did: nothing that fitted")
     assert_kept_policy_acts_as_its_run(runs / "reach1d" / "cpu" / "ee-space",
                                        tmp_path / kept)
+
+
+def test_the_next_call_to_a_warm_machine_finds_what_the_last_one_did(tmp_path):
+    """Each call's tree is a fresh copy of the uncommitted one; with `earlier` (a folder
+    the machine keeps between calls), the next call lays what the last one returned into
+    its tree first, and does not train a finished method again."""
+    items = write_queue(tmp_path / "q.toml", SWEEP.format(
+        extra=', "eval_episodes=1"', lines='round_s = 120'))
+    results, runs = tmp_path / "experiments" / "results", tmp_path / "runs"
+    earlier = tmp_path / "earlier"
+    first = dq.run_queue(items, results, runs, 400, tmp_path / "out1", earlier=earlier)
+    assert "reach1d ee-space finished" in first
+    record = (results / "reach1d" / "cpu" / "ee-space.json").read_text()
+    shutil.rmtree(results)  # the next call's tree: the committed one, without that record
+    again = dq.run_queue(items, results, runs, 400, tmp_path / "out2", earlier=earlier)
+    assert again.startswith("did: nothing that fitted") and "the queue is done" in again
+    assert (results / "reach1d" / "cpu" / "ee-space.json").read_text() == record
+    shutil.rmtree(results)
+    assert "reach1d ee-space finished" in dq.run_queue(items, results, runs, 400,
+                                                       tmp_path / "out3")
 
 
 def assert_kept_policy_acts_as_its_run(run, kept):

@@ -25,5 +25,7 @@ if [ -f /tmp/warp/warp-lang-cuda-only.tar.xz ]; then  # joined by warp_parts.sh
   mv /tmp/warp/warp-lang-cuda-only.tar.xz /tmp/warp/installed.tar.xz
 fi
 export PYTHONPATH=$PWD:/tmp/site PYTHONUNBUFFERED=1 OBJCTRL_CACHE_DIR=/tmp/jaxcache
+# what earlier calls to this warm machine returned, laid into the next call's tree
+export OBJCTRL_EARLIER_RETURNS=/tmp/returned
 export OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"

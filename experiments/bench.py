@@ -399,7 +399,7 @@ def main() -> None:
                         help="MJX implementations, side by side (default: jax, and warp "
                              "where it is the default: an NVIDIA GPU with warp-lang)")
     parser.add_argument("--tag", help="a name every row of this run carries (the device "
-                        "queue's item id: experiments/device_queue.py)")
+                        "plan's item id: experiments/plan.py)")
     parser.add_argument("--merge", nargs="+", type=Path, metavar="FILE",
                         help="merge these bench files, returned from device machines, into "
                              "--out's file of their device (in this order), and stop")

@@ -1,5 +1,6 @@
-"""The device queue: the committed queue builds, units run in order within their time, a
-call's results travel back and land, and finished work is never run again."""
+"""The plan (experiments.plan) and the offline GPU machine's transport for it
+(experiments.device_queue): the committed plan builds, units run in order within their
+time, a call's results travel back and land, and finished work is never run again."""
 
 import io
 import json
@@ -11,6 +12,7 @@ import pytest
 
 import tasks
 from experiments import device_queue as dq
+from experiments import plan
 from train.record import code_digest
 
 smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
@@ -18,14 +20,14 @@ smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
 
 def write_queue(path, text):
     path.write_text(text)
-    return dq.load_queue(path)
+    return plan.load_plan(path)
 
 
 @smoke
-@pytest.mark.parametrize("queue", [dq.QUEUE_FILE, dq.CPU_QUEUE_FILE])
+@pytest.mark.parametrize("queue", [plan.PLAN_FILE, plan.CPU_PLAN_FILE])
 def test_committed_queue_builds_every_config(queue):
-    items = dq.load_queue(queue)
-    lines = dq.queue_lines(items)
+    items = plan.load_plan(queue)
+    lines = plan.plan_lines(items)
     assert len(lines) == len(items)
     assert not [line for line in lines if "stands in the way" in line]
     sweeps = [item for item in items if item["kind"] == "sweep"]
@@ -38,9 +40,9 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
     otherwise `within_carry` never lets it start."""
     tree = dq.travelling_mib(leave_out=(dq.RESULTS_DIR / "resume",))
     over = []
-    for item in dq.load_queue():
+    for item in plan.load_plan():
         if item["kind"] == "sweep" and "checkpoint_s" in item:
-            largest = max(dq.resume_mib(config) for config in dq.sweep_configs(item))
+            largest = max(dq.resume_mib(config) for config in plan.sweep_configs(item))
             if tree + dq.WHEELS_MIB + largest > dq.CARRY_MIB:
                 over.append(f"{item['id']}: {largest:.1f} MiB")
     assert not over, f"over the {dq.CARRY_MIB} MiB of a call (tree {tree:.1f} MiB): {over}"
@@ -48,17 +50,17 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
 
 @smoke
 def test_every_unit_of_the_committed_queue_may_start_in_one_call():
-    room = dq.CALL_S - dq.PACK_MARGIN_S
-    late = [(unit.item, unit.start_s) for item in dq.load_queue()
-            for unit in dq.item_state(item).units if unit.start_s > room]
+    room = dq.CALL_S - plan.END_MARGIN_S
+    late = [(unit.item, unit.start_s) for item in plan.load_plan()
+            for unit in plan.item_state(item).units if unit.start_s > room]
     assert not late, f"these never start in a call of {dq.CALL_S} s"
 
 
 @smoke
 def test_malformed_queue_is_refused(tmp_path):
-    with pytest.raises(dq.QueueError, match="missing"):
+    with pytest.raises(plan.PlanError, match="missing"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\nwhy = "x"\n')
-    with pytest.raises(dq.QueueError, match="kind"):
+    with pytest.raises(plan.PlanError, match="kind"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "train"\nwhy = "x"\n')
 
 
@@ -80,15 +82,15 @@ def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
     items = write_queue(tmp_path / "q.toml", SCRIPTED.format(id="long", seconds=100)
                         + SCRIPTED.format(id="short", seconds=10).replace("train", "test-small"))
     results, runs = tmp_path / "results", tmp_path / "runs"
-    assert dq.next_unit(items, results, runs, 200, set()).item == "long"
-    assert dq.next_unit(items, results, runs, 50, set()).item == "short"
-    assert dq.next_unit(items, results, runs, 5, set()) is None
-    tried = {dq.next_unit(items, results, runs, 50, set()).label}
-    assert dq.next_unit(items, results, runs, 50, tried) is None  # tried once a call
-    path = dq.scripted_path(results, "reach1d", "test-small", 4)
+    assert plan.next_unit(items, results, runs, 200, set()).item == "long"
+    assert plan.next_unit(items, results, runs, 50, set()).item == "short"
+    assert plan.next_unit(items, results, runs, 5, set()) is None
+    tried = {plan.next_unit(items, results, runs, 50, set()).label}
+    assert plan.next_unit(items, results, runs, 50, tried) is None  # tried once a call
+    path = plan.scripted_path(results, "reach1d", "test-small", 4)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"success": {"jax": {}}}))
-    assert dq.item_state(items[1], results, runs).status == "done"
+    assert plan.item_state(items[1], results, runs).status == "done"
 
 
 @smoke
@@ -100,16 +102,16 @@ def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
     rows = [{"name": "reach1d-env", "queue_item": "bench-x"}]
     record = {"device": "GPU X", "platform": "gpu", "finished": [], "results": rows}
     (results / "bench" / "GPU_X.json").write_text(json.dumps(record))
-    assert dq.item_state(item, results, tmp_path).status == "waiting to run"
+    assert plan.item_state(item, results, tmp_path).status == "waiting to run"
     record["finished"] = ["bench-x"]
     (results / "bench" / "GPU_X.json").write_text(json.dumps(record))
-    assert dq.item_state(item, results, tmp_path).status == "done"
+    assert plan.item_state(item, results, tmp_path).status == "done"
 
 
 @smoke
 def test_a_unit_past_its_time_is_cut_off():
-    unit = dq.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, 1)
-    assert dq.run_unit(unit, 1, io.StringIO()) == 124
+    unit = plan.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, 1)
+    assert plan.run_unit(unit, 1, io.StringIO()) == 124
 
 
 @smoke
@@ -133,7 +135,7 @@ def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_pa
     dq.unpack(out, here)
     assert (here / "experiments/results/resume/door/gpu/3-combo/weights").read_bytes() == weights
     parts[1].unlink()
-    with pytest.raises(dq.QueueError, match="part2-of-3 did not come back"):
+    with pytest.raises(dq.TransportError, match="part2-of-3 did not come back"):
         dq.unpack(out, tmp_path / "again")
     assert not (tmp_path / "again").exists()
 
@@ -172,14 +174,14 @@ def test_a_sweep_item_whose_checkpoint_other_code_made_waits_for_that_code(tmp_p
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
         extra=', "checkpoint_every=1"', lines="round_s = 400"))
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    kept = dq.resume_dir(results, "reach1d", "cpu", "ee-space")
+    kept = plan.resume_dir(results, "reach1d", "cpu", "ee-space")
     kept.mkdir(parents=True)
     state = {"next_update": 2, "revision": "dfb9f2762dde05eb", "code": "another digest"}
     (kept / "state.json").write_text(json.dumps(state))
-    waiting = dq.item_state(items[0], results, runs)
+    waiting = plan.item_state(items[0], results, runs)
     assert waiting.status == "waiting" and "run revision dfb9f2762dde to go on" in waiting.detail
     (kept / "state.json").write_text(json.dumps({**state, "code": code_digest()}))
-    assert "ee-space at update 2" in dq.item_state(items[0], results, runs).detail
+    assert "ee-space at update 2" in plan.item_state(items[0], results, runs).detail
 
 
 @smoke
@@ -194,7 +196,7 @@ def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_pa
     record.parent.mkdir(parents=True)
     record.write_text("{}")
     item = {"task": "hexscrew", "preset": "gpu"}
-    unit = dq.Unit("x", "hexscrew exp-single", (), 1, 1, ("exp-single",))
+    unit = plan.Unit("x", "hexscrew exp-single", (), 1, 1, ("exp-single",))
     dq.keep_checkpoints(unit, item, results, runs)
     out = tmp_path / "out"
     out.mkdir()
@@ -244,8 +246,8 @@ def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
     items = write_queue(tmp_path / "q.toml",
                         SWEEP.format(extra=extra, lines=f"round_s = 400{checkpoint_s}"))
     results, runs = tmp_path / "results", tmp_path / "runs"
-    assert dq.next_unit(items, results, runs, least_start, set()).item == "reach"
-    assert dq.next_unit(items, results, runs, least_start - 1, set()) is None
+    assert plan.next_unit(items, results, runs, least_start, set()).item == "reach"
+    assert plan.next_unit(items, results, runs, least_start - 1, set()) is None
 
 
 @smoke
@@ -255,12 +257,12 @@ def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call
         'methods = ["ee-space"]\njobs = 1', 'methods = ["ee-space", "1-ctrlr"]\njobs = 2')
     items = write_queue(tmp_path / "q.toml", text)
     results, runs = tmp_path / "results", tmp_path / "runs"
-    first, second = (dq.resume_mib(config) for config in dq.sweep_configs(items[0]))
+    first, second = (dq.resume_mib(config) for config in plan.sweep_configs(items[0]))
     tree = dq.travelling_mib()
     for room, methods in [(first + second, ("ee-space", "1-ctrlr")),
                           (first + second / 2, ("ee-space",)), (first / 2, None)]:
         monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB + room)
-        unit = dq.next_unit(items, results, runs, 400, set())
+        unit = plan.next_unit(items, results, runs, 400, set(), dq.within_carry)
         assert (unit and unit.methods) == methods
         if unit:
             jobs = unit.command[unit.command.index("--jobs") + 1]
@@ -268,7 +270,8 @@ def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call
             assert jobs == str(len(methods))
     monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB)  # nothing to carry: it runs
     unchecked = write_queue(tmp_path / "u.toml", text.replace(', "checkpoint_every=1"', ""))
-    assert dq.next_unit(unchecked, results, runs, 400, set()).methods == ("ee-space", "1-ctrlr")
+    assert plan.next_unit(unchecked, results, runs, 400, set(),
+                          dq.within_carry).methods == ("ee-space", "1-ctrlr")
 
 
 @smoke
@@ -289,7 +292,7 @@ def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):
         extra=', "eval_episodes=1"', lines='keep_policies = ["ee-space"]\nround_s = 120'))
     results, runs, out = tmp_path / "experiments" / "results", tmp_path / "runs", tmp_path / "out"
     summary = dq.run_queue(items, results, runs, 400, out)
-    assert "reach1d ee-space finished" in summary and "the queue is done" in summary
+    assert "reach1d ee-space finished" in summary and "the plan is done" in summary
     assert json.loads((results / "reach1d" / "cpu" / "ee-space.json").read_text())["code"]
     kept = "experiments/results/policies/reach1d_cpu_ee-space"
     with tarfile.open(out / "results.tar.gz") as tar:
@@ -317,11 +320,31 @@ def test_the_next_call_to_a_warm_machine_finds_what_the_last_one_did(tmp_path):
     record = (results / "reach1d" / "cpu" / "ee-space.json").read_text()
     shutil.rmtree(results)  # the next call's tree: the committed one, without that record
     again = dq.run_queue(items, results, runs, 400, tmp_path / "out2", earlier=earlier)
-    assert again.startswith("did: nothing that fitted") and "the queue is done" in again
+    assert again.startswith("did: nothing that fitted") and "the plan is done" in again
     assert (results / "reach1d" / "cpu" / "ee-space.json").read_text() == record
     shutil.rmtree(results)
     assert "reach1d ee-space finished" in dq.run_queue(items, results, runs, 400,
                                                        tmp_path / "out3")
+
+
+def test_a_workstation_runs_the_plan_with_no_transport(tmp_path, capsys):
+    """`python -m experiments.plan run` on any machine: the start check, what is left in
+    plan order (a kept policy kept), nothing packed; `--until` starts only what fits; the
+    next run finds the plan done."""
+    path = tmp_path / "plan.toml"
+    write_queue(path, SWEEP.format(extra=', "eval_episodes=1"',
+                                   lines='keep_policies = ["ee-space"]\nround_s = 120'))
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    args = ["run", "--plan", str(path), "--results", str(results), "--runs", str(runs)]
+    assert plan.main([*args, "--until", "100"]) == 0  # 120 s do not fit 100 - END_MARGIN_S
+    assert "did: nothing that fitted" in capsys.readouterr().out
+    assert plan.main(args) == 0
+    out = capsys.readouterr().out
+    assert "start check ok" in out and "reach1d ee-space finished" in out
+    assert (results / "reach1d" / "cpu" / "ee-space.json").exists()
+    assert (results / "policies" / "reach1d_cpu_ee-space" / "results.json").exists()
+    assert not list(tmp_path.glob("**/*.tar.gz"))
+    assert plan.main(args) == 0 and "the plan is done" in capsys.readouterr().out
 
 
 def assert_kept_policy_acts_as_its_run(run, kept):
@@ -369,14 +392,14 @@ def test_an_unseen_item_trains_and_evaluates_in_one_unit_then_is_done(tmp_path):
 
     items = write_queue(tmp_path / "q.toml", UNSEEN)
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    state = dq.item_state(items[0], results, runs)
+    state = plan.item_state(items[0], results, runs)
     assert state.status == "waiting to run" and len(state.units) == 1
     subprocess.run(state.units[0].command, check=True, capture_output=True)
-    record = json.loads(dq.unseen_path(results, items[0]).read_text())
+    record = json.loads(plan.unseen_path(results, items[0]).read_text())
     assert set(record["variants"]) == set(tasks.spec("reach1d").bank_variants)
     assert record["run"]["config"]["method"] == "exp-features"
     assert {"per_split", "sampled"} <= set(record["variants"]["own"])  # mode and samples
-    assert dq.item_state(items[0], results, runs).status == "done"
+    assert plan.item_state(items[0], results, runs).status == "done"
 
 
 TRANSFER = '''
@@ -401,21 +424,21 @@ def test_a_trained_transfer_item_waits_for_its_kept_policy_then_runs_it(tmp_path
 exclude = ["native MuJoCo"]
 ''')
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    state = dq.item_state(items[0], results, runs)
+    state = plan.item_state(items[0], results, runs)
     assert state.status == "waiting" and "blockfit_gpu_exp-single" in state.detail
-    policy = dq.policy_dir(results, "blockfit", "gpu", "exp-single")
+    policy = plan.policy_dir(results, "blockfit", "gpu", "exp-single")
     (policy / "checkpoints" / "seed_0").mkdir(parents=True)
     trained = {"config": {"task": "blockfit"}, "configurations": "other layouts' digest"}
     (policy / "results.json").write_text(json.dumps(trained))
-    state = dq.item_state(items[0], results, runs)  # a policy of other layouts: it waits
+    state = plan.item_state(items[0], results, runs)  # a policy of other layouts: it waits
     assert state.status == "waiting" and "trained on other configurations" in state.detail
     trained["configurations"] = tasks.configuration_digest("blockfit")
     (policy / "results.json").write_text(json.dumps(trained))
-    state = dq.item_state(items[0], results, runs)
+    state = plan.item_state(items[0], results, runs)
     kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
                                  tasks.task_settings("blockfit"))
     record = results / "transfer" / "blockfit" / "gpu_exp-single.json"
-    assert state.status == "waiting to run" and dq.transfer_path(results, items[0]) == record
+    assert state.status == "waiting to run" and plan.transfer_path(results, items[0]) == record
     assert state.units[0].command[2:] == (
         "experiments.transfer", "--task", "blockfit", "--run", str(policy), "--episodes", "4",
         "--record", str(record), "--shifts", ",".join(k for k in kept if k != "native MuJoCo"))
@@ -429,15 +452,15 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
 
     items = write_queue(tmp_path / "q.toml", TRANSFER)
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    state = dq.item_state(items[0], results, runs)
+    state = plan.item_state(items[0], results, runs)
     assert state.status == "waiting to run" and len(state.units) == 1
     command = state.units[0].command
     assert command[2:] == ("experiments.transfer", "--task", "blockfit", "--episodes", "4",
-                           "--record", str(dq.transfer_path(results, items[0])))
+                           "--record", str(plan.transfer_path(results, items[0])))
     kept, skipped = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
                                       tasks.task_settings("blockfit"))
     assert "joint damping x2" in skipped and "nominal" in kept
-    path = dq.transfer_path(results, items[0])
+    path = plan.transfer_path(results, items[0])
     assert path == results / "transfer" / "blockfit" / "scripted.json"
     path.parent.mkdir(parents=True)
     write = lambda names, episodes, layouts=tasks.configuration_digest("blockfit"): (
@@ -445,13 +468,13 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
                                     "episodes": episodes,
                                     "shifts": {name: {} for name in names}})))
     write(kept, 4, "other layouts' digest")  # evaluated on other layouts: evaluated again
-    assert dq.item_state(items[0], results, runs).status == "waiting to run"
+    assert plan.item_state(items[0], results, runs).status == "waiting to run"
     write(kept[:-1], 4)
-    assert dq.item_state(items[0], results, runs).status == "partial"
+    assert plan.item_state(items[0], results, runs).status == "partial"
     write(kept, 8)
-    assert dq.item_state(items[0], results, runs).status == "waiting to run"
+    assert plan.item_state(items[0], results, runs).status == "waiting to run"
     write(kept, 4)
-    assert dq.item_state(items[0], results, runs).status == "done"
+    assert plan.item_state(items[0], results, runs).status == "done"
 
 
 @smoke
@@ -463,7 +486,7 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
         extra=', "checkpoint_every=1"', lines="round_s = 400\ncheckpoint_s = 250"))
     results, runs = tmp_path / "results", tmp_path / "runs"
-    (config,) = dq.sweep_configs(items[0])
+    (config,) = plan.sweep_configs(items[0])
     made = {"config": {"num_envs": 4, "num_steps": 8, "total_env_steps": 64,
                        "checkpoint_every": 1},
             "train_s": 20.0, "compiles": [
@@ -473,12 +496,12 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     path = results / "reach1d" / "cpu" / "1-ctrlr.json"
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps(made))
-    assert dq.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
-    assert dq.next_unit(items, results, runs, 89, set()) is None
-    checkpoint = dq.resume_dir(results, "reach1d", "cpu", "ee-space")
+    assert plan.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
+    assert plan.next_unit(items, results, runs, 89, set()) is None
+    checkpoint = plan.resume_dir(results, "reach1d", "cpu", "ee-space")
     checkpoint.mkdir(parents=True)
     (checkpoint / "state.json").write_text(json.dumps({
         **made, "next_update": 1, "train_s": 100.0, "code": code_digest(),
         "revision": "abc"}))
-    assert dq.next_unit(items, results, runs, 180, set()).item == "reach"  # 80 + 100
-    assert dq.next_unit(items, results, runs, 179, set()) is None
+    assert plan.next_unit(items, results, runs, 180, set()).item == "reach"  # 80 + 100
+    assert plan.next_unit(items, results, runs, 179, set()) is None

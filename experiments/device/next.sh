@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# On a GPU machine of the device tool (carry: [".whl"]): one step of the queue of
-# experiments/device/queue.toml. A start check says in one line whether the project runs
+# On a GPU machine of the device tool (carry: [".whl"]): one step of the plan of
+# experiments/plan.toml. A start check says in one line whether the project runs
 # here; then the first unfinished units of work that fit NEXT_S seconds (default
-# experiments.device_queue.CALL_S, for a call of at most 600 s) run in queue order, each
+# limits.toml's call_s, for a call of at most 600 s) run in plan order, each
 # packed into $OUT as soon as it ends: results.tar.gz (records, scripted and bench files)
 # and resume_*.tar.gz (the learner checkpoint of a method cut off), next.log (everything
 # printed) and summary.txt (one line: what ran, what is next). Back here: `python -m

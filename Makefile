@@ -32,7 +32,7 @@ train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)
 
 sweep: install
-	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESULTS),--results $(RESULTS))
+	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESULTS),--results $(RESULTS)) $(if $(EXECUTOR),--executor $(EXECUTOR))
 
 report: install
 	$(PY) -m experiments.report $(if $(RESULTS),--results $(RESULTS) --out runs/report,--readme README.md) $(if $(PRESET),--preset $(PRESET))

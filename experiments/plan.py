@@ -6,7 +6,9 @@ waiting, read from the records alone; `python -m experiments.plan run` runs what
 on this machine, in plan order, one unit of work at a time, and with `--until SECONDS`
 starts only units that fit those seconds (a checkpointed sweep starts where its first
 checkpoint fits, and the next run goes on from that checkpoint): the same plan runs on a
-workstation, in a time-limited job or in a batch system's allocation. The same runner
+workstation or in a time-limited job. With `--executor slurm` (or `local`) each unit that
+can start is a job of submitit's executor, `--parallel` at once: a cluster's GPUs and
+hosts share the plan. The same runner
 works through `experiments/cpu_plan.toml` (`--plan`), the CPU-budget sweeps. A transport
 that moves the work between machines wraps `run_plan` (its `fits` and `after_unit`).
 
@@ -69,6 +71,7 @@ from pathlib import Path
 from typing import Callable
 
 from experiments import EVIDENCE
+from experiments.executors import EXECUTORS, parse_slurm, submitit_executor
 
 PLAN_FILE = Path(__file__).resolve().parent / "plan.toml"
 CPU_PLAN_FILE = Path(__file__).resolve().parent / "cpu_plan.toml"  # the CPU-budget sweeps
@@ -578,6 +581,32 @@ def run_plan(items: list[dict], results: Path, runs: Path, seconds: float, say: 
             after_unit(unit, item)
 
 
+def run_plan_with(executor, items: list[dict], results: Path, runs: Path, say: Callable,
+                  parallel: int = 1) -> list[str]:
+    """Every unit of the plan that can start, each a job of `executor` (submitit's,
+    `experiments.executors`), at most `parallel` at once; once they end (a sweep's kept
+    policies kept), the units their results let start (a transfer item's, once its policy
+    is kept), until none is left. What ran, one phrase a unit."""
+    from experiments.executors import run_commands
+
+    did, tried = [], set()
+    while True:
+        units = {unit.label: unit for item in items
+                 for unit in item_state(item, results, runs).units if unit.label not in tried}
+        if not units:
+            return did
+        tried |= set(units)
+
+        def ended(label: str) -> None:
+            unit = units[label]
+            if unit.methods:
+                keep_policies(unit, next(i for i in items if i["id"] == unit.item),
+                              results, runs)
+
+        did += run_commands(executor, [(label, unit.command) for label, unit in units.items()],
+                            lambda text: say(f"plan: {text}"), parallel, ended=ended)
+
+
 def next_line(items: list[dict], results: Path, runs: Path) -> str:
     """The first item not done, as `plan_lines` gives it, or that the plan is done."""
     pending = [line for line in plan_lines(items, results, runs) if ": done (" not in line]
@@ -605,7 +634,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=Path, default=RUNS_DIR)
     parser.add_argument("--until", type=float, default=float("inf"), metavar="SECONDS",
                         help="run: start only units that fit this many seconds from now")
+    parser.add_argument("--executor", choices=EXECUTORS,
+                        help="run: every unit that can start as a job of submitit's executor "
+                             "(local processes, or the SLURM queue: one GPU a job)")
+    parser.add_argument("--parallel", type=int, default=1,
+                        help="run --executor: jobs at once")
+    parser.add_argument("--slurm", action="append", default=[], metavar="KEY=VALUE",
+                        help="run --executor slurm: a parameter of the jobs (partition=gpu, "
+                             "timeout_min=600, ...)")
     args = parser.parse_args(argv)
+    if args.executor and args.until != float("inf"):
+        parser.error("--until paces units on this machine; jobs of --executor have their "
+                     "own time limits (--slurm timeout_min=...)")
+    if args.parallel < 1:
+        parser.error(f"--parallel must be at least 1, not {args.parallel}")
+    try:
+        slurm = parse_slurm(args.slurm)
+    except ValueError as error:
+        parser.error(str(error))
     if args.action == "check":
         print(start_check())
         return 0
@@ -618,8 +664,12 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(plan_lines(items, args.results, args.runs)))
             return 0
         say = lambda text: print(text, flush=True)
-        say(checked_start())
-        did = run_plan(items, args.results, args.runs, args.until, say, sys.stdout)
+        if args.executor:
+            executor = submitit_executor(args.executor, args.runs.parent / "submitit", slurm)
+            did = run_plan_with(executor, items, args.results, args.runs, say, args.parallel)
+        else:
+            say(checked_start())
+            did = run_plan(items, args.results, args.runs, args.until, say, sys.stdout)
         say(f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
             f"{next_line(items, args.results, args.runs)}")
     except PlanError as error:

@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 from experiments import EVIDENCE, WORK_RESULTS
+from experiments.executors import EXECUTORS
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
 from train.config import (METHODS, ConfigError, TrainConfig, make_config,
                           of_todays_configurations, task_spec)
@@ -149,6 +150,28 @@ def finished(config: TrainConfig, path: Path) -> bool:
     return True
 
 
+def method_command(args: argparse.Namespace, preset: str, method: str) -> list[str]:
+    """The command of this sweep for `method` alone (its own process, or its own job)."""
+    return [sys.executable, "-m", "experiments.sweep", "--task", args.task, "--methods",
+            method, "--seeds", str(args.seeds), "--preset", preset, "--results",
+            str(args.results), "--runs", str(args.runs),
+            *(f"--set={pair}" for pair in args.overrides),
+            *([f"--variant={args.variant}"] if args.variant else [])]
+
+
+def run_as_jobs(args: argparse.Namespace, preset: str, methods: list[str]) -> int:
+    """Train `methods` as jobs of submitit's `args.executor` (`experiments.executors`),
+    `args.jobs` at once; each writes its own record. Returns the number that failed."""
+    from experiments.executors import parse_slurm, run_commands, submitit_executor
+
+    executor = submitit_executor(args.executor, args.runs / "submitit", parse_slurm(args.slurm))
+    did = run_commands(executor, [(method, method_command(args, preset, method))
+                                  for method in methods],
+                       lambda text: print(f"sweep of {args.task}: {text}", flush=True),
+                       args.jobs)
+    return sum(not phrase.endswith(" finished") for phrase in did)
+
+
 def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str],
                      environment: dict) -> int:
     """Train `methods` at once, `args.jobs` at a time, each in its own process of this
@@ -157,16 +180,11 @@ def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str],
     sequential one does. Returns the number of methods that failed."""
     jobs = min(args.jobs, len(methods))
     env = {**environment, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.9 / jobs:.3f}"}
-    sets = [f"--set={pair}" for pair in args.overrides]
-    if args.variant:
-        sets.append(f"--variant={args.variant}")
     pending, running, failed = list(methods), {}, []
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a `timeout` ends them all
     try:
         _schedule(pending, running, failed, jobs, launch=lambda method: subprocess.Popen(
-            [sys.executable, "-m", "experiments.sweep", "--task", args.task, "--methods",
-             method, "--seeds", str(args.seeds), "--preset", preset, "--results",
-             str(args.results), "--runs", str(args.runs), f"--concurrent={jobs}", *sets],
+            [*method_command(args, preset, method), f"--concurrent={jobs}"],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
     finally:
         for process, _ in running.values():
@@ -215,6 +233,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variant", choices=sorted(VARIANTS),
                         help="a named change of every method's config (VARIANTS), recorded "
                              "under <task>/<preset>_<variant>/")
+    parser.add_argument("--executor", choices=EXECUTORS,
+                        help="train each method as a job of submitit's executor (local "
+                             "processes, or the SLURM queue: one GPU a job), --jobs at once")
+    parser.add_argument("--slurm", action="append", default=[], metavar="KEY=VALUE",
+                        help="with --executor slurm: a parameter of the jobs (partition=gpu, "
+                             "timeout_min=600, ...)")
     parser.add_argument("--concurrent", type=int, default=1, help=argparse.SUPPRESS)
     add_run_arguments(parser)  # --seeds, --preset, --set (for every method), --distributed
     args = parser.parse_args(argv)
@@ -235,6 +259,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     began = time.perf_counter()
+    if args.executor and todo:
+        failures = run_as_jobs(args, preset, [c.method for c in todo])
+        print(f"sweep of {args.task}: {len(todo) - failures} of {len(todo)} methods trained "
+              f"as {args.executor} jobs in {time.perf_counter() - began:.0f} s; records in "
+              f"{args.results / args.task / group}", flush=True)
+        return 1 if failures else 0
     if args.jobs > 1 and len(todo) > 1:
         failures = run_concurrently(args, preset, [c.method for c in todo], environment)
         print(f"sweep of {args.task}: {len(todo) - failures} of {len(todo)} methods trained "

@@ -347,6 +347,34 @@ def test_a_workstation_runs_the_plan_with_no_transport(tmp_path, capsys):
     assert plan.main(args) == 0 and "the plan is done" in capsys.readouterr().out
 
 
+def test_submitit_runs_a_two_item_plan_with_its_local_executor(tmp_path):
+    """`python -m experiments.plan run --executor local`: each unit a job of submitit's
+    local executor, two at once; both records land, both kept policies are kept, and the
+    next run finds the plan done. `--until` with an executor is refused in one line."""
+    import subprocess
+
+    two = SWEEP.format(extra=', "eval_episodes=1"',
+                       lines='keep_policies = ["ee-space"]\nround_s = 120')
+    two += two.replace('id = "reach"', 'id = "reach-1"').replace('"ee-space"', '"1-ctrlr"')
+    path = tmp_path / "plan.toml"
+    write_queue(path, two)
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    command = [sys.executable, "-m", "experiments.plan", "run", "--plan", str(path),
+               "--results", str(results), "--runs", str(runs), "--executor", "local",
+               "--parallel", "2"]
+    run = lambda *extra: subprocess.run([*command, *extra], capture_output=True, text=True,
+                                        cwd=plan.ROOT)
+    first = run()
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert first.stdout.count(" is job ") == 2 and first.stdout.count("finished (job") == 2
+    for method in ("ee-space", "1-ctrlr"):
+        assert (results / "reach1d" / "cpu" / f"{method}.json").exists()
+        assert (results / "policies" / f"reach1d_cpu_{method}" / "results.json").exists()
+    assert "the plan is done" in run().stdout
+    refused = run("--until", "60")
+    assert refused.returncode == 2 and "--until paces units on this machine" in refused.stderr
+
+
 def assert_kept_policy_acts_as_its_run(run, kept):
     """The kept policy's action distribution equals the run's at random inputs (an
     EE-Space Gaussian: the mean's network and the log std), and its value network is

@@ -166,3 +166,21 @@ def test_budget_variant_gives_every_method_of_a_task_the_same_run():
         assert configs[0].seeds >= 3
     with pytest.raises(ConfigError, match="defines no 'budget' variant"):
         variant_settings("reach1d", "budget")
+
+
+def test_a_sweep_as_local_jobs_writes_the_records_a_sequential_sweep_writes(tmp_path):
+    """`make sweep EXECUTOR=local` (`--executor local`, SLURM's the same through
+    submitit): each method a job, two at once; the records equal a sequential sweep's."""
+    small = [*ARGS[:-1], "total_env_steps=800"]
+    jobs, reference = tmp_path / "jobs", tmp_path / "reference"
+    done = subprocess.run([sys.executable, "-m", "experiments.sweep", *small, "--results",
+                           str(jobs), "--runs", str(tmp_path / "runs"), "--executor", "local",
+                           "--jobs", "2"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.count(" is job ") == 2 and "2 of 2 methods trained as local jobs" in done.stdout
+    assert sweep([*small, "--results", str(reference), "--runs", str(tmp_path / "ref")]) == 0
+    for method in ("ee-space", "exp-single"):
+        got, want = (json.loads((d / "reach1d" / "cpu" / f"{method}.json").read_text())
+                     for d in (jobs, reference))
+        assert got["config"] == want["config"] and got["final"] == want["final"]
+        assert got["curves"] == want["curves"]

@@ -40,8 +40,8 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   shift not excluded at `episodes`.
 - `waiting`: work whose code does not exist yet; `needs` says what.
 
-A unit whose physics needs MuJoCo Warp (`impls` with "warp", or `set` impl=warp) waits
-where warp-lang is not installed.
+A unit whose physics needs MuJoCo Warp (`impls` with "warp", `set` impl=warp, or a
+bench's `args` naming warp) waits where warp-lang is not installed.
 """
 
 from __future__ import annotations
@@ -303,6 +303,8 @@ def bench_state(item: dict, results: Path, runs: Path) -> State:
         record = json.loads(path.read_text())
         if record.get("platform") == "gpu" and item["id"] in record.get("finished", []):
             return State("done", f"rows in {path.name}")
+    if "warp" in item["args"] and not has_warp():
+        return State("waiting", "no rows yet; needs warp-lang on the machine")
     command = (sys.executable, "-m", "experiments.bench", *item["args"],
                "--out", str(results / "bench"), "--tag", item["id"])
     return State("waiting to run", "no rows yet",

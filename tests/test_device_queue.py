@@ -94,6 +94,17 @@ def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
 
 
 @smoke
+@smoke
+def test_a_bench_of_warp_waits_where_warp_lang_is_absent(tmp_path, monkeypatch):
+    [item] = write_queue(tmp_path / "q.toml", '[[item]]\nid = "bench-w"\nkind = "bench"\n'
+                         'args = ["--impls", "jax", "warp"]\nunit_s = 60\nwhy = "x"\n')
+    monkeypatch.setattr(plan, "has_warp", lambda: False)
+    state = plan.item_state(item, tmp_path)
+    assert state.status == "waiting" and "warp-lang" in state.detail and not state.units
+    monkeypatch.setattr(plan, "has_warp", lambda: True)
+    assert len(plan.item_state(item, tmp_path).units) == 1
+
+
 def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
     [item] = write_queue(tmp_path / "q.toml", '[[item]]\nid = "bench-x"\nkind = "bench"\n'
                          'args = ["--tasks", "reach1d"]\nunit_s = 60\nwhy = "test"\n')

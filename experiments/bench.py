@@ -40,7 +40,7 @@ from objctrl.compose import compose
 import tasks
 from tasks import physics
 from train.compilation_cache import enable_compilation_cache
-from train.record import code_revision
+from train.record import code_revision, write_record
 
 RESULTS = WORK_RESULTS / "bench"
 
@@ -325,7 +325,7 @@ def merge_files(paths: list[Path], out: Path) -> list[Path]:
                           "finished": finished,
                           "results": merge_rows(merged[target]["results"], measured)}
     for target, record in merged.items():
-        target.write_text(json.dumps(record, indent=1))
+        write_record(target, record)
         target.with_suffix(".md").write_text(markdown(record))
     return list(merged)
 
@@ -429,7 +429,7 @@ def main() -> None:
                                                            else [])})
         record = {"device": device.device_kind, "platform": device.platform,
                   "peak_bytes_in_use": memory, "finished": finished, "results": rows}
-        path.write_text(json.dumps(record, indent=1))
+        write_record(path, record)
         path.with_suffix(".md").write_text(markdown(record))
 
     batches = args.batches or ((1024, 4096, 16384, 65536) if device.platform == "gpu"

@@ -72,6 +72,7 @@ from typing import Callable
 
 from experiments import EVIDENCE
 from experiments.executors import EXECUTORS, parse_slurm, submitit_executor
+from train.record import RecordError, read_record
 
 PLAN_FILE = Path(__file__).resolve().parent / "plan.toml"
 CPU_PLAN_FILE = Path(__file__).resolve().parent / "cpu_plan.toml"  # the CPU-budget sweeps
@@ -233,7 +234,7 @@ def measured_checkpoint_s(config, results: Path, group: str) -> float | None:
         return run_measures(state, state["next_update"])
     measures = []
     for path in sorted((results / config.task / group).glob("*.json")):
-        record = json.loads(path.read_text())
+        record = read_record(path)
         made = record.get("config", {})
         if (made.get("num_envs"), made.get("checkpoint_every")) == (config.num_envs,
                                                                      config.checkpoint_every):
@@ -278,7 +279,7 @@ def scripted_state(item: dict, results: Path, runs: Path) -> State:
     units, done = [], 0
     for split in item["splits"]:
         path = scripted_path(results, item["task"], split, item["starts"])
-        record = json.loads(path.read_text()) if path.exists() else None
+        record = read_record(path) if path.exists() else None
         if (record and set(item["impls"]) <= set(record["success"])
                 and of_todays_configurations({**record, "task": item["task"]})):
             done += 1
@@ -300,7 +301,7 @@ def bench_state(item: dict, results: Path, runs: Path) -> State:
     """Done once a GPU bench file lists this item's id among its `finished` runs (a run cut
     off keeps its rows there, tagged with the id, and runs again)."""
     for path in sorted((results / "bench").glob("*.json")):
-        record = json.loads(path.read_text())
+        record = read_record(path)
         if record.get("platform") == "gpu" and item["id"] in record.get("finished", []):
             return State("done", f"rows in {path.name}")
     if "warp" in item["args"] and not has_warp():
@@ -323,7 +324,7 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
 
     path = unseen_path(results, item)
     variants = list(tasks.spec(item["task"]).bank_variants)
-    evaluated = json.loads(path.read_text())["variants"] if path.exists() else {}
+    evaluated = read_record(path)["variants"] if path.exists() else {}
     if set(variants) <= set(evaluated):
         return State("done", f"{len(variants)} of {len(variants)} bank variants")
     run_dir = runs.parent / "unseen" / item["id"]
@@ -423,7 +424,7 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
     from train.config import of_todays_configurations
 
     path = transfer_path(results, item)
-    record = json.loads(path.read_text()) if path.exists() else {}
+    record = read_record(path) if path.exists() else {}
     if record and not of_todays_configurations(record):
         record = {}  # evaluated on other configurations: evaluated again
     feels, _ = applicable_shifts(list(SHIFTS), usable_shifts(item["task"], {}),
@@ -439,7 +440,7 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
         if not (run_dir / "results.json").exists():
             return State("waiting", f"{detail}; needs the policy {run_dir.name} (a sweep "
                                     f"item's keep_policies)")
-        if not of_todays_configurations(json.loads((run_dir / "results.json").read_text())):
+        if not of_todays_configurations(read_record(run_dir / "results.json")):
             return State("waiting", f"{detail}; the policy {run_dir.name} was trained on "
                                     f"other configurations: its sweep item trains it again")
         policy = ("--run", str(run_dir))
@@ -674,7 +675,7 @@ def main(argv: list[str] | None = None) -> int:
             did = run_plan(items, args.results, args.runs, args.until, say, sys.stdout)
         say(f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
             f"{next_line(items, args.results, args.runs)}")
-    except PlanError as error:
+    except (PlanError, RecordError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     return 0

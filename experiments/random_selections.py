@@ -30,7 +30,7 @@ import numpy as np
 import tasks
 from objctrl.compose import NUM_SLOTS
 from train.cli import experiment_task_settings
-from train.record import code_revision, write_json_atomic
+from train.record import code_revision, write_record
 
 
 def random_episode(env, envs: int, key: jax.Array, fixed: dict[int, int] | None = None,
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
           f"({time.perf_counter() - began:.0f} s): success in {success:.3f} of them, return "
           f"{np.mean(returns):.4g} (sd {np.std(returns):.3g})")
     if args.record:
-        write_json_atomic(args.record, {
+        write_record(args.record, {
             "config": {"task": args.task, "slots": args.slots, "envs": args.envs,
                        "seed": args.seed, "fixed": args.fix, "set": args.overrides},
             "task_config": tasks.task_settings(args.task, **settings),

@@ -20,7 +20,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
     prepare_process()
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -35,6 +34,7 @@ from experiments import EVIDENCE
 from experiments.sweep import (TASK_VARIANTS, VARIANTS, record_group,
                                variant_settings)
 from train.config import METHODS, of_todays_configurations
+from train.record import RecordError, read_record
 
 REPORT_DIR = Path(__file__).resolve().parent / "report"
 STUDIES_FILE = "studies.md"  # beside report.md: everything past the paper's tables
@@ -52,7 +52,7 @@ def load_records(results_dir: Path, group: str) -> dict:
     are now; those made on others are `stale_records`."""
     records = {}
     for path in sorted(Path(results_dir).glob(f"*/{group}/*.json")):
-        record = json.loads(path.read_text())
+        record = read_record(path)
         if of_todays_configurations(record):
             records.setdefault(path.parent.parent.name, {})[path.stem] = record
     return records
@@ -64,7 +64,7 @@ def stale_records(results_dir: Path) -> list[str]:
     left out of every table, as paths relative to `results_dir`."""
     stale = []
     for path in sorted(Path(results_dir).glob("*/*/*.json")):
-        record = json.loads(path.read_text())
+        record = read_record(path)
         kind = "curves" in record or ("shifts" in record and "task" in record)
         if kind and not of_todays_configurations(record):
             stale.append(str(path.relative_to(results_dir)))
@@ -198,7 +198,7 @@ def single_runs_table(results_dir: Path) -> list[str]:
     lines = ["| Run | Device | Seeds x envs | Env steps per seed | " + " | ".join(SPLITS)
              + " |", "|" + " --- |" * (4 + len(SPLITS))]
     for path in sorted((Path(results_dir) / "train").glob("*.json")):
-        r = json.loads(path.read_text())
+        r = read_record(path)
         if "final" not in r:
             continue
         c = r["config"]
@@ -288,7 +288,7 @@ def unseen_tables(results_dir: Path) -> list[str]:
 
     lines = []
     for path in sorted((results_dir / "unseen").glob("*.json")):
-        record = json.loads(path.read_text())
+        record = read_record(path)
         config, task_config = record["run"]["config"], record["run"]["task_config"]
         settings = (f"seeds={config['seeds']}, "
                     f"hide_controllers={config.get('hide_controllers', 0.0)}, "
@@ -314,7 +314,7 @@ def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
     for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
         task = task_dir.name
         records = {p.stem: record for p in sorted(task_dir.glob("*.json"))  # none: no row yet
-                   if (record := json.loads(p.read_text()))["shifts"]
+                   if (record := read_record(p))["shifts"]
                    and of_todays_configurations(record)}
         if not records:
             continue
@@ -422,7 +422,7 @@ def random_selection_tables(results_dir: Path) -> list[str]:
     beat."""
     rows = {}
     for path in sorted((Path(results_dir) / "random_selections").glob("*.json")):
-        record = json.loads(path.read_text())
+        record = read_record(path)
         if of_todays_configurations(record) and not record["config"]["fixed"]:
             start = ", ".join(record["config"].get("set", ())) or "the task's start"
             rows.setdefault(record["config"]["task"], []).append((start, record))
@@ -556,11 +556,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=REPORT_DIR)
     parser.add_argument("--readme", type=Path, help="a file whose results section to rewrite")
     args = parser.parse_args(argv)
-    records = load_records(args.results, args.preset)
+    try:
+        records = load_records(args.results, args.preset)
+        text = render(records, args.preset, args.out, args.results)
+        studies = render_studies(args.results, args.preset, args.out)
+    except RecordError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    text = render(records, args.preset, args.out, args.results)
     (args.out / "report.md").write_text(text)
-    (args.out / STUDIES_FILE).write_text(render_studies(args.results, args.preset, args.out))
+    (args.out / STUDIES_FILE).write_text(studies)
     if args.readme:
         update_readme(args.readme, readme_table(records, args.preset))
     count = sum(len(m) for m in records.values())

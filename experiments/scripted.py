@@ -18,7 +18,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
 import argparse
 import dataclasses
-import json
 from pathlib import Path
 from typing import NamedTuple
 
@@ -30,7 +29,7 @@ import tasks
 from tasks import physics
 from tasks.base import finite_step, has_hook
 from train.cli import experiment_task_settings
-from train.record import code_revision
+from train.record import code_revision, write_record
 
 
 class Episodes(NamedTuple):
@@ -152,15 +151,12 @@ def main(argv: list[str] | None = None) -> None:
               f"configuration", flush=True)
     if args.out:
         device = jax.devices()[0]
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"task": args.task, "split": args.split,
-                                        "starts": args.starts,
-                                        "device": device.device_kind,
-                                        "revision": code_revision(),
-                                        "configurations": tasks.configuration_digest(args.task),
-                                        "task_config": dataclasses.asdict(jax_env.settings),
-                                        "success": rates},
-                                       indent=1))
+        write_record(args.out, {"task": args.task, "split": args.split,
+                                "starts": args.starts, "device": device.device_kind,
+                                "revision": code_revision(),
+                                "configurations": tasks.configuration_digest(args.task),
+                                "task_config": dataclasses.asdict(jax_env.settings),
+                                "success": rates})
 
 
 if __name__ == "__main__":

@@ -119,13 +119,17 @@ def finished(config: TrainConfig, path: Path) -> bool:
     another config is an error, not something to overwrite: the user chooses to delete it
     or move on. A setting newer than the record (a TrainConfig key or a task setting)
     counts as recorded at its default."""
+    from train.record import RecordError, read_record
+
     if not path.exists():
         return False
     try:
-        record = json.loads(path.read_text())
+        record = read_record(path)
     except json.JSONDecodeError as error:
         raise ConfigError(f"{path} is not a readable record ({error}); delete it to train "
                           f"that method again") from None
+    except RecordError as error:
+        raise ConfigError(str(error)) from None
     if "revision" not in record or "task_config" not in record:
         print(f"{path} names no code revision or task config: training it again", flush=True)
         return False
@@ -275,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from train.compilation_cache import enable_compilation_cache
     from train.integrity import CheckpointError
-    from train.record import write_json_atomic
+    from train.record import write_record
     from train.run import run
 
     enable_compilation_cache()
@@ -298,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         results["concurrent_runs"] = args.concurrent  # runs sharing the device with this one
         if jax.process_index() == 0:
-            write_json_atomic(record_path(args.results, config, group), results)
+            write_record(record_path(args.results, config, group), results)
         durations.append(time.perf_counter() - began)
         summary = ", ".join(f"{split} {s['mean']:.3f}"
                             for split, s in results["final"]["per_split"].items())

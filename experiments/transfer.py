@@ -406,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     from tasks.base import has_hook
     from train.cli import experiment_task_settings
     from train.integrity import CheckpointError
-    from train.record import load_config, write_json_atomic
+    from train.record import load_config, write_record
 
     try:
         tasks.spec(args.task)
@@ -474,8 +474,8 @@ def main(argv: list[str] | None = None) -> int:
     saved["skipped"] = skipped
     path.parent.mkdir(parents=True, exist_ok=True)
     evaluate(args.task, settings, kept, usable, policy, args.episodes, saved,
-             lambda s: write_json_atomic(path, s))
-    write_json_atomic(path, saved)
+             lambda s: write_record(path, s))
+    write_record(path, saved)
     print(f"wrote {path}")
     return 0
 

@@ -66,7 +66,7 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
     and final success; those already there for this run at `episodes` are read, not
     evaluated (a record of another run, a retrained one say, is started afresh)."""
     from train.envs import make_env
-    from train.record import code_revision, load_config, write_json_atomic
+    from train.record import code_revision, load_config, write_record
 
     path = path or run_dir / RECORD
     saved = json.loads(path.read_text()) if path.exists() else {}
@@ -85,7 +85,7 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
         result = variant_success(run_dir, config, observed, variant, episodes)
         saved["variants"][variant] = {**result, "revision": code_revision(),
                                       "seconds": round(time.perf_counter() - start, 1)}
-        write_json_atomic(path, saved)
+        write_record(path, saved)
         outcome = result.get("skipped") or ", ".join(
             f"{split} {summary['mean']:.3f} / {result['sampled']['per_split'][split]['mean']:.3f}"
             for split, summary in result["per_split"].items())

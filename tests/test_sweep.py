@@ -184,3 +184,28 @@ def test_a_sweep_as_local_jobs_writes_the_records_a_sequential_sweep_writes(tmp_
                      for d in (jobs, reference))
         assert got["config"] == want["config"] and got["final"] == want["final"]
         assert got["curves"] == want["curves"]
+
+
+@pytest.mark.smoke
+def test_records_carry_their_schema_and_a_newer_one_is_refused_in_one_line(tmp_path, capsys):
+    """Every record is written with this code's `RECORD_SCHEMA` first (a record without
+    one reads as schema 0, the layout before versions); a record of a newer schema stops
+    the sweep and the report in one line, before anything trains, and stays as it was."""
+    from experiments import report
+    from train.record import RECORD_SCHEMA, read_record, write_record
+
+    written = tmp_path / "a.json"
+    write_record(written, {"schema": 0, "revision": "r"})
+    assert list(read_record(written)) == ["schema", "revision"]
+    assert read_record(written)["schema"] == RECORD_SCHEMA
+    record = tmp_path / "reach1d" / "cpu" / "ee-space.json"
+    record.parent.mkdir(parents=True)
+    record.write_text(json.dumps({"schema": RECORD_SCHEMA + 1, "revision": "f" * 40}))
+    assert sweep([*ARGS, "--methods", "ee-space", "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {record} is a record of schema {RECORD_SCHEMA + 1}")
+    assert "\n" not in err and f"revision {'f' * 40}" in err
+    assert report.main(["--results", str(tmp_path), "--preset", "cpu",
+                        "--out", str(tmp_path / "report")]) == 2
+    assert "newer than this code's" in capsys.readouterr().err
+    assert json.loads(record.read_text())["schema"] == RECORD_SCHEMA + 1

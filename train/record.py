@@ -145,6 +145,31 @@ def code_digest() -> str:
     return digest.hexdigest()
 
 
+RECORD_SCHEMA = 1  # the layout of the records this code writes; one without it is 0
+
+
+class RecordError(ValueError):
+    """A record this code must not read: its schema is newer than `RECORD_SCHEMA`."""
+
+
+def write_record(path: Path, record: dict) -> None:
+    """A record (a run's, a probe's, a bench's) to `path` as `write_json_atomic` writes,
+    its first key the schema of its layout (`RECORD_SCHEMA`)."""
+    write_json_atomic(path, {"schema": RECORD_SCHEMA,
+                             **{key: value for key, value in record.items() if key != "schema"}})
+
+
+def read_record(path: Path) -> dict:
+    """The record at `path`; a RecordError in one line where its schema is newer than this
+    code's, whose readers would misread it."""
+    record = json.loads(Path(path).read_text())
+    if record.get("schema", 0) > RECORD_SCHEMA:
+        raise RecordError(f"{path} is a record of schema {record['schema']}, newer than this "
+                         f"code's {RECORD_SCHEMA}: read it with the code that wrote it "
+                         f"(revision {record.get('revision', '?')})")
+    return record
+
+
 def write_json_atomic(path: Path, record: dict) -> None:
     """Write `record` to `path` through a temporary file and a rename: whenever the
     process is killed, `path` is absent or complete, never half-written."""
@@ -162,7 +187,7 @@ def write_run(out_dir: Path, config: TrainConfig, results: dict, output) -> None
 
     first_host = jax.process_index() == 0
     if first_host:
-        write_json_atomic(out_dir / "results.json", results)
+        write_record(out_dir / "results.json", results)
     steps = results["curves"]["env_steps"]
     checkpointer = ocp.StandardCheckpointer()
     for seed in range(config.seeds):

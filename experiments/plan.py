@@ -151,6 +151,17 @@ def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
     return results / "resume" / task / group / method
 
 
+def checkpoint_state(results: Path, runs: Path, task: str, group: str,
+                     method: str) -> Path | None:
+    """The state.json of a cut-off method's checkpoint: its run's own (under `runs`, where
+    this machine's sweep resumes), else the one kept beside the records; None if neither."""
+    for folder in (runs / task / group / method / "resume", resume_dir(results, task, group,
+                                                                        method)):
+        if (folder / "state.json").exists():
+            return folder / "state.json"
+    return None
+
+
 def sweep_configs(item: dict) -> list:
     """A sweep item's TrainConfig of each method, as its sweep makes them."""
     from experiments.sweep import plan, variant_settings
@@ -191,8 +202,8 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
         except ConfigError as error:
             return State("waiting", f"a record of another config stands in the way: {error}")
         todo.append(config)
-        state_file = resume_dir(results, config.task, group, config.method) / "state.json"
-        if state_file.exists():
+        state_file = checkpoint_state(results, runs, config.task, group, config.method)
+        if state_file is not None:
             state = json.loads(state_file.read_text())
             if state.get("code") != code_digest():
                 return State("waiting", f"{config.method}'s checkpoint (update "
@@ -224,12 +235,12 @@ def run_measures(run: dict, num_updates: int) -> float | None:
     return compile_s + run["config"]["checkpoint_every"] * per_update
 
 
-def measured_checkpoint_s(config, results: Path, group: str) -> float | None:
+def measured_checkpoint_s(config, results: Path, runs: Path, group: str) -> float | None:
     """Seconds to `config`'s next checkpoint on a cold machine as measured: from its own
     checkpoint where it was cut off, else the slowest of its task's records in `group`
     made with the same envs per seed and checkpoint interval; None where neither exists."""
-    state_file = resume_dir(results, config.task, group, config.method) / "state.json"
-    if state_file.exists():
+    state_file = checkpoint_state(results, runs, config.task, group, config.method)
+    if state_file is not None:
         state = json.loads(state_file.read_text())
         return run_measures(state, state["next_update"])
     measures = []
@@ -258,7 +269,7 @@ def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
                *(f"--set={pair}" for pair in item.get("set", [])))
     checkpointed = all(config.checkpoint_every for config in batch)
     group = record_group(preset, variant)
-    measured = [measured_checkpoint_s(config, results, group) for config in batch]
+    measured = [measured_checkpoint_s(config, results, runs, group) for config in batch]
     if checkpointed and all(s is not None for s in measured):
         start_s = max(measured)
     else:

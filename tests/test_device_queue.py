@@ -544,3 +544,9 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
         "revision": "abc"}))
     assert plan.next_unit(items, results, runs, 180, set()).item == "reach"  # 80 + 100
     assert plan.next_unit(items, results, runs, 179, set()) is None
+    own = runs / "reach1d" / "cpu" / "ee-space" / "resume"  # this machine's run, further on
+    own.mkdir(parents=True)
+    (own / "state.json").write_text(json.dumps({
+        **made, "next_update": 2, "train_s": 20.0, "code": code_digest(), "revision": "abc"}))
+    assert plan.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
+    assert "ee-space at update 2 of" in plan.item_state(items[0], results, runs).detail

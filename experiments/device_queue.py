@@ -231,8 +231,7 @@ def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out:
 
     did = plan.run_plan(items, results, runs, seconds, say, _Relay(log), environment,
                         within_carry, after_unit)
-    summary = (f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
-               f"{plan.next_line(items, results, runs)}")
+    summary = plan.summary_line(did, items, results, runs)
     say(summary)
     (out / "summary.txt").write_text(summary + "\n")
     return summary

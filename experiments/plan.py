@@ -621,10 +621,12 @@ def run_plan_with(executor, items: list[dict], results: Path, runs: Path, say: C
                             lambda text: say(f"plan: {text}"), parallel, ended=ended)
 
 
-def next_line(items: list[dict], results: Path, runs: Path) -> str:
-    """The first item not done, as `plan_lines` gives it, or that the plan is done."""
+def summary_line(did: list[str], items: list[dict], results: Path, runs: Path) -> str:
+    """A run's last line: what ran (`run_plan`'s phrases), and the first item not done, as
+    `plan_lines` gives it, or that the plan is done."""
     pending = [line for line in plan_lines(items, results, runs) if ": done (" not in line]
-    return pending[0] if pending else "the plan is done"
+    return (f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
+            f"{pending[0] if pending else 'the plan is done'}")
 
 
 def checked_start(environment: dict | None = None) -> str:
@@ -684,8 +686,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             say(checked_start())
             did = run_plan(items, args.results, args.runs, args.until, say, sys.stdout)
-        say(f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
-            f"{next_line(items, args.results, args.runs)}")
+        say(summary_line(did, items, args.results, args.runs))
     except (PlanError, RecordError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -34,6 +34,7 @@ from pathlib import Path
 from experiments import plan
 from experiments.plan import (PLAN_FILE, RESULTS_DIR, ROOT, RUNS_DIR, PlanError, Unit,
                               abstract_reset, resume_dir, sweep_configs, sweep_unit)
+from train.record import RecordError
 
 LIMITS = tomllib.loads((Path(__file__).resolve().parent / "device" / "limits.toml").read_text())
 CALL_S = LIMITS["call_s"]  # a call's seconds for work and packing, where NEXT_S is unset
@@ -316,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.folder is None:
                 parser.error("unpack needs the folder a call's files came back to")
             print("\n".join(unpack(args.folder)))
-    except (PlanError, TransportError) as error:
+    except (PlanError, RecordError, TransportError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     return 0

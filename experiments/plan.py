@@ -19,7 +19,8 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   when every method has its record with this config (`experiments.sweep.finished`). A
   round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
   seconds to its first checkpoint, compile included; `round_s` where not given; measured
-  where a run of the task has measured it, `measured_checkpoint_s`) are left.
+  where a run of the task has measured it, `measured_checkpoint_s`, which for a method cut
+  off with every update done is its final evaluation alone) are left.
   `keep_policies` (methods) keeps those methods' trained policies, their first
   `KEPT_POLICY_SEEDS` seeds without their value networks, as
   `<results>/policies/<task>_<group>_<method>/` for the transfer items.
@@ -222,27 +223,56 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
     return State("partial" if done or notes else "waiting to run", detail, units)
 
 
-def run_measures(run: dict, num_updates: int) -> float | None:
-    """Seconds from a cold start to `run`'s first checkpoint (a record, or a checkpoint's
-    state.json, holding `compiles`, `config` and `train_s`): its processes' slowest compile
-    of the start and segment programs, plus `checkpoint_every` of its seconds per update;
-    None where it kept no compile figures."""
+def slowest_compile_s(run: dict, programs: tuple[str, ...]) -> float:
+    """The slowest of `run`'s processes' compile of `programs` (those it built)."""
+    return max(sum(p["programs"][name]["s"] for name in programs if name in p["programs"])
+               for p in run["compiles"])
+
+
+def run_measures(run: dict, updates_done: int, updates: int) -> float | None:
+    """Seconds from a cold start to a checkpoint `updates` updates on, at the pace of `run`
+    (a record, or a checkpoint's state.json, holding `compiles` and the `train_s` of its
+    first `updates_done` updates): its processes' slowest compile of the start and segment
+    programs, plus `updates` of its seconds per update; None where it kept no compile
+    figures."""
     if not run.get("compiles"):
         return None
-    compile_s = max(sum(p["programs"][name]["s"] for name in ("start", "segment")
-                        if name in p["programs"]) for p in run["compiles"])
-    per_update = run["train_s"] / max(num_updates, 1)
-    return compile_s + run["config"]["checkpoint_every"] * per_update
+    per_update = run["train_s"] / max(updates_done, 1)
+    return slowest_compile_s(run, ("start", "segment")) + updates * per_update
+
+
+def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
+    """Seconds from a cold start to the end of a run whose every update is done (`run`,
+    its checkpoint's state.json): the final evaluation's compile (the segment's stands in
+    where no process of it built the evaluation) plus its env steps, mode and samples of
+    `eval_episodes` episodes a configuration to the episode length, at the run's seconds
+    per update's env steps (an update also learns: on the long side). None where the
+    run kept no compile figures."""
+    from tasks.base import evaluation_ids
+
+    if not run.get("compiles"):
+        return None
+    built = any("evaluation" in p["programs"] for p in run["compiles"])
+    compile_s = slowest_compile_s(run, ("evaluation",) if built else ("segment",))
+    env, _ = abstract_reset(config.task, json.dumps(config.task_settings, sort_keys=True))
+    steps = 2 * len(evaluation_ids(env)) * config.eval_episodes * env.episode_length
+    updates = steps / (config.num_envs * config.num_steps)
+    return compile_s + updates * run["train_s"] / max(updates_done, 1)
 
 
 def measured_checkpoint_s(config, results: Path, runs: Path, group: str) -> float | None:
-    """Seconds to `config`'s next checkpoint on a cold machine as measured: from its own
-    checkpoint where it was cut off, else the slowest of its task's records in `group`
-    made with the same envs per seed and checkpoint interval; None where neither exists."""
+    """Seconds to `config`'s next checkpoint (or, with every update done, its end) on a
+    cold machine as measured: from its own checkpoint where it was cut off, else the
+    slowest of its task's records in `group` made with the same envs per seed and
+    checkpoint interval; None where neither exists."""
     state_file = checkpoint_state(results, runs, config.task, group, config.method)
     if state_file is not None:
         state = json.loads(state_file.read_text())
-        return run_measures(state, state["next_update"])
+        done = state["next_update"]
+        if done >= config.num_updates:
+            return evaluation_measures(state, done, config)
+        return run_measures(state, done, min(config.checkpoint_every,
+                                             config.num_updates - done))
     measures = []
     for path in sorted((results / config.task / group).glob("*.json")):
         record = read_record(path)
@@ -250,7 +280,7 @@ def measured_checkpoint_s(config, results: Path, runs: Path, group: str) -> floa
         if (made.get("num_envs"), made.get("checkpoint_every")) == (config.num_envs,
                                                                      config.checkpoint_every):
             updates = made["total_env_steps"] // (made["num_envs"] * made["num_steps"])
-            measures.append(run_measures(record, updates))
+            measures.append(run_measures(record, updates, config.checkpoint_every))
     measures = [m for m in measures if m is not None]
     return max(measures) if measures else None
 

@@ -13,6 +13,7 @@ import pytest
 import tasks
 from experiments import device_queue as dq
 from experiments import plan
+from tasks.base import evaluation_ids
 from train.record import code_digest
 
 smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
@@ -548,5 +549,11 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     own.mkdir(parents=True)
     (own / "state.json").write_text(json.dumps({
         **made, "next_update": 2, "train_s": 20.0, "code": code_digest(), "revision": "abc"}))
-    assert plan.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
+    # every update done: the final evaluation's compile (9) and its env steps, mode and
+    # samples, at 10 s per update's 32 env steps
+    env, _ = plan.abstract_reset("reach1d", json.dumps(config.task_settings, sort_keys=True))
+    evaluation = 9.0 + 10.0 * (2 * len(evaluation_ids(env)) * config.eval_episodes
+                               * env.episode_length) / 32
+    assert plan.next_unit(items, results, runs, evaluation + 0.1, set()).item == "reach"
+    assert plan.next_unit(items, results, runs, evaluation - 0.1, set()) is None
     assert "ee-space at update 2 of" in plan.item_state(items[0], results, runs).detail

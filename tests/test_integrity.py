@@ -217,6 +217,30 @@ def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(r
                for p in second["programs"].values())
 
 
+def test_a_run_cut_off_before_its_evaluation_resumes_to_it_alone(runs, tmp_path,
+                                                                 monkeypatch):
+    """A run cut off after its last checkpoint (update 4 of 4), in its final evaluation,
+    resumes compiling the evaluation and nothing else, and ends where the uninterrupted
+    run ends."""
+    config, root = runs
+    save = train_run.save_segment
+
+    def save_then_die_at_the_end(*args):
+        save(*args)
+        if args[5] == config.num_updates:  # next_update
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_run, "save_segment", save_then_die_at_the_end)
+    with pytest.raises(KeyboardInterrupt):
+        train_run.run(config, tmp_path / "cut")
+    monkeypatch.setattr(train_run, "save_segment", save)
+    results = train_run.run(config, tmp_path / "cut", resume=True)
+    assert set(results["compiles"][-1]["programs"]) == {"evaluation"}
+    finished = json.loads((root / "finished" / "results.json").read_text())
+    assert (results["final"], results["final_return"]) == (finished["final"],
+                                                         finished["final_return"])
+
+
 @pytest.mark.smoke
 def test_envs_with_zero_size_arrays_checkpoint_and_restore_bit_for_bit(tmp_path, monkeypatch):
     """MJX's env state holds arrays of zero size (`act` of a model without activations),

@@ -216,9 +216,9 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     computes what the run in one piece does, bit for bit; where the checkpoint came
     without its envs (a transport may leave them behind), the envs restart from fresh
     resets at that update, which the last list names. Its train seconds add those of the
-    processes before it. A resume neither compiles nor runs the start's program, and the
-    final evaluation's compiles after the last segment, so a process cut off before it
-    never builds it."""
+    processes before it. A resume neither compiles nor runs the start's program (nor the
+    segment's, at the last update), and the final evaluation's compiles after the last
+    segment, so a process cut off before it never builds it."""
     if jax.process_count() > 1:
         raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
                            "for a multi-host run")
@@ -237,9 +237,10 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
         learner, rollouts = start(keys)
     else:  # a resume restores onto the start's shapes and shardings: nothing to run
         learner, rollouts = begin.eval_shape(keys)
-    step, programs["segment"] = timed_compile(lambda: over_seeds(
-        segments.run, (seeds, envs, update), (0, 0, None), (seeds, envs, seeds)).lower(
-            learner, rollouts, jnp.int32(0)))
+    if state is None or state["next_update"] < config.num_updates:
+        step, programs["segment"] = timed_compile(lambda: over_seeds(
+            segments.run, (seeds, envs, update), (0, 0, None), (seeds, envs, seeds)).lower(
+                learner, rollouts, jnp.int32(0)))
     checkpoint = Path(out_dir) / RESUME_DIR if out_dir is not None else None
     first_update, curves, train_s, earlier, restarts = 0, [], 0.0, [], []
     if state is not None:
@@ -247,7 +248,7 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
          restarts) = restore_segment(checkpoint, state, learner, rollouts)
         print(f"resuming {config.task} {config.method} at update {first_update} of "
               f"{config.num_updates} from {checkpoint}", flush=True)
-        if rollouts is None:
+        if rollouts is None and first_update < config.num_updates:
             print(f"{checkpoint} holds no envs: they restart from fresh resets at update "
                   f"{first_update}", flush=True)
             restart, programs["restart"] = timed_compile(lambda: over_seeds(

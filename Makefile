@@ -32,22 +32,22 @@ train: install
 	$(PY) -m train --task $(TASK) --method $(METHOD) --seeds $(SEEDS)
 
 sweep: install
-	$(PY) -m experiments.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESULTS),--results $(RESULTS)) $(if $(EXECUTOR),--executor $(EXECUTOR))
+	$(PY) -m experiments.tables.sweep --task $(TASK) --seeds $(SEEDS) $(if $(METHODS),--methods $(METHODS)) $(if $(PRESET),--preset $(PRESET)) $(if $(JOBS),--jobs $(JOBS)) $(if $(RESULTS),--results $(RESULTS)) $(if $(EXECUTOR),--executor $(EXECUTOR))
 
 report: install
-	$(PY) -m experiments.report $(if $(RESULTS),--results $(RESULTS) --out runs/report,--readme README.md) $(if $(PRESET),--preset $(PRESET))
+	$(PY) -m experiments.tables.report $(if $(RESULTS),--results $(RESULTS) --out runs/report,--readme README.md) $(if $(PRESET),--preset $(PRESET))
 
 rollout: install
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m experiments.rollout --task $(TASK) $(if $(RUN),--run $(RUN))
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m experiments.pictures.rollout --task $(TASK) $(if $(RUN),--run $(RUN))
 
 bench: install
-	$(PY) -m experiments.bench
+	$(PY) -m experiments.speed.bench
 
 scripted: install
-	$(PY) -m experiments.scripted --task $(TASK) --starts $(or $(STARTS),64) $(if $(SPLIT),--split $(SPLIT))
+	$(PY) -m experiments.probes.scripted --task $(TASK) --starts $(or $(STARTS),64) $(if $(SPLIT),--split $(SPLIT))
 
 transfer: install
-	$(PY) -m experiments.transfer --task $(TASK) $(if $(RUN),--run $(RUN)) $(if $(EPISODES),--episodes $(EPISODES))
+	$(PY) -m experiments.studies.transfer --task $(TASK) $(if $(RUN),--run $(RUN)) $(if $(EPISODES),--episodes $(EPISODES))
 
 figures: install
-	$(PY) -m experiments.figures
+	$(PY) -m experiments.pictures.figures

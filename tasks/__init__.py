@@ -33,10 +33,11 @@ class TaskSpec:
     GPU and a CPU run where the generic presets do not suit it, all as
     `train.config.TrainConfig` keys; `gpu_preset_tuning` how the GPU preset was chosen, as
     the report states it beside the results; `variants` the task's own settings of a sweep
-    variant (`experiments.sweep.VARIANTS`), as `--set` texts: the `budget` variant, a
+    variant (`experiments.tables.sweep.VARIANTS`), as `--set` texts: the `budget` variant, a
     reduced comparison of every method on a CPU, is defined by each task that has one;
     `bank_variants` its banks of other sizes by name (`tasks.bank.BankVariant`), on which
-    experiments.unseen_controllers evaluates a 3-Exp-Features policy; `configuration_files`
+    experiments.studies.unseen_controllers evaluates a 3-Exp-Features policy;
+    `configuration_files`
     the data files its configurations are made of (a block task's wall layouts) and
     `poses` a short statement of what its code poses where no data file holds it (a
     Franka task's starts), changed whenever that changes: a run record keeps their digest

@@ -1,5 +1,5 @@
 """Shifts of the world a policy runs in: the physics, the robot's sensing and its timing,
-each a value of a task's settings (the transfer evaluation of `experiments.transfer` and
+each a value of a task's settings (the transfer evaluation of `experiments.studies.transfer` and
 domain randomisation).
 
 A controlled task's settings name them in text: `shift="friction=2,latency=1"` fixes
@@ -49,7 +49,8 @@ SHIFTS = {
                      "steps late; until then the previous step's last command holds"),
 }
 # The ranges of the sweep's `randomised` variant (`task.randomize`, drawn per env at its
-# reset): each spans the fixed shifts of the transfer evaluation (experiments.transfer) and
+# reset): each spans the fixed shifts of the transfer evaluation
+# (experiments.studies.transfer) and
 # the parts of its proxy-real composite, so a randomised policy has met every value it is
 # tested at except the real-world impedance.
 TRAINING_RANGES = {

@@ -1,4 +1,4 @@
-"""The kept policies' manifest (experiments/artifacts.py): the committed one lists every
+"""The kept policies' manifest (experiments/plan/artifacts.py): the committed one lists every
 file of every kept policy with its SHA-256 and size, and each policy's command trains
 the config its record holds."""
 
@@ -6,7 +6,7 @@ import dataclasses
 import json
 import shlex
 
-from experiments import artifacts
+from experiments.plan import artifacts
 from train.cli import parse_overrides
 from train.config import make_config
 
@@ -14,7 +14,7 @@ from train.config import make_config
 def test_the_committed_manifest_is_the_kept_policies_byte_for_byte():
     committed = json.loads(artifacts.MANIFEST.read_text())
     assert committed == artifacts.manifest(), (
-        "the kept policies changed: run python -m experiments.artifacts and commit it")
+        "the kept policies changed: run python -m experiments.plan.artifacts and commit it")
 
 
 def test_each_kept_policys_command_trains_its_recorded_config():

@@ -2,7 +2,7 @@
 
 import json
 
-from experiments.bench import merge_files
+from experiments.speed.bench import merge_files
 
 
 def test_merge_keeps_each_rows_latest_measurement_not_the_trees_copy(tmp_path):

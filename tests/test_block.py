@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import tasks
-from experiments import scripted
+from experiments.probes import scripted
 from tasks import physics
 from tasks.block.base import BlockSettings
 from tasks.block import layouts as block_layouts
@@ -295,7 +295,7 @@ def test_bad_config_is_rejected_before_compiling():
         tasks.make("blockfit", split="validation")
     with pytest.raises(ValueError, match="unknown task 'blockjump'; registered: blockfit"):
         tasks.make("blockjump")
-    texts = {"solver_iterations": "8", "friction": "0.3"}  # experiments.scripted's --set
+    texts = {"solver_iterations": "8", "friction": "0.3"}  # experiments.probes.scripted's --set
     assert typed_overrides(BlockSettings, texts) == {"solver_iterations": 8, "friction": 0.3}
     with pytest.raises(ConfigError, match="unknown key 'iterations'"):
         typed_overrides(BlockSettings, {"iterations": "8"})

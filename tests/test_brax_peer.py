@@ -1,4 +1,4 @@
-"""The Brax PPO peer of `make bench` (experiments/brax_peer.py): its reset wrapper hands
+"""The Brax PPO peer of `make bench` (experiments/speed/brax_peer.py): its reset wrapper hands
 Brax fresh episodes with the finished step's metrics, and Brax's PPO solves Reach1D with
 the sizes our own PPO solves it with (tests/test_ppo.py)."""
 
@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.brax_peer import FreshResetWrapper, steady_rate, train_brax_ppo
+from experiments.speed.brax_peer import FreshResetWrapper, steady_rate, train_brax_ppo
 from train.config import make_config
 from train.envs import make_env
 

@@ -9,7 +9,7 @@ from objctrl import geometry
 from objctrl.compose import compose, init_integrals
 from objctrl.controllers import FORCE, NULL, POSITION, ROTATION
 from tests import reference_compose
-from experiments.banks import random_batch
+from experiments.speed.banks import random_batch
 from tests.banks import row
 
 pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first

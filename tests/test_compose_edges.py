@@ -16,7 +16,7 @@ from objctrl import controllers as C
 from objctrl import geometry
 from objctrl.compose import compose, init_integrals
 from tests import reference_compose
-from experiments.banks import random_batch
+from experiments.speed.banks import random_batch
 from tests.banks import row
 
 pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first

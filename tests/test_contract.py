@@ -11,7 +11,7 @@ import pytest
 from brax.envs.base import Env, State
 
 import tasks
-from experiments.bench import bench_env
+from experiments.speed.bench import bench_env
 from objctrl import controllers as ctrl
 from objctrl.compose import compose, init_integrals
 from tasks.base import Task, end_policy_step, evaluation_ids

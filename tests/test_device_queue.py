@@ -1,5 +1,5 @@
 """The plan (experiments.plan) and the offline GPU machine's transport for it
-(experiments.device_queue): the committed plan builds, units run in order within their
+(experiments.device.transport): the committed plan builds, units run in order within their
 time, a call's results travel back and land, and finished work is never run again."""
 
 import io
@@ -11,8 +11,9 @@ import tarfile
 import pytest
 
 import tasks
-from experiments import device_queue as dq
-from experiments import plan
+from experiments.device import transport as dq
+from experiments.plan import items as plan_items
+from experiments.plan import runner
 from tasks.base import evaluation_ids
 from train.record import code_digest
 
@@ -21,14 +22,14 @@ smoke = pytest.mark.smoke  # the fast ones: the smoke tier runs them first
 
 def write_queue(path, text):
     path.write_text(text)
-    return plan.load_plan(path)
+    return plan_items.load_plan(path)
 
 
 @smoke
-@pytest.mark.parametrize("queue", [plan.PLAN_FILE, plan.CPU_PLAN_FILE])
+@pytest.mark.parametrize("queue", [plan_items.PLAN_FILE, plan_items.CPU_PLAN_FILE])
 def test_committed_queue_builds_every_config(queue):
-    items = plan.load_plan(queue)
-    lines = plan.plan_lines(items)
+    items = plan_items.load_plan(queue)
+    lines = plan_items.plan_lines(items)
     assert len(lines) == len(items)
     assert not [line for line in lines if "stands in the way" in line]
     sweeps = [item for item in items if item["kind"] == "sweep"]
@@ -41,9 +42,9 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
     otherwise `within_carry` never lets it start."""
     tree = dq.travelling_mib(leave_out=(dq.RESULTS_DIR / "resume",))
     over = []
-    for item in plan.load_plan():
+    for item in plan_items.load_plan():
         if item["kind"] == "sweep" and "checkpoint_s" in item:
-            largest = max(dq.resume_mib(config) for config in plan.sweep_configs(item))
+            largest = max(dq.resume_mib(config) for config in plan_items.sweep_configs(item))
             if tree + dq.WHEELS_MIB + largest > dq.CARRY_MIB:
                 over.append(f"{item['id']}: {largest:.1f} MiB")
     assert not over, f"over the {dq.CARRY_MIB} MiB of a call (tree {tree:.1f} MiB): {over}"
@@ -51,17 +52,17 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
 
 @smoke
 def test_every_unit_of_the_committed_queue_may_start_in_one_call():
-    room = dq.CALL_S - plan.END_MARGIN_S
-    late = [(unit.item, unit.start_s) for item in plan.load_plan()
-            for unit in plan.item_state(item).units if unit.start_s > room]
+    room = dq.CALL_S - runner.END_MARGIN_S
+    late = [(unit.item, unit.start_s) for item in plan_items.load_plan()
+            for unit in plan_items.item_state(item).units if unit.start_s > room]
     assert not late, f"these never start in a call of {dq.CALL_S} s"
 
 
 @smoke
 def test_malformed_queue_is_refused(tmp_path):
-    with pytest.raises(plan.PlanError, match="missing"):
+    with pytest.raises(plan_items.PlanError, match="missing"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\nwhy = "x"\n')
-    with pytest.raises(plan.PlanError, match="kind"):
+    with pytest.raises(plan_items.PlanError, match="kind"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "train"\nwhy = "x"\n')
 
 
@@ -83,27 +84,26 @@ def test_a_unit_that_does_not_fit_lets_a_later_one_go_first(tmp_path):
     items = write_queue(tmp_path / "q.toml", SCRIPTED.format(id="long", seconds=100)
                         + SCRIPTED.format(id="short", seconds=10).replace("train", "test-small"))
     results, runs = tmp_path / "results", tmp_path / "runs"
-    assert plan.next_unit(items, results, runs, 200, set()).item == "long"
-    assert plan.next_unit(items, results, runs, 50, set()).item == "short"
-    assert plan.next_unit(items, results, runs, 5, set()) is None
-    tried = {plan.next_unit(items, results, runs, 50, set()).label}
-    assert plan.next_unit(items, results, runs, 50, tried) is None  # tried once a call
-    path = plan.scripted_path(results, "reach1d", "test-small", 4)
+    assert plan_items.next_unit(items, results, runs, 200, set()).item == "long"
+    assert plan_items.next_unit(items, results, runs, 50, set()).item == "short"
+    assert plan_items.next_unit(items, results, runs, 5, set()) is None
+    tried = {plan_items.next_unit(items, results, runs, 50, set()).label}
+    assert plan_items.next_unit(items, results, runs, 50, tried) is None  # tried once a call
+    path = plan_items.scripted_path(results, "reach1d", "test-small", 4)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps({"success": {"jax": {}}}))
-    assert plan.item_state(items[1], results, runs).status == "done"
+    assert plan_items.item_state(items[1], results, runs).status == "done"
 
 
-@smoke
 @smoke
 def test_a_bench_of_warp_waits_where_warp_lang_is_absent(tmp_path, monkeypatch):
     [item] = write_queue(tmp_path / "q.toml", '[[item]]\nid = "bench-w"\nkind = "bench"\n'
                          'args = ["--impls", "jax", "warp"]\nunit_s = 60\nwhy = "x"\n')
-    monkeypatch.setattr(plan, "has_warp", lambda: False)
-    state = plan.item_state(item, tmp_path)
+    monkeypatch.setattr(plan_items, "has_warp", lambda: False)
+    state = plan_items.item_state(item, tmp_path)
     assert state.status == "waiting" and "warp-lang" in state.detail and not state.units
-    monkeypatch.setattr(plan, "has_warp", lambda: True)
-    assert len(plan.item_state(item, tmp_path).units) == 1
+    monkeypatch.setattr(plan_items, "has_warp", lambda: True)
+    assert len(plan_items.item_state(item, tmp_path).units) == 1
 
 
 def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
@@ -114,16 +114,17 @@ def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
     rows = [{"name": "reach1d-env", "queue_item": "bench-x"}]
     record = {"device": "GPU X", "platform": "gpu", "finished": [], "results": rows}
     (results / "bench" / "GPU_X.json").write_text(json.dumps(record))
-    assert plan.item_state(item, results, tmp_path).status == "waiting to run"
+    assert plan_items.item_state(item, results, tmp_path).status == "waiting to run"
     record["finished"] = ["bench-x"]
     (results / "bench" / "GPU_X.json").write_text(json.dumps(record))
-    assert plan.item_state(item, results, tmp_path).status == "done"
+    assert plan_items.item_state(item, results, tmp_path).status == "done"
 
 
 @smoke
 def test_a_unit_past_its_time_is_cut_off():
-    unit = plan.Unit("x", "sleep", (sys.executable, "-c", "import time; time.sleep(60)"), 1, 1)
-    assert plan.run_unit(unit, 1, io.StringIO()) == 124
+    sleep = (sys.executable, "-c", "import time; time.sleep(60)")
+    unit = plan_items.Unit("x", "sleep", sleep, 1, 1)
+    assert runner.run_unit(unit, 1, io.StringIO()) == 124
 
 
 @smoke
@@ -186,14 +187,14 @@ def test_a_sweep_item_whose_checkpoint_other_code_made_waits_for_that_code(tmp_p
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
         extra=', "checkpoint_every=1"', lines="round_s = 400"))
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    kept = plan.resume_dir(results, "reach1d", "cpu", "ee-space")
+    kept = plan_items.resume_dir(results, "reach1d", "cpu", "ee-space")
     kept.mkdir(parents=True)
     state = {"next_update": 2, "revision": "dfb9f2762dde05eb", "code": "another digest"}
     (kept / "state.json").write_text(json.dumps(state))
-    waiting = plan.item_state(items[0], results, runs)
+    waiting = plan_items.item_state(items[0], results, runs)
     assert waiting.status == "waiting" and "run revision dfb9f2762dde to go on" in waiting.detail
     (kept / "state.json").write_text(json.dumps({**state, "code": code_digest()}))
-    assert "ee-space at update 2" in plan.item_state(items[0], results, runs).detail
+    assert "ee-space at update 2" in plan_items.item_state(items[0], results, runs).detail
 
 
 @smoke
@@ -208,7 +209,7 @@ def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_pa
     record.parent.mkdir(parents=True)
     record.write_text("{}")
     item = {"task": "hexscrew", "preset": "gpu"}
-    unit = plan.Unit("x", "hexscrew exp-single", (), 1, 1, ("exp-single",))
+    unit = plan_items.Unit("x", "hexscrew exp-single", (), 1, 1, ("exp-single",))
     dq.keep_checkpoints(unit, item, results, runs)
     out = tmp_path / "out"
     out.mkdir()
@@ -258,8 +259,8 @@ def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
     items = write_queue(tmp_path / "q.toml",
                         SWEEP.format(extra=extra, lines=f"round_s = 400{checkpoint_s}"))
     results, runs = tmp_path / "results", tmp_path / "runs"
-    assert plan.next_unit(items, results, runs, least_start, set()).item == "reach"
-    assert plan.next_unit(items, results, runs, least_start - 1, set()) is None
+    assert plan_items.next_unit(items, results, runs, least_start, set()).item == "reach"
+    assert plan_items.next_unit(items, results, runs, least_start - 1, set()) is None
 
 
 @smoke
@@ -269,12 +270,12 @@ def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call
         'methods = ["ee-space"]\njobs = 1', 'methods = ["ee-space", "1-ctrlr"]\njobs = 2')
     items = write_queue(tmp_path / "q.toml", text)
     results, runs = tmp_path / "results", tmp_path / "runs"
-    first, second = (dq.resume_mib(config) for config in plan.sweep_configs(items[0]))
+    first, second = (dq.resume_mib(config) for config in plan_items.sweep_configs(items[0]))
     tree = dq.travelling_mib()
     for room, methods in [(first + second, ("ee-space", "1-ctrlr")),
                           (first + second / 2, ("ee-space",)), (first / 2, None)]:
         monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB + room)
-        unit = plan.next_unit(items, results, runs, 400, set(), dq.within_carry)
+        unit = plan_items.next_unit(items, results, runs, 400, set(), dq.within_carry)
         assert (unit and unit.methods) == methods
         if unit:
             jobs = unit.command[unit.command.index("--jobs") + 1]
@@ -282,7 +283,7 @@ def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call
             assert jobs == str(len(methods))
     monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB)  # nothing to carry: it runs
     unchecked = write_queue(tmp_path / "u.toml", text.replace(', "checkpoint_every=1"', ""))
-    assert plan.next_unit(unchecked, results, runs, 400, set(),
+    assert plan_items.next_unit(unchecked, results, runs, 400, set(),
                           dq.within_carry).methods == ("ee-space", "1-ctrlr")
 
 
@@ -348,15 +349,15 @@ def test_a_workstation_runs_the_plan_with_no_transport(tmp_path, capsys):
                                    lines='keep_policies = ["ee-space"]\nround_s = 120'))
     results, runs = tmp_path / "results", tmp_path / "runs"
     args = ["run", "--plan", str(path), "--results", str(results), "--runs", str(runs)]
-    assert plan.main([*args, "--until", "100"]) == 0  # 120 s do not fit 100 - END_MARGIN_S
+    assert runner.main([*args, "--until", "100"]) == 0  # 120 s do not fit 100 - END_MARGIN_S
     assert "did: nothing that fitted" in capsys.readouterr().out
-    assert plan.main(args) == 0
+    assert runner.main(args) == 0
     out = capsys.readouterr().out
     assert "start check ok" in out and "reach1d ee-space finished" in out
     assert (results / "reach1d" / "cpu" / "ee-space.json").exists()
     assert (results / "policies" / "reach1d_cpu_ee-space" / "results.json").exists()
     assert not list(tmp_path.glob("**/*.tar.gz"))
-    assert plan.main(args) == 0 and "the plan is done" in capsys.readouterr().out
+    assert runner.main(args) == 0 and "the plan is done" in capsys.readouterr().out
 
 
 def test_submitit_runs_a_two_item_plan_with_its_local_executor(tmp_path):
@@ -375,7 +376,7 @@ def test_submitit_runs_a_two_item_plan_with_its_local_executor(tmp_path):
                "--results", str(results), "--runs", str(runs), "--executor", "local",
                "--parallel", "2"]
     run = lambda *extra: subprocess.run([*command, *extra], capture_output=True, text=True,
-                                        cwd=plan.ROOT)
+                                        cwd=plan_items.ROOT)
     first = run()
     assert first.returncode == 0, first.stderr[-2000:]
     assert first.stdout.count(" is job ") == 2 and first.stdout.count("finished (job") == 2
@@ -432,14 +433,14 @@ def test_an_unseen_item_trains_and_evaluates_in_one_unit_then_is_done(tmp_path):
 
     items = write_queue(tmp_path / "q.toml", UNSEEN)
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    state = plan.item_state(items[0], results, runs)
+    state = plan_items.item_state(items[0], results, runs)
     assert state.status == "waiting to run" and len(state.units) == 1
     subprocess.run(state.units[0].command, check=True, capture_output=True)
-    record = json.loads(plan.unseen_path(results, items[0]).read_text())
+    record = json.loads(plan_items.unseen_path(results, items[0]).read_text())
     assert set(record["variants"]) == set(tasks.spec("reach1d").bank_variants)
     assert record["run"]["config"]["method"] == "exp-features"
     assert {"per_split", "sampled"} <= set(record["variants"]["own"])  # mode and samples
-    assert plan.item_state(items[0], results, runs).status == "done"
+    assert plan_items.item_state(items[0], results, runs).status == "done"
 
 
 TRANSFER = '''
@@ -456,51 +457,53 @@ why = "test"
 @smoke
 def test_a_trained_transfer_item_waits_for_its_kept_policy_then_runs_it(tmp_path):
     """A `transfer` item with a `policy` waits until that policy, trained on today's
-    configurations, is kept under `<results>/policies/`; then its unit runs experiments.transfer on it, without the
+    configurations, is kept under `<results>/policies/`; then its unit runs
+    experiments.studies.transfer on it, without the
     `exclude`d shifts, into the record named after it."""
-    from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
+    from experiments.studies.transfer import SHIFTS, applicable_shifts, usable_shifts
 
     items = write_queue(tmp_path / "q.toml", TRANSFER + '''policy = "blockfit_gpu_exp-single"
 exclude = ["native MuJoCo"]
 ''')
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    state = plan.item_state(items[0], results, runs)
+    state = plan_items.item_state(items[0], results, runs)
     assert state.status == "waiting" and "blockfit_gpu_exp-single" in state.detail
-    policy = plan.policy_dir(results, "blockfit", "gpu", "exp-single")
+    policy = plan_items.policy_dir(results, "blockfit", "gpu", "exp-single")
     (policy / "checkpoints" / "seed_0").mkdir(parents=True)
     trained = {"config": {"task": "blockfit"}, "configurations": "other layouts' digest"}
     (policy / "results.json").write_text(json.dumps(trained))
-    state = plan.item_state(items[0], results, runs)  # a policy of other layouts: it waits
+    state = plan_items.item_state(items[0], results, runs)  # of other layouts: it waits
     assert state.status == "waiting" and "trained on other configurations" in state.detail
     trained["configurations"] = tasks.configuration_digest("blockfit")
     (policy / "results.json").write_text(json.dumps(trained))
-    state = plan.item_state(items[0], results, runs)
+    state = plan_items.item_state(items[0], results, runs)
     kept, _ = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
                                  tasks.task_settings("blockfit"))
     record = results / "transfer" / "blockfit" / "gpu_exp-single.json"
-    assert state.status == "waiting to run" and plan.transfer_path(results, items[0]) == record
+    assert state.status == "waiting to run"
+    assert plan_items.transfer_path(results, items[0]) == record
     assert state.units[0].command[2:] == (
-        "experiments.transfer", "--task", "blockfit", "--run", str(policy), "--episodes", "4",
-        "--record", str(record), "--shifts", ",".join(k for k in kept if k != "native MuJoCo"))
+        "experiments.studies.transfer", "--task", "blockfit", "--run", str(policy), "--episodes",
+        "4", "--record", str(record), "--shifts", ",".join(k for k in kept if k != "native MuJoCo"))
 
 
 def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp_path):
-    """A `transfer` item's unit runs experiments.transfer on the task's scripted policy
+    """A `transfer` item's unit runs experiments.studies.transfer on the task's scripted policy
     into `<results>/transfer/<task>/scripted.json`; the item is partial while a shift the
     task can feel is missing there (or the record has other episodes), then done."""
-    from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
+    from experiments.studies.transfer import SHIFTS, applicable_shifts, usable_shifts
 
     items = write_queue(tmp_path / "q.toml", TRANSFER)
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
-    state = plan.item_state(items[0], results, runs)
+    state = plan_items.item_state(items[0], results, runs)
     assert state.status == "waiting to run" and len(state.units) == 1
     command = state.units[0].command
-    assert command[2:] == ("experiments.transfer", "--task", "blockfit", "--episodes", "4",
-                           "--record", str(plan.transfer_path(results, items[0])))
+    assert command[2:] == ("experiments.studies.transfer", "--task", "blockfit", "--episodes",
+                           "4", "--record", str(plan_items.transfer_path(results, items[0])))
     kept, skipped = applicable_shifts(list(SHIFTS), usable_shifts("blockfit", {}),
                                       tasks.task_settings("blockfit"))
     assert "joint damping x2" in skipped and "nominal" in kept
-    path = plan.transfer_path(results, items[0])
+    path = plan_items.transfer_path(results, items[0])
     assert path == results / "transfer" / "blockfit" / "scripted.json"
     path.parent.mkdir(parents=True)
     write = lambda names, episodes, layouts=tasks.configuration_digest("blockfit"): (
@@ -508,13 +511,13 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
                                     "episodes": episodes,
                                     "shifts": {name: {} for name in names}})))
     write(kept, 4, "other layouts' digest")  # evaluated on other layouts: evaluated again
-    assert plan.item_state(items[0], results, runs).status == "waiting to run"
+    assert plan_items.item_state(items[0], results, runs).status == "waiting to run"
     write(kept[:-1], 4)
-    assert plan.item_state(items[0], results, runs).status == "partial"
+    assert plan_items.item_state(items[0], results, runs).status == "partial"
     write(kept, 8)
-    assert plan.item_state(items[0], results, runs).status == "waiting to run"
+    assert plan_items.item_state(items[0], results, runs).status == "waiting to run"
     write(kept, 4)
-    assert plan.item_state(items[0], results, runs).status == "done"
+    assert plan_items.item_state(items[0], results, runs).status == "done"
 
 
 @smoke
@@ -526,7 +529,7 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
         extra=', "checkpoint_every=1"', lines="round_s = 400\ncheckpoint_s = 250"))
     results, runs = tmp_path / "results", tmp_path / "runs"
-    (config,) = plan.sweep_configs(items[0])
+    (config,) = plan_items.sweep_configs(items[0])
     made = {"config": {"num_envs": 4, "num_steps": 8, "total_env_steps": 64,
                        "checkpoint_every": 1},
             "train_s": 20.0, "compiles": [
@@ -536,24 +539,25 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     path = results / "reach1d" / "cpu" / "1-ctrlr.json"
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps(made))
-    assert plan.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
-    assert plan.next_unit(items, results, runs, 89, set()) is None
-    checkpoint = plan.resume_dir(results, "reach1d", "cpu", "ee-space")
+    assert plan_items.next_unit(items, results, runs, 90, set()).item == "reach"  # 80 + 20 / 2
+    assert plan_items.next_unit(items, results, runs, 89, set()) is None
+    checkpoint = plan_items.resume_dir(results, "reach1d", "cpu", "ee-space")
     checkpoint.mkdir(parents=True)
     (checkpoint / "state.json").write_text(json.dumps({
         **made, "next_update": 1, "train_s": 100.0, "code": code_digest(),
         "revision": "abc"}))
-    assert plan.next_unit(items, results, runs, 180, set()).item == "reach"  # 80 + 100
-    assert plan.next_unit(items, results, runs, 179, set()) is None
+    assert plan_items.next_unit(items, results, runs, 180, set()).item == "reach"  # 80 + 100
+    assert plan_items.next_unit(items, results, runs, 179, set()) is None
     own = runs / "reach1d" / "cpu" / "ee-space" / "resume"  # this machine's run, further on
     own.mkdir(parents=True)
     (own / "state.json").write_text(json.dumps({
         **made, "next_update": 2, "train_s": 20.0, "code": code_digest(), "revision": "abc"}))
     # every update done: the final evaluation's compile (9) and its env steps, mode and
     # samples, at 10 s per update's 32 env steps
-    env, _ = plan.abstract_reset("reach1d", json.dumps(config.task_settings, sort_keys=True))
+    settings = json.dumps(config.task_settings, sort_keys=True)
+    env, _ = plan_items.abstract_reset("reach1d", settings)
     evaluation = 9.0 + 10.0 * (2 * len(evaluation_ids(env)) * config.eval_episodes
                                * env.episode_length) / 32
-    assert plan.next_unit(items, results, runs, evaluation + 0.1, set()).item == "reach"
-    assert plan.next_unit(items, results, runs, evaluation - 0.1, set()) is None
-    assert "ee-space at update 2 of" in plan.item_state(items[0], results, runs).detail
+    assert plan_items.next_unit(items, results, runs, evaluation + 0.1, set()).item == "reach"
+    assert plan_items.next_unit(items, results, runs, evaluation - 0.1, set()) is None
+    assert "ee-space at update 2 of" in plan_items.item_state(items[0], results, runs).detail

@@ -12,7 +12,7 @@ import pytest
 from mujoco import mjx
 
 import tasks
-from experiments import scripted
+from experiments.probes import scripted
 from tasks.franka import door
 from tests import rollouts
 

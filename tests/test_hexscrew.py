@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import tasks
-from experiments import scripted
-from experiments.key_slip import IN_SOCKET
-from experiments.selection_sequences import screw_turns, sequences
+from experiments.probes import scripted
+from experiments.probes.key_slip import IN_SOCKET
+from experiments.probes.selection_sequences import screw_turns, sequences
 from objctrl import geometry
 from tasks.franka import hexscrew, panda
 from tests import rollouts
@@ -314,7 +314,7 @@ def test_the_key_turns_in_its_socket_only_within_the_clearance_free_play():
 
 
 def test_one_controller_a_step_cannot_turn_the_screw_the_held_triple_can():
-    """From the seated key (experiments.selection_sequences): the held press-and-turn
+    """From the seated key (experiments.probes.selection_sequences): the held press-and-turn
     turns the screw of size 1 by more than 20 deg in 30 policy steps, while force-down and
     rotate-cw alternating (1-Ctrlr's only way to press and turn) turn it by less than
     5 deg: a rotate-only selection composes no push, so the lock holds (our execution)."""

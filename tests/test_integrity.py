@@ -177,7 +177,8 @@ def test_a_damaged_final_checkpoint_is_refused_where_a_policy_is_loaded(runs, tm
     """`load_learnt` (what transfer, rollout, unseen controllers and kept policies read)
     checks each file against the SHA-256 written with it; rollout and transfer say so in
     one line, as they do for a folder that holds no run."""
-    from experiments import rollout, transfer
+    from experiments.pictures import rollout
+    from experiments.studies import transfer
 
     folder = copy(runs, "finished", tmp_path)
     load_learnt(folder, 1)  # intact

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import tasks
-from experiments import scripted, transfer
+from experiments.probes import scripted
+from experiments.studies import transfer
 from tasks import native
 
 FIT_ORDER = jnp.array([6, 0, 0])  # pos-error[0] alone: from start key 3, a free motion

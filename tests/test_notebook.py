@@ -1,4 +1,4 @@
-"""The notebooks of experiments/notebooks/ run top to bottom on CPU (nbclient) and draw
+"""The notebooks of experiments/pictures/notebooks/ run top to bottom on CPU (nbclient) and draw
 their rollouts: block_rollouts.ipynb with the committed GPU-trained Block Fit policy,
 franka_rollouts.ipynb with the committed CPU-trained Door policy."""
 
@@ -18,7 +18,7 @@ def executed_outputs(name: str, out: Path, monkeypatch) -> str:
     """The printed text of notebook `name` run top to bottom, its pictures under `out`."""
     monkeypatch.setenv("OBJCTRL_NOTEBOOK_OUT", str(out))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    notebook = nbformat.read(ROOT / "experiments" / "notebooks" / name, 4)
+    notebook = nbformat.read(ROOT / "experiments" / "pictures" / "notebooks" / name, 4)
     NotebookClient(notebook, timeout=900, kernel_name="python3",
                    resources={"metadata": {"path": str(ROOT)}}).execute()
     return "".join(o.get("text", "") for cell in notebook.cells if cell.cell_type == "code"

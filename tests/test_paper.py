@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from experiments.paper import PER_SPLIT, PER_TEST_CONFIG
+from experiments.tables.paper import PER_SPLIT, PER_TEST_CONFIG
 from tasks.block import layouts as block_layouts
 from tasks.franka.hexscrew import SPLIT_SCALES
 

@@ -328,11 +328,13 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
 
 def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path,
                                                                          monkeypatch):
-    """`experiments.rollout.resumed_policy` (what `--run` on a resume checkpoint rolls
+    """`experiments.pictures.rollout.resumed_policy` (what `--run` on a resume checkpoint rolls
     out) loads the learner a checkpoint holds: cut off at its last checkpoint, a run's
     seeds are the finished run's config, parameters and observation statistics, bit for
-    bit; `experiments.transfer --run` on the checkpoint records the finished run's row."""
-    from experiments import rollout, transfer
+    bit; `experiments.studies.transfer --run` on the checkpoint records the finished run's
+    row."""
+    from experiments.pictures import rollout
+    from experiments.studies import transfer
 
     config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
                          num_minibatches=2, total_env_steps=160, eval_episodes=1,

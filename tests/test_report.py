@@ -1,4 +1,4 @@
-"""`make report` (experiments/report.py): ours beside the paper's numbers, missing cells
+"""`make report` (experiments/tables/report.py): ours beside the paper's numbers, missing cells
 named, large differences flagged, curves drawn."""
 
 import json
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import tasks
-from experiments import paper, report
+from experiments.tables import paper, report
 from tasks.base import SPLITS
 
 pytestmark = pytest.mark.smoke  # fast: the smoke tier runs it first
@@ -186,7 +186,8 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
 
 
 def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_path):
-    """A record of experiments.unseen_controllers under <results>/unseen/ becomes a section:
+    """A record of experiments.studies.unseen_controllers under <results>/unseen/ becomes a
+    section:
     the run's settings, a row per bank in order of size (mode / samples; n/a where it was
     skipped), and the paper's sentence that the claim was not tested."""
     results = tmp_path / "results"
@@ -218,7 +219,7 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
 
 
 def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path):
-    """Records of experiments.transfer under <results>/transfer/<task>/ become one table
+    """Records of experiments.studies.transfer under <results>/transfer/<task>/ become one table
     per task: a row per shift (n/a where the task has nothing it changes), a column per
     record with its interval (two of one method apart by their file names and by whether
     its samples acted), proxy-real's

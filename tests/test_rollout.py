@@ -1,10 +1,11 @@
-"""`experiments.rollout`'s episode tool: a bad `--set` stops before anything compiles, and
+"""`experiments.pictures.rollout`'s episode tool: a bad `--set` stops before anything
+compiles, and
 the trace prints each policy step's metrics up to the episode's end."""
 
 import numpy as np
 import pytest
 
-from experiments import rollout
+from experiments.pictures import rollout
 
 pytestmark = pytest.mark.smoke
 

@@ -1,5 +1,6 @@
 """Shifts of the physics, sensing and timing (`tasks.shifts`) and the transfer evaluation
-(`experiments.transfer`): bad text fails before anything compiles, a nominal shift is the
+(`experiments.studies.transfer`): bad text fails before anything compiles, a nominal shift
+is the
 unshifted task bit for bit, each shift family changes what it names and nothing else, and
 randomised values differ across envs and hold within an episode."""
 
@@ -13,7 +14,8 @@ import pytest
 from mujoco.mjx.warp import types as warp_types
 
 import tasks
-from experiments import scripted, transfer
+from experiments.probes import scripted
+from experiments.studies import transfer
 from tasks import shifts
 from train.config import ConfigError, make_config
 
@@ -256,7 +258,7 @@ def test_the_randomised_variant_spans_every_shift_the_transfer_tests(task):
     """The sweep's `randomised` variant randomises every shift the task can feel and
     nothing else, over ranges that hold each fixed shift of the transfer evaluation and of
     its proxy-real composite."""
-    from experiments.sweep import variant_settings
+    from experiments.tables.sweep import variant_settings
 
     usable = transfer.usable_shifts(task, {})
     ranges = shifts.parse(variant_settings(task, "randomised")["task.randomize"], ranges=True)
@@ -270,7 +272,7 @@ def test_the_randomised_variant_spans_every_shift_the_transfer_tests(task):
 def test_block_fits_randomised_budget_is_its_budget_over_the_training_ranges():
     """`budget-randomised` is Block Fit's `budget` run (the same seeds, env steps and
     learning settings) with the `randomised` variant's ranges written out."""
-    from experiments.sweep import variant_settings
+    from experiments.tables.sweep import variant_settings
 
     randomised = variant_settings("blockfit", "budget-randomised")
     assert randomised == {**variant_settings("blockfit", "budget"),
@@ -349,7 +351,7 @@ def test_a_transfer_batch_out_of_contact_room_raises_and_writes_no_row(monkeypat
 def test_a_randomised_policy_is_evaluated_without_its_training_randomisation():
     """A run trained with `task.randomize` is evaluated on the task without it (each row's
     shift alone), its other task settings kept."""
-    from experiments.sweep import variant_settings
+    from experiments.tables.sweep import variant_settings
 
     config = make_config("blockfit", "exp-single", "cpu",
                          {**variant_settings("blockfit", "randomised"),

@@ -41,7 +41,7 @@ def test_one_ppo_update_trains():
 
 
 def test_random_selections_report_the_exploration_baseline(capsys):
-    from experiments.random_selections import main
+    from experiments.probes.random_selections import main
 
     assert main(["--task", "reach1d", "--envs", "4"]) == 0
     out = capsys.readouterr().out
@@ -52,7 +52,7 @@ def test_a_fixed_top_slot_holds_its_controller_at_every_step(capsys):
     """Reach1D: uniform selections reach every goal within the episode; with the origin's
     attractor held at the top priority, the point is drawn to 0 and only the goals it
     passes on the way are reached. A bad pair is a one-line error."""
-    from experiments.random_selections import main
+    from experiments.probes.random_selections import main
 
     def success(*fix):
         assert main(["--task", "reach1d", "--envs", "16", *fix]) == 0
@@ -69,7 +69,7 @@ def test_a_random_episode_returns_the_rewards_up_to_its_end():
     """Reach1D with the goal's attractor held at the top: every episode reaches its goal,
     and its return is the progress made, the alive penalty of the steps taken and one
     success bonus; the steps after the episode ends add nothing."""
-    from experiments.random_selections import random_episode
+    from experiments.probes.random_selections import random_episode
 
     env = tasks.make("reach1d")
     fixed = {0: env.controller_names.index("pos-to-goal")}
@@ -82,7 +82,7 @@ def test_a_random_episode_returns_the_rewards_up_to_its_end():
 
 
 def test_experiment_hooks_a_task_lacks_are_refused_in_one_line(capsys, tmp_path):
-    from experiments import rollout
+    from experiments.pictures import rollout
 
     assert rollout.main(["--task", "reach1d", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""`make sweep` (experiments/sweep.py): a sweep killed midway resumes without recomputing
+"""`make sweep` (experiments/tables/sweep.py): a sweep killed midway resumes without recomputing
 what finished, and ends with the records an uninterrupted sweep writes."""
 
 import dataclasses
@@ -14,8 +14,8 @@ import pytest
 
 import tasks
 from experiments import EVIDENCE
-from experiments.sweep import VARIANTS, finished, plan, variant_settings
-from experiments.sweep import main as sweep
+from experiments.tables.sweep import VARIANTS, finished, plan, variant_settings
+from experiments.tables.sweep import main as sweep
 from tasks import task_settings
 from train.config import METHODS, ConfigError, make_config
 
@@ -25,7 +25,7 @@ ARGS = ["--task", "reach1d", "--methods", "ee-space,exp-single", "--seeds", "2",
 
 
 def start_sweep(results: Path, runs: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "experiments.sweep", *ARGS,
+    return subprocess.Popen([sys.executable, "-m", "experiments.tables.sweep", *ARGS,
                              "--results", str(results), "--runs", str(runs)], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
@@ -173,8 +173,8 @@ def test_a_sweep_as_local_jobs_writes_the_records_a_sequential_sweep_writes(tmp_
     submitit): each method a job, two at once; the records equal a sequential sweep's."""
     small = [*ARGS[:-1], "total_env_steps=800"]
     jobs, reference = tmp_path / "jobs", tmp_path / "reference"
-    done = subprocess.run([sys.executable, "-m", "experiments.sweep", *small, "--results",
-                           str(jobs), "--runs", str(tmp_path / "runs"), "--executor", "local",
+    done = subprocess.run([sys.executable, "-m", "experiments.tables.sweep", *small,
+                           "--results", str(jobs), "--runs", str(tmp_path / "runs"), "--executor", "local",
                            "--jobs", "2"], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.count(" is job ") == 2 and "2 of 2 methods trained as local jobs" in done.stdout
@@ -191,7 +191,7 @@ def test_records_carry_their_schema_and_a_newer_one_is_refused_in_one_line(tmp_p
     """Every record is written with this code's `RECORD_SCHEMA` first (a record without
     one reads as schema 0, the layout before versions); a record of a newer schema stops
     the sweep and the report in one line, before anything trains, and stays as it was."""
-    from experiments import report
+    from experiments.tables import report
     from train.record import RECORD_SCHEMA, read_record, write_record
 
     written = tmp_path / "a.json"

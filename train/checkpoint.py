@@ -145,7 +145,8 @@ def restore_segment(checkpoint: Path, state: dict, learner, rollouts):
 def cut_off_learner(checkpoint: Path) -> tuple[TrainConfig, dict]:
     """(config, learner: every seed's, stacked) of the run cut off at the checkpoint under
     `checkpoint`, its files checked as `checked_state` checks them and the learner finite;
-    for evaluating where that run stood (experiments.transfer, experiments.rollout)."""
+    for evaluating where that run stood (experiments.studies.transfer,
+    experiments.pictures.rollout)."""
     remedy = f"take another checkpoint of that run than {checkpoint}"
     state = read_json(checkpoint / "state.json", remedy)
     if "files" in state:

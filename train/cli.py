@@ -20,7 +20,7 @@ from train.integrity import CheckpointError
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options `python -m train` and `python -m experiments.sweep` share."""
+    """The options `python -m train` and `python -m experiments.tables.sweep` share."""
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--preset", choices=sorted(PRESETS),
                         help="device sizes; default gpu when a GPU is present, else cpu")

@@ -11,15 +11,15 @@
 # METHOD/resume): carry runs/sweep/TASK/gpu in the next call and it goes on there. The log
 # goes to $OUT/sweep_TASK.log as it is written. Warp's kernel cache comes back as
 # $OUT/warp_kernels.tar.xz (setup.sh).
-# VARIANT=NAME sweeps experiments.sweep's variant NAME instead: records and checkpoints
+# VARIANT=NAME sweeps experiments.tables.sweep's variant NAME instead: records and checkpoints
 # under gpu_NAME in place of gpu.
 # Usage: OBJCTRL_REVISION=<commit> [SWEEP_S=480] [PICTURES=0] [VARIANT=t80]
 #   bash experiments/device/sweep.sh blockfit 1-ctrlr,3-priority [--jobs 2]
-#   (further arguments go to experiments.sweep)
+#   (further arguments go to experiments.tables.sweep)
 source "$(dirname "$0")/setup.sh"
 set +e +o pipefail  # a sweep stopped at its limit still packs what it finished
 task=$1 methods=$2 group=gpu${VARIANT:+_$VARIANT}
-timeout "${SWEEP_S:-480}" python3 -m experiments.sweep --task "$task" --methods "$methods" \
+timeout "${SWEEP_S:-480}" python3 -m experiments.tables.sweep --task "$task" --methods "$methods" \
   --preset gpu ${VARIANT:+--variant "$VARIANT"} "${@:3}" 2>&1 | grep --line-buffered -v "import .*warp" \
   | tee "$OUT/sweep_${task}.log"
 pack=(experiments/results/"$task"/"$group") trained=()
@@ -36,7 +36,7 @@ if [ -d "$HOME/.cache/warp" ]; then  # for setup.sh on the next machine
 fi
 [ "${PICTURES:-1}" = 1 ] || trained=()  # PICTURES=0: no selection pictures (saves time)
 for run in "${trained[@]}"; do
-  python3 -m experiments.rollout --task "$task" --run "$run" --no-frames --out "$OUT/pictures" \
+  python3 -m experiments.pictures.rollout --task "$task" --run "$run" --no-frames --out "$OUT/pictures" \
     2>&1 | grep -v "import .*warp"
 done
 ls -la "$OUT" "$OUT/pictures"

@@ -229,7 +229,7 @@ class BlockEnv(ControlledTask):
 
     def plot_path(self, axes, qpos: np.ndarray, config_id: int) -> None:
         """The walls, the goal and the path of each body of an episode's qpos (T+1, nq) on
-        matplotlib `axes`, every few policy steps numbered (experiments.rollout)."""
+        matplotlib `axes`, every few policy steps numbered (experiments.pictures.rollout)."""
         corners, end = self.layouts.corners[config_id], len(qpos) - 1
         axes.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")
         poses = qpos.reshape(len(qpos), -1, 3)  # the robot, then the pushed block
@@ -243,7 +243,8 @@ class BlockEnv(ControlledTask):
 
     def plot_configuration(self, axes, config_id: int) -> None:
         """Configuration `config_id` on matplotlib `axes`: the wall chain (grey), the robot's
-        start region (green, and `other_start_region`'s), the goal (experiments.figures)."""
+        start region (green, and `other_start_region`'s), the goal
+        (experiments.pictures.figures)."""
         layouts = self.layouts
         corners = layouts.corners[config_id]
         axes.plot(corners[:, 0], corners[:, 1], color="0.3", lw=4, solid_capstyle="round")

@@ -73,7 +73,8 @@ class HexScrewSettings(panda.PandaSettings):
     key_width: float = 0.01  # across flats at size 1 (m)
     key_length: float = 0.08  # m
     socket_clearance: float = 0.1  # socket across flats = key's x (1 + this)
-    # A held screw holds its key (experiments.key_slip): at the arm's 50 N m/rad the turning
+    # A held screw holds its key (experiments.probes.key_slip): at the arm's 50 N m/rad the
+    # turning
     # controllers' torque grinds the key's corners through the socket's walls
     rotation_stiffness: float = 20.0  # N m/rad
     # the key's and the socket's contacts: solref's time constant (s, at least 2 timesteps;

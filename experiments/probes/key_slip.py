@@ -1,4 +1,5 @@
-"""`python -m experiments.key_slip [--starts 4] [--steps 15] [--set key=value]`: whether a
+"""`python -m experiments.probes.key_slip [--starts 4] [--steps 15] [--set key=value]`:
+whether a
 held screw holds Hex-Screw's key. From the declared start inside the socket, above the
 lock's depth (the screw held), the key is turned (no-vertical-move, keep-vertical,
 rotate-cw) for `--steps` policy steps; per size, the largest turn of the key relative to
@@ -74,7 +75,7 @@ def seated_command_line(prog: str, description: str, starts: int, steps: int,
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, env = seated_command_line("python -m experiments.key_slip",
+    args, env = seated_command_line("python -m experiments.probes.key_slip",
                                     __doc__.split("\n")[0], 4, 15, argv)
     turns = key_turn_in_socket(env, args.starts, args.steps, jax.random.PRNGKey(args.seed))
     play = key_free_play_deg(env.settings.socket_clearance)

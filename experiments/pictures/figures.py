@@ -1,6 +1,6 @@
-"""`python -m experiments.figures`: a PNG of every configuration of each registered task
-that draws its configurations (`plot_configuration(axes, config_id)`: the block tasks'
-walls, start regions and goal) under experiments/figures/."""
+"""`python -m experiments.pictures.figures`: a PNG of every configuration of each registered
+task that draws its configurations (`plot_configuration(axes, config_id)`: the block
+tasks' walls, start regions and goal) under experiments/pictures/figures/."""
 
 from __future__ import annotations
 

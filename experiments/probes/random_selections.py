@@ -1,4 +1,4 @@
-"""`python -m experiments.random_selections --task hexscrew [--envs 32] [--set key=value]
+"""`python -m experiments.probes.random_selections --task hexscrew [--envs 32] [--set key=value]
 [--fix SLOT=CONTROLLER] [--slots N]`: what uniformly random controller selections reach in
 one episode, the exploration a selection policy starts from and the floor a trained one
 must beat: the share of episodes that succeed, their mean return (the rewards up to each
@@ -78,7 +78,7 @@ def fixed_slots(pairs: list[str], names: tuple[str, ...]) -> dict[int, int] | st
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.random_selections",
+    parser = argparse.ArgumentParser(prog="python -m experiments.probes.random_selections",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--task", required=True, help=", ".join(tasks.names()))
     parser.add_argument("--envs", type=int, default=32)

@@ -60,7 +60,7 @@ def time_call(fn, *args, repeats: int = 20) -> tuple[float, float]:
 
 def bench_compose(batch: int = 4096, n_controllers: int = 40) -> dict:
     """jit(vmap(compose)) over `batch` random banks of `n_controllers`: selections/s."""
-    from experiments.banks import random_batch  # the same random banks the tests check
+    from experiments.speed.banks import random_batch  # the same random banks the tests check
 
     inputs = random_batch(np.random.default_rng(0), batch, n_controllers)
     inputs = jax.device_put(inputs)
@@ -242,7 +242,7 @@ def first_reaching(curve, threshold: float):
 
 
 def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 0.9) -> dict:
-    """Our PPO and Brax's (`experiments/brax_peer.py`), EE-Space, one seed, the same sizes
+    """Our PPO and Brax's (`experiments/speed/brax_peer.py`), EE-Space, one seed, the same sizes
     (the preset's envs, unroll length, minibatches): env steps/s of training, env steps
     and seconds to `threshold` train-rollout success, and the final deterministic success
     on train. Ours is also evaluated once more on one new set of starts both ways, its
@@ -255,7 +255,7 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     start, its compiling and evaluations included. Both run MJX's JAX physics, the
     implementation Brax's training loop (its pmap and tree reshapes of env states) was
     written for."""
-    from experiments.brax_peer import train_brax_ppo
+    from experiments.speed.brax_peer import train_brax_ppo
     from train.agent import Agent
     from train.config import make_config
     from train.envs import make_train_env
@@ -399,7 +399,7 @@ def main() -> None:
                         help="MJX implementations, side by side (default: jax, and warp "
                              "where it is the default: an NVIDIA GPU with warp-lang)")
     parser.add_argument("--tag", help="a name every row of this run carries (the device "
-                        "plan's item id: experiments/plan.py)")
+                        "plan's item id: experiments/plan/)")
     parser.add_argument("--merge", nargs="+", type=Path, metavar="FILE",
                         help="merge these bench files, returned from device machines, into "
                              "--out's file of their device (in this order), and stop")
@@ -479,7 +479,8 @@ def main() -> None:
               "{mode:.3f}, samples {samples:.3f}".format(**peer["ours"]["same_starts"]),
               flush=True)
         if peer["brax"]["device_put_replicated_shim"]:
-            print("brax ran with the jax.device_put_replicated shim (experiments/brax_peer.py)")
+            print("brax ran with the jax.device_put_replicated shim "
+                  "(experiments/speed/brax_peer.py)")
     save(results, complete=True)
     memory = (device.memory_stats() or {}).get("peak_bytes_in_use")
     if memory is not None:

@@ -1,4 +1,5 @@
-"""python -m experiments.sweep --task blockfit [--methods ee-space,exp-single] [--seeds 8]
+"""python -m experiments.tables.sweep --task blockfit [--methods ee-space,exp-single]
+[--seeds 8]
 [--preset cpu|gpu] [--set key=value ...] [--variant NAME] [--results DIR] [--runs DIR]
 [--jobs N]
 
@@ -14,7 +15,7 @@ methods train at once, each in its own process on the same device. `--variant NA
 one of `VARIANTS` to every method and records under `<task>/<preset>_<variant>/`.
 Checkpoints and tensorboard scalars go to `runs/sweep/<task>/<group>/<method>/` (group: the
 preset or preset_variant). `make report` reads the committed records; `python -m
-experiments.report --results runs/results --out runs/report` reads these.
+experiments.tables.report --results runs/results --out runs/report` reads these.
 """
 
 from __future__ import annotations
@@ -69,8 +70,8 @@ VARIANTS = {
 }
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
-# 3-Exp-Features policies that experiments.unseen_controllers evaluates on other banks;
-# `budget-randomised` trains over the shifts' training ranges, for experiments.transfer.
+# 3-Exp-Features policies that experiments.studies.unseen_controllers evaluates on other banks;
+# `budget-randomised` trains over the shifts' training ranges, for experiments.studies.transfer.
 TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised")
 
 
@@ -86,7 +87,7 @@ def variant_settings(task: str, variant: str | None) -> dict[str, str]:
                           f"(tasks.TaskSpec.variants)")
     settings = {**VARIANTS[variant], **(own or {})}
     if settings.get("task.randomize") == shifts.TRAINING:
-        from experiments.transfer import usable_shifts
+        from experiments.studies.transfer import usable_shifts
 
         settings["task.randomize"] = shifts.training_randomization(usable_shifts(task, {}))
     return settings
@@ -156,7 +157,7 @@ def finished(config: TrainConfig, path: Path) -> bool:
 
 def method_command(args: argparse.Namespace, preset: str, method: str) -> list[str]:
     """The command of this sweep for `method` alone (its own process, or its own job)."""
-    return [sys.executable, "-m", "experiments.sweep", "--task", args.task, "--methods",
+    return [sys.executable, "-m", "experiments.tables.sweep", "--task", args.task, "--methods",
             method, "--seeds", str(args.seeds), "--preset", preset, "--results",
             str(args.results), "--runs", str(args.runs),
             *(f"--set={pair}" for pair in args.overrides),
@@ -223,7 +224,7 @@ def _schedule(pending: list, running: dict, failed: list, jobs: int, launch) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.sweep",
+    parser = argparse.ArgumentParser(prog="python -m experiments.tables.sweep",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--task", required=True)
     parser.add_argument("--methods", default=",".join(METHODS),

@@ -1,4 +1,5 @@
-"""`python -m experiments.transfer --task T [--run RUN] [--shifts NAME,...] [--episodes N]
+"""`python -m experiments.studies.transfer --task T [--run RUN] [--shifts NAME,...]
+[--episodes N]
 [--samples] [--record PATH]` (`make transfer TASK=T [RUN=DIR]`): how much of a policy's
 success survives a world it never trained in. The task's scripted policy (the reference:
 which shifts its controllers tolerate) or, with `--run`, every kept seed of a trained run,
@@ -44,7 +45,7 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 
 from experiments import WORK_RESULTS
-from experiments.scripted import MAX_BATCH
+from experiments.probes.scripted import MAX_BATCH
 
 RESULTS = WORK_RESULTS / "transfer"
 # Table 4: real-world K_S, K_D and T over simulation's (600 / 1000, 2 sqrt(600) / 2 sqrt(1000),
@@ -186,7 +187,7 @@ def trained_seeds(run_dir: Path, deterministic: bool = True) -> TrainedSeeds:
     by the mode (`deterministic`) or by samples."""
     import jax
 
-    from experiments.rollout import resumed_learner
+    from experiments.pictures.rollout import resumed_learner
     from train.agent import Agent
     from train.record import load_config, load_learnt
 
@@ -216,12 +217,12 @@ def run_identity(run_dir: Path) -> dict:
 
 
 def seed_success(env, policy, arrays, keys, config_ids):
-    """The (seeds, episodes) `experiments.scripted.Episodes` of `policy` on `env`:
+    """The (seeds, episodes) `experiments.probes.scripted.Episodes` of `policy` on `env`:
     "scripted" (the task's own rule, one row) or a `TrainedSeeds`' mode or samples, each
     seed of `arrays` ((params, stats), stacked)."""
     import jax
 
-    from experiments.scripted import episode_outcomes, scripted_act
+    from experiments.probes.scripted import episode_outcomes, scripted_act
     from train import ppo
 
     if policy == "scripted":
@@ -402,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     import tasks
-    from experiments.rollout import resumed_config
+    from experiments.pictures.rollout import resumed_config
     from tasks.base import has_hook
     from train.cli import experiment_task_settings
     from train.integrity import CheckpointError

@@ -1,4 +1,4 @@
-"""python -m experiments.scripted --task blockfit [--split train] [--starts 64]
+"""python -m experiments.probes.scripted --task blockfit [--split train] [--starts 64]
 [--impls jax warp] [--native] [--set K=V] [--out FILE]
 
 Runs a task's hand-written controller-selection policy (`Task.scripted_policy`, the proof

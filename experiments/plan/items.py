@@ -1,22 +1,12 @@
-"""The GPU work of the paper's tables as one ordered plan (`experiments/plan.toml`), and
-its runner.
-
-`python -m experiments.plan` prints every item of the plan as done, partial (how far) or
-waiting, read from the records alone; `python -m experiments.plan run` runs what is left
-on this machine, in plan order, one unit of work at a time, and with `--until SECONDS`
-starts only units that fit those seconds (a checkpointed sweep starts where its first
-checkpoint fits, and the next run goes on from that checkpoint): the same plan runs on a
-workstation or in a time-limited job. With `--executor slurm` (or `local`) each unit that
-can start is a job of submitit's executor, `--parallel` at once: a cluster's GPUs and
-hosts share the plan. The same runner
-works through `experiments/cpu_plan.toml` (`--plan`), the CPU-budget sweeps. A transport
-that moves the work between machines wraps `run_plan` (its `fits` and `after_unit`).
+"""The items of the plan (`plan.toml`, `cpu_plan.toml`): each item's kind, its
+progress read from the records alone, and the units of work left (`next_unit`); the
+runner (`experiments.plan.runner`) runs them.
 
 Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
 - `sweep`: `task`, `methods`, `jobs` (methods trained at once), optional `preset` (default
   gpu), `variant`, `seeds` (8), `set` (KEY=VALUE texts for every method), `round_s` (the
   seconds one round of `jobs` methods takes, compile included) and `checkpoint_s`. Done
-  when every method has its record with this config (`experiments.sweep.finished`). A
+  when every method has its record with this config (`experiments.tables.sweep.finished`). A
   round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
   seconds to its first checkpoint, compile included; `round_s` where not given; measured
   where a run of the task has measured it, `measured_checkpoint_s`, which for a method cut
@@ -27,16 +17,16 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.
-- `bench`: `args` (of `python -m experiments.bench`) and `unit_s`. Done when a GPU bench
+- `bench`: `args` (of `python -m experiments.speed.bench`) and `unit_s`. Done when a GPU bench
   file under `<results>/bench/` lists the item's id among its `finished` runs.
 - `unseen`: `task`, `set` (`python -m train` KEY=VALUE texts), optional `seeds` (8),
   `unit_s`: a 3-Exp-Features run trained at the GPU preset and evaluated, in the same
-  unit, on every bank variant of its task (`experiments.unseen_controllers`; the run's
+  unit, on every bank variant of its task (`experiments.studies.unseen_controllers`; the run's
   parameters stay on the machine). Done when `<results>/unseen/<id>.json` holds every
   variant.
 - `transfer`: `task`, `episodes`, `unit_s`, optional `set` (task config texts), `policy`
   (a folder under `<results>/policies/`; without it, the task's scripted policy) and
-  `exclude` (shift names this item leaves out): `experiments.transfer` under every shift
+  `exclude` (shift names this item leaves out): `experiments.studies.transfer` under every shift
   the task can feel. Waits until its policy is there; done when the record holds every
   shift not excluded at `episodes`.
 - `waiting`: work whose code does not exist yet; `needs` says what.
@@ -47,33 +37,21 @@ bench's `args` naming warp) waits where warp-lang is not installed.
 
 from __future__ import annotations
 
-if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before either starts
-    from tasks.runtime import prepare_process
-
-    prepare_process()
-
-import argparse
 import contextlib
 import dataclasses
 import functools
 import importlib.util
 import io
 import json
-import os
 import shlex
 import shutil
-import signal
-import subprocess
 import sys
-import threading
-import time
 import tomllib
 from pathlib import Path
 from typing import Callable
 
 from experiments import EVIDENCE
-from experiments.executors import EXECUTORS, parse_slurm, submitit_executor
-from train.record import RecordError, read_record
+from train.record import read_record
 
 PLAN_FILE = Path(__file__).resolve().parent / "plan.toml"
 CPU_PLAN_FILE = Path(__file__).resolve().parent / "cpu_plan.toml"  # the CPU-budget sweeps
@@ -91,7 +69,6 @@ OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "che
             "transfer": ("set", "policy", "exclude"), "waiting": ()}
 KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 350 kB for a block method, and 4 seeds x 64
 #                        episodes give a transfer row's interval from 256 episodes
-END_MARGIN_S = 30  # seconds a run keeps at its end for what follows its last unit
 
 
 class PlanError(ValueError):
@@ -148,7 +125,7 @@ def has_warp() -> bool:
 
 def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
     """Where a cut-off method's learner checkpoint is kept beside the records, for a run
-    elsewhere to go on from (`experiments.device_queue`)."""
+    elsewhere to go on from (`experiments.device.transport`)."""
     return results / "resume" / task / group / method
 
 
@@ -165,7 +142,7 @@ def checkpoint_state(results: Path, runs: Path, task: str, group: str,
 
 def sweep_configs(item: dict) -> list:
     """A sweep item's TrainConfig of each method, as its sweep makes them."""
-    from experiments.sweep import plan, variant_settings
+    from experiments.tables.sweep import plan, variant_settings
     from train.cli import parse_overrides
 
     overrides = {**variant_settings(item["task"], item.get("variant")),
@@ -188,7 +165,7 @@ def abstract_reset(task: str, settings: str) -> tuple:
 
 def sweep_state(item: dict, results: Path, runs: Path) -> State:
     """Which of a sweep item's methods have their records; units of `jobs` methods each."""
-    from experiments.sweep import finished, record_group, record_path
+    from experiments.tables.sweep import finished, record_group, record_path
     from train.config import ConfigError
     from train.record import code_digest
 
@@ -287,11 +264,11 @@ def measured_checkpoint_s(config, results: Path, runs: Path, group: str) -> floa
 
 def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
     """The unit that trains the configs `batch` of sweep `item` at once."""
-    from experiments.sweep import record_group
+    from experiments.tables.sweep import record_group
 
     preset, variant = item.get("preset", "gpu"), item.get("variant")
     methods = tuple(config.method for config in batch)
-    command = (sys.executable, "-m", "experiments.sweep", "--task", item["task"],
+    command = (sys.executable, "-m", "experiments.tables.sweep", "--task", item["task"],
                "--methods", ",".join(methods), "--preset", preset,
                "--seeds", str(item.get("seeds", 8)), "--jobs", str(len(batch)),
                "--results", str(results), "--runs", str(runs),
@@ -325,7 +302,7 @@ def scripted_state(item: dict, results: Path, runs: Path) -> State:
                 and of_todays_configurations({**record, "task": item["task"]})):
             done += 1
             continue
-        command = (sys.executable, "-m", "experiments.scripted", "--task", item["task"],
+        command = (sys.executable, "-m", "experiments.probes.scripted", "--task", item["task"],
                    "--split", split, "--starts", str(item["starts"]), "--impls", *item["impls"],
                    "--out", str(path), *(f"--set={pair}" for pair in item.get("set", [])))
         units.append(Unit(item["id"], f"{item['task']} {split} scripted", command,
@@ -347,7 +324,7 @@ def bench_state(item: dict, results: Path, runs: Path) -> State:
             return State("done", f"rows in {path.name}")
     if "warp" in item["args"] and not has_warp():
         return State("waiting", "no rows yet; needs warp-lang on the machine")
-    command = (sys.executable, "-m", "experiments.bench", *item["args"],
+    command = (sys.executable, "-m", "experiments.speed.bench", *item["args"],
                "--out", str(results / "bench"), "--tag", item["id"])
     return State("waiting to run", "no rows yet",
                  [Unit(item["id"], f"bench {' '.join(item['args'])}", command, item["unit_s"],
@@ -372,8 +349,8 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
     train = (sys.executable, "-m", "train", "--task", item["task"], "--method", "exp-features",
              "--preset", "gpu", "--seeds", str(item.get("seeds", 8)), "--out", str(run_dir),
              *(f"--set={pair}" for pair in item["set"]))
-    evaluate = (sys.executable, "-m", "experiments.unseen_controllers", "--run", str(run_dir),
-                "--record", str(path))
+    evaluate = (sys.executable, "-m", "experiments.studies.unseen_controllers", "--run",
+                str(run_dir), "--record", str(path))
     done = shlex.join(("test", "-f", str(run_dir / "results.json")))
     script = f"{done} || {shlex.join(train)}; {done} && {shlex.join(evaluate)}"
     detail = f"{len(set(variants) & set(evaluated))} of {len(variants)} bank variants"
@@ -389,14 +366,14 @@ def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
 
 def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> None:
     """The finished run `run_dir`'s record and its first `seeds` seeds' policies (what
-    `experiments.transfer --run` reads) as `target`, in place of what was there (and the
-    manifest of `target`'s folder written again, `experiments.artifacts`): each
+    `experiments.studies.transfer --run` reads) as `target`, in place of what was there (and the
+    manifest of `target`'s folder written again, `experiments.plan.artifacts`): each
     seed's checkpoint with the parameters its action distribution does not read set to
     zero (`policy_only`), which orbax's compressed store keeps in next to no bytes (half a
     kept MLP policy is its value network, and every kept policy travels in each call)."""
     import orbax.checkpoint as ocp
 
-    from experiments.artifacts import write_manifest
+    from experiments.plan.artifacts import write_manifest
     from train.record import load_learnt, load_policy, write_digests
 
     shutil.rmtree(target, ignore_errors=True)
@@ -448,8 +425,8 @@ def transfer_policy_dir(results: Path, item: dict) -> Path | None:
 
 
 def transfer_path(results: Path, item: dict) -> Path:
-    """A transfer item's record: its policy's (`experiments.transfer.record_name`)."""
-    from experiments.transfer import record_name
+    """A transfer item's record: its policy's (`experiments.studies.transfer.record_name`)."""
+    from experiments.studies.transfer import record_name
 
     name = record_name(item["task"], transfer_policy_dir(results, item), "scripted")
     return results / "transfer" / item["task"] / f"{name}.json"
@@ -458,10 +435,10 @@ def transfer_path(results: Path, item: dict) -> Path:
 def transfer_state(item: dict, results: Path, runs: Path) -> State:
     """Done once the item's record, made on today's configurations, holds every shift the
     task can feel (less `exclude`) at the item's episodes; else one unit of
-    `experiments.transfer`, which goes on from the shifts already there. An item whose
+    `experiments.studies.transfer`, which goes on from the shifts already there. An item whose
     policy is not kept yet, or was trained on other configurations, waits."""
     import tasks
-    from experiments.transfer import SHIFTS, applicable_shifts, usable_shifts
+    from experiments.studies.transfer import SHIFTS, applicable_shifts, usable_shifts
     from train.config import of_todays_configurations
 
     path = transfer_path(results, item)
@@ -485,8 +462,8 @@ def transfer_state(item: dict, results: Path, runs: Path) -> State:
             return State("waiting", f"{detail}; the policy {run_dir.name} was trained on "
                                     f"other configurations: its sweep item trains it again")
         policy = ("--run", str(run_dir))
-    command = (sys.executable, "-m", "experiments.transfer", "--task", item["task"], *policy,
-               "--episodes", str(item["episodes"]), "--record", str(path),
+    command = (sys.executable, "-m", "experiments.studies.transfer", "--task", item["task"],
+               *policy, "--episodes", str(item["episodes"]), "--record", str(path),
                *(["--shifts", ",".join(kept)] if "exclude" in item else []),
                *(f"--set={pair}" for pair in item.get("set", [])))
     label = f"{item['task']} {item.get('policy', 'scripted')} transfer"
@@ -533,195 +510,3 @@ def plan_lines(items: list[dict], results: Path = RESULTS_DIR,
     return lines
 
 
-def start_check() -> str:
-    """One line saying whether this machine runs the project: JAX's device, one jitted
-    program on it, the XLA flags in force and a task built; raises if any of it fails."""
-    began = time.perf_counter()
-    import jax
-    import jax.numpy as jnp
-    import mujoco
-
-    import tasks
-
-    device = jax.devices()[0]
-    value = float(jax.jit(lambda x: (x @ x).sum())(jnp.ones((64, 64))))
-    if value != 64 ** 3:
-        raise RuntimeError(f"a 64 x 64 matrix product summed to {value}, not {64 ** 3}")
-    env = tasks.make("blockfit")
-    return (f"start check ok in {time.perf_counter() - began:.1f} s: {device.device_kind} "
-            f"({device.platform}), jax {jax.__version__}, mujoco {mujoco.__version__}, "
-            f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, warp "
-            f"{'present' if has_warp() else 'absent'}, blockfit with {env.num_controllers} "
-            f"controllers")
-
-
-def run_unit(unit: Unit, seconds: float, log, environment: dict | None = None) -> int:
-    """Run `unit`'s command under `environment` for at most `seconds` (then SIGTERM to its
-    whole process group, and SIGKILL 20 s later), its output to `log`; its exit status
-    (124 when cut off)."""
-    process = subprocess.Popen(unit.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, start_new_session=True, env=environment)
-    deadline = time.monotonic() + seconds
-
-    def stop():
-        for sig, wait in ((signal.SIGTERM, 20), (signal.SIGKILL, 10)):
-            try:
-                os.killpg(process.pid, sig)
-                process.wait(wait)
-                return
-            except (ProcessLookupError, subprocess.TimeoutExpired):
-                continue
-
-    timer = threading.Timer(max(seconds, 1), stop)
-    timer.start()
-    try:
-        for line in process.stdout:
-            log.write(line)
-            log.flush()
-        process.wait()
-    finally:
-        timer.cancel()
-    return 124 if time.monotonic() >= deadline and process.returncode else process.returncode
-
-
-def keep_policies(unit: Unit, item: dict, results: Path, runs: Path) -> None:
-    """After a sweep unit: each method whose record landed keeps its policy if the item's
-    `keep_policies` names it."""
-    from experiments.sweep import record_group
-
-    group = record_group(item.get("preset", "gpu"), item.get("variant"))
-    for method in set(unit.methods) & set(item.get("keep_policies", [])):
-        run_dir = runs / item["task"] / group / method
-        if ((results / item["task"] / group / f"{method}.json").exists()
-                and (run_dir / "results.json").exists()):
-            keep_policy(run_dir, policy_dir(results, item["task"], group, method))
-
-
-def run_plan(items: list[dict], results: Path, runs: Path, seconds: float, say: Callable,
-             log, environment: dict | None = None, fits: Callable | None = None,
-             after_unit: Callable | None = None) -> list[str]:
-    """Units in plan order while they fit `seconds` (less `END_MARGIN_S`), each in a
-    process of its own under `environment` (this one's by default, so that this process
-    never holds the accelerator), its output to `log`; `say` reports each start and end.
-    After each: the sweep's kept policies, then `after_unit(unit, item)` (a transport's
-    packing). With `fits`, as `next_unit`. What ran, one phrase a unit."""
-    began, did, tried = time.monotonic(), [], set()
-    while True:
-        left = seconds - (time.monotonic() - began) - END_MARGIN_S
-        unit = next_unit(items, results, runs, left, tried, fits) if left > 10 else None
-        if unit is None:
-            return did
-        tried.add(unit.label)
-        say(f"plan: {unit.item}: {unit.label} (about {unit.seconds:.0f} s, {left:.0f} s left)")
-        unit_began = time.monotonic()
-        code = run_unit(unit, left, log, environment)
-        item = next(i for i in items if i["id"] == unit.item)
-        if unit.methods:
-            keep_policies(unit, item, results, runs)
-        outcome = {0: "finished", 124: "cut off at the run's limit"}.get(code, f"failed ({code})")
-        say(f"plan: {unit.label}: {outcome} in {time.monotonic() - unit_began:.0f} s")
-        did.append(f"{unit.label} {outcome}")
-        if after_unit is not None:
-            after_unit(unit, item)
-
-
-def run_plan_with(executor, items: list[dict], results: Path, runs: Path, say: Callable,
-                  parallel: int = 1) -> list[str]:
-    """Every unit of the plan that can start, each a job of `executor` (submitit's,
-    `experiments.executors`), at most `parallel` at once; once they end (a sweep's kept
-    policies kept), the units their results let start (a transfer item's, once its policy
-    is kept), until none is left. What ran, one phrase a unit."""
-    from experiments.executors import run_commands
-
-    did, tried = [], set()
-    while True:
-        units = {unit.label: unit for item in items
-                 for unit in item_state(item, results, runs).units if unit.label not in tried}
-        if not units:
-            return did
-        tried |= set(units)
-
-        def ended(label: str) -> None:
-            unit = units[label]
-            if unit.methods:
-                keep_policies(unit, next(i for i in items if i["id"] == unit.item),
-                              results, runs)
-
-        did += run_commands(executor, [(label, unit.command) for label, unit in units.items()],
-                            lambda text: say(f"plan: {text}"), parallel, ended=ended)
-
-
-def summary_line(did: list[str], items: list[dict], results: Path, runs: Path) -> str:
-    """A run's last line: what ran (`run_plan`'s phrases), and the first item not done, as
-    `plan_lines` gives it, or that the plan is done."""
-    pending = [line for line in plan_lines(items, results, runs) if ": done (" not in line]
-    return (f"did: {'; '.join(did) or 'nothing that fitted'}. next: "
-            f"{pending[0] if pending else 'the plan is done'}")
-
-
-def checked_start(environment: dict | None = None) -> str:
-    """`start_check`'s line from a process of its own (so that this one never holds the
-    accelerator); a PlanError with its error where it fails."""
-    check = subprocess.run([sys.executable, "-m", "experiments.plan", "check"],
-                           capture_output=True, text=True, env=environment)
-    lines = check.stdout.strip().splitlines()
-    if check.returncode or not lines:
-        raise PlanError(f"start check FAILED (exit {check.returncode}): "
-                        f"{check.stderr.strip()[-2000:]}")
-    return lines[-1]
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.plan",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("action", nargs="?", default="status", choices=("status", "check", "run"))
-    parser.add_argument("--plan", type=Path, default=PLAN_FILE)
-    parser.add_argument("--results", type=Path, default=RESULTS_DIR)
-    parser.add_argument("--runs", type=Path, default=RUNS_DIR)
-    parser.add_argument("--until", type=float, default=float("inf"), metavar="SECONDS",
-                        help="run: start only units that fit this many seconds from now")
-    parser.add_argument("--executor", choices=EXECUTORS,
-                        help="run: every unit that can start as a job of submitit's executor "
-                             "(local processes, or the SLURM queue: one GPU a job)")
-    parser.add_argument("--parallel", type=int, default=1,
-                        help="run --executor: jobs at once")
-    parser.add_argument("--slurm", action="append", default=[], metavar="KEY=VALUE",
-                        help="run --executor slurm: a parameter of the jobs (partition=gpu, "
-                             "timeout_min=600, ...)")
-    args = parser.parse_args(argv)
-    if args.executor and args.until != float("inf"):
-        parser.error("--until paces units on this machine; jobs of --executor have their "
-                     "own time limits (--slurm timeout_min=...)")
-    if args.parallel < 1:
-        parser.error(f"--parallel must be at least 1, not {args.parallel}")
-    try:
-        slurm = parse_slurm(args.slurm)
-    except ValueError as error:
-        parser.error(str(error))
-    if args.action == "check":
-        print(start_check())
-        return 0
-    import jax
-
-    jax.config.update("jax_platforms", "cpu")  # reading records needs no accelerator
-    try:
-        items = load_plan(args.plan)
-        if args.action == "status":
-            print("\n".join(plan_lines(items, args.results, args.runs)))
-            return 0
-        say = lambda text: print(text, flush=True)
-        if args.executor:
-            executor = submitit_executor(args.executor, args.runs.parent / "submitit", slurm)
-            did = run_plan_with(executor, items, args.results, args.runs, say, args.parallel)
-        else:
-            say(checked_start())
-            did = run_plan(items, args.results, args.runs, args.until, say, sys.stdout)
-        say(summary_line(did, items, args.results, args.runs))
-    except (PlanError, RecordError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

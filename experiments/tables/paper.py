@@ -51,7 +51,8 @@ PER_SPLIT = {
 }
 
 # Table 2's Real-World rows: the success of 10 trials on the real Franka, with Table 4's
-# real-world impedance (EE-Space was not run). experiments.transfer's proxy-real row sits
+# real-world impedance (EE-Space was not run). experiments.studies.transfer's proxy-real row
+# sits
 # beside them.
 REAL_WORLD = {
     "hexscrew": {"1-ctrlr": 0.0, "3-priority": 0.5, "3-combo": 0.0, "exp-single": 0.9,

@@ -1,6 +1,7 @@
-"""`python -m experiments.selection_sequences [--starts 8] [--steps 260] [--set key=value]`:
+"""`python -m experiments.probes.selection_sequences [--starts 8] [--steps 260] [--set
+key=value]`:
 how far fixed controller sequences turn Hex-Screw's screw from the key seated in the
-socket (the declared in-socket start of `experiments.key_slip`), under the task's
+socket (the declared in-socket start of `experiments.probes.key_slip`), under the task's
 execution. One controller a step, 1-Ctrlr's action space: force-down and rotate-cw
 alternating, and two force-down steps before each rotate-cw; beside them the held triple
 (force-down, keep-vertical, rotate-cw) that the scripted policy turns with. Per sequence
@@ -20,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.key_slip import fixed_selections, seated_command_line
+from experiments.probes.key_slip import fixed_selections, seated_command_line
 from objctrl.actions import single_controller
 
 
@@ -48,7 +49,7 @@ def screw_turns(env, sequence: jax.Array, starts: int, steps: int, key: jax.Arra
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, env = seated_command_line("python -m experiments.selection_sequences",
+    args, env = seated_command_line("python -m experiments.probes.selection_sequences",
                                     __doc__.split("\n")[0], 8, 260, argv)
     print(f"hexscrew from the seated key, {args.steps} policy steps, {args.starts} starts a "
           f"size, compose_every={env.settings.compose_every}: the screw's turn (deg; target "

@@ -2,7 +2,7 @@
 call carries there and returns here, sized by the limits in `experiments/device/limits.toml`.
 
 On a GPU machine `experiments/device/next.sh` calls `run`: a start check, then
-`experiments.plan.run_plan` for the call's seconds, with a sweep's methods cut to those
+`experiments.plan.runner.run_plan` for the call's seconds, with a sweep's methods cut to those
 whose learner checkpoints would travel in the next call (`within_carry`), and every unit's
 results packed under `--out` as soon as it ends (`pack`), so a call cut off keeps what
 finished. A method cut off keeps its learner checkpoint, without its envs, under
@@ -31,12 +31,13 @@ import time
 import tomllib
 from pathlib import Path
 
-from experiments import plan
-from experiments.plan import (PLAN_FILE, RESULTS_DIR, ROOT, RUNS_DIR, PlanError, Unit,
-                              abstract_reset, resume_dir, sweep_configs, sweep_unit)
+from experiments.plan import items as plan_items
+from experiments.plan import runner
+from experiments.plan.items import (PLAN_FILE, RESULTS_DIR, ROOT, RUNS_DIR, PlanError, Unit,
+                                    abstract_reset, resume_dir, sweep_configs, sweep_unit)
 from train.record import RecordError
 
-LIMITS = tomllib.loads((Path(__file__).resolve().parent / "device" / "limits.toml").read_text())
+LIMITS = tomllib.loads((Path(__file__).resolve().parent / "limits.toml").read_text())
 CALL_S = LIMITS["call_s"]  # a call's seconds for work and packing, where NEXT_S is unset
 CARRY_MIB = LIMITS["carry_mib"]  # what a call may carry: the tree and its carried paths
 WHEELS_MIB = LIMITS["wheels_mib"]  # .whl as experiments/device/wheels.sh builds it
@@ -70,13 +71,18 @@ def travelling_mib(root: Path = ROOT, leave_out: tuple[Path, ...] = ()) -> float
                 for line in path.read_text().splitlines()
                 if line.strip() and not line.startswith("#")]
     anywhere = [p.strip("/") for p in patterns if not p.startswith("/")]
-    at_root = [p.strip("/") for p in patterns if p.startswith("/")]
+    anchored = [p.strip("/") for p in patterns if p.startswith("/")]  # paths from the root
+
+    def ignored(folder: Path) -> bool:
+        path = folder.relative_to(root).as_posix()
+        return (any(fnmatch.fnmatch(folder.name, pattern) for pattern in anywhere)
+                or any(fnmatch.fnmatch(path, pattern) for pattern in anchored))
+
     total = 0
     for folder, folders, files in os.walk(root):
         here = Path(folder)
-        names = anywhere + (at_root if here == root else [])
         folders[:] = [name for name in folders if name != ".git" and here / name not in leave_out
-                      and not any(fnmatch.fnmatch(name, pattern) for pattern in names)]
+                      and not ignored(here / name)]
         total += sum((here / name).lstat().st_size for name in files)
     return total / 2**20
 
@@ -85,7 +91,7 @@ def within_carry(unit: Unit, item: dict, results: Path, runs: Path) -> Unit | No
     """Sweep `unit` less its methods past the first whose learner checkpoints, cut off,
     would not travel in the next call (`CARRY_MIB`) beside the tree and the wheels; None
     where the first's alone would not. A unit that never checkpoints carries nothing."""
-    from experiments.sweep import record_group
+    from experiments.tables.sweep import record_group
 
     configs = {config.method: config for config in sweep_configs(item)}
     batch = [configs[method] for method in unit.methods]
@@ -110,7 +116,7 @@ def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
     under `<results>/resume/`, without its envs (a call's carry holds the learner,
     `resume_mib`, and a resume without envs restarts them, on record); a method whose
     record landed drops its kept one."""
-    from experiments.sweep import record_group
+    from experiments.tables.sweep import record_group
 
     group = record_group(item.get("preset", "gpu"), item.get("variant"))
     for method in unit.methods:
@@ -195,7 +201,7 @@ def joined_archives(folder: Path, scratch: Path) -> list[Path]:
 
 def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out: Path,
               environment: dict | None = None, earlier: Path | None = None) -> str:
-    """The device call's work: the start check, then `experiments.plan.run_plan` for
+    """The device call's work: the start check, then `experiments.plan.runner.run_plan` for
     `seconds`, sweeps cut to what the next call carries (`within_carry`), each unit's
     results packed under `out` as it ends. With `earlier` (a folder on the machine that
     outlives a call), what earlier calls to this machine returned is laid into the tree
@@ -207,7 +213,7 @@ def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out:
     log = (out / "next.log").open("a")
     say = lambda text: (print(text, flush=True), log.write(text + "\n"), log.flush())
     try:
-        say(plan.checked_start(environment))
+        say(runner.checked_start(environment))
     except PlanError as error:
         say(str(error))
         summary = "start check failed; nothing ran"
@@ -230,9 +236,9 @@ def run_queue(items: list[dict], results: Path, runs: Path, seconds: float, out:
             for path in returned:
                 shutil.copy2(path, kept_here / path.name)
 
-    did = plan.run_plan(items, results, runs, seconds, say, _Relay(log), environment,
+    did = runner.run_plan(items, results, runs, seconds, say, _Relay(log), environment,
                         within_carry, after_unit)
-    summary = plan.summary_line(did, items, results, runs)
+    summary = runner.summary_line(did, items, results, runs)
     say(summary)
     (out / "summary.txt").write_text(summary + "\n")
     return summary
@@ -290,7 +296,7 @@ def unpack(folder: Path, root: Path = ROOT) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.device_queue",
+    parser = argparse.ArgumentParser(prog="python -m experiments.device.transport",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("action", choices=("run", "unpack"))
     parser.add_argument("folder", nargs="?", type=Path, help="unpack: a call's returned files")
@@ -311,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
         jax.config.update("jax_platforms", "cpu")  # reading records needs no accelerator
     try:
         if args.action == "run":
-            run_queue(plan.load_plan(args.queue), args.results, args.runs, args.seconds,
+            run_queue(plan_items.load_plan(args.queue), args.results, args.runs, args.seconds,
                       args.out, environment, args.earlier and Path(args.earlier))
         else:
             if args.folder is None:

@@ -1,6 +1,7 @@
-"""python -m experiments.report [--preset gpu|cpu] [--results DIR] [--out DIR] [--readme FILE]
+"""python -m experiments.tables.report [--preset gpu|cpu] [--results DIR] [--out DIR]
+[--readme FILE]
 
-Renders, from whatever sweep records exist (`experiments/sweep.py`), the paper's Table 1
+Renders, from whatever sweep records exist (`experiments/tables/sweep.py`), the paper's Table 1
 (block tasks) and Table 2 (Franka tasks) with the paper's numbers and ours side by side,
 our per-configuration success beside the paper's appendix tables, and training curves
 like the paper's Figure 4 (train success vs env steps, mean and range over seeds, one line
@@ -26,17 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import paper
+from experiments.tables import paper
 from tasks import spec as task_spec
 from tasks import task_settings
 from tasks.base import SPLITS
 from experiments import EVIDENCE
-from experiments.sweep import (TASK_VARIANTS, VARIANTS, record_group,
+from experiments.tables.sweep import (TASK_VARIANTS, VARIANTS, record_group,
                                variant_settings)
 from train.config import METHODS, of_todays_configurations
 from train.record import RecordError, read_record
 
-REPORT_DIR = Path(__file__).resolve().parent / "report"
+REPORT_DIR = Path(__file__).resolve().parents[1] / "report"
 STUDIES_FILE = "studies.md"  # beside report.md: everything past the paper's tables
 TABLES = {"Table 1 (block tasks)": ("blockfit", "blockpush"),
           "Table 2 (Franka tasks, simulation)": ("hexscrew", "door")}
@@ -210,7 +211,7 @@ def single_runs_table(results_dir: Path) -> list[str]:
 
 
 def variant_tables(results_dir: Path, preset: str) -> list[str]:
-    """A section per sweep variant (experiments.sweep.VARIANTS) with records: what it
+    """A section per sweep variant (experiments.tables.sweep.VARIANTS) with records: what it
     changes, then each task's per-split table, ours / the paper's Table 1 (its T = 10)."""
     lines = []
     for variant in VARIANTS:
@@ -281,10 +282,10 @@ PAPER_ON_UNSEEN = ("while 3-Exp-Features policies are invariant to the number of
 
 
 def unseen_tables(results_dir: Path) -> list[str]:
-    """A section per record of experiments.unseen_controllers under `<results>/unseen/`:
+    """A section per record of experiments.studies.unseen_controllers under `<results>/unseen/`:
     the run's settings, then its success on each bank against the bank's size, beside the
     paper's sentence that the claim was not tested."""
-    from experiments.unseen_controllers import table
+    from experiments.studies.unseen_controllers import table
 
     lines = []
     for path in sorted((results_dir / "unseen").glob("*.json")):
@@ -303,12 +304,12 @@ def unseen_tables(results_dir: Path) -> list[str]:
 
 
 def transfer_tables(results_dir: Path, out_dir: Path) -> list[str]:
-    """A section per task with records of experiments.transfer under
+    """A section per task with records of experiments.studies.transfer under
     `<results>/transfer/<task>/`: each policy's success on the test configurations under
     every shift, with its 95% interval (and the episodes that went non-finite, if any),
     the proxy-real row's first 10 trials beside the paper's Real-World row, and one
     picture (success per shift, one marker per policy)."""
-    from experiments.transfer import PAPER_TRIALS, SHIFTS
+    from experiments.studies.transfer import PAPER_TRIALS, SHIFTS
 
     lines = []
     for task_dir in sorted(p for p in (results_dir / "transfer").glob("*") if p.is_dir()):
@@ -369,7 +370,7 @@ def policy_label(name: str, record: dict) -> str:
     (`gpu_randomised_exp-single`: "3-Exp-Single (gpu_randomised)") and "samples" where the
     policy's samples acted (`samples_cpu_curriculum_exp-single`: "3-Exp-Single
     (cpu_curriculum, samples)")."""
-    from experiments.transfer import SAMPLES_PREFIX
+    from experiments.studies.transfer import SAMPLES_PREFIX
 
     policy = record["policy"]
     extra = name.removeprefix(SAMPLES_PREFIX).removesuffix(policy).strip("_")
@@ -392,7 +393,7 @@ def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from experiments.transfer import SHIFTS
+    from experiments.studies.transfer import SHIFTS
 
     shifts = [s for s in SHIFTS if any(s in records[p]["shifts"] for p in policies)]
     figure, axes = plt.subplots(figsize=(9, 4))
@@ -414,7 +415,7 @@ def plot_transfer(task: str, records: dict, policies: list, path: Path) -> None:
 
 
 def random_selection_tables(results_dir: Path) -> list[str]:
-    """Each task's random-selection baselines (`experiments.random_selections --record`,
+    """Each task's random-selection baselines (`experiments.probes.random_selections --record`,
     records under results_dir/random_selections/ made on today's configurations): the
     success of uniformly random triples and of random single controllers on the train
     configurations, from the task's start and from any other a record's `--set` keys
@@ -549,7 +550,7 @@ def update_readme(path: Path, table: list[str]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.report",
+    parser = argparse.ArgumentParser(prog="python -m experiments.tables.report",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--preset", default="gpu")
     parser.add_argument("--results", type=Path, default=EVIDENCE)

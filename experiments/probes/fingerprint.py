@@ -1,4 +1,4 @@
-"""python -m experiments.fingerprint [--programs] [--out FILE]
+"""python -m experiments.probes.fingerprint [--programs] [--out FILE]
 
 Trains a few methods of each block task for two updates at a fixed small config (two
 seeds, CPU-sized), and runs a short episode of every built-in task's scripted policy and

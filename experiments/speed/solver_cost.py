@@ -4,7 +4,7 @@ against the same compiled step from states a few random-selection steps on.
 MJX's JAX constraint solver is a `while_loop` that stops once every env of the batch has
 converged, so a step's cost depends on the contacts in its batch. Prints, per block task,
 both times and the share of envs then touching something:
-`python -m experiments.solver_cost [--batch 64] [--steps 6]`.
+`python -m experiments.speed.solver_cost [--batch 64] [--steps 6]`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import argparse
 import jax
 import numpy as np
 
-from experiments.bench import reset_batch, time_call
+from experiments.speed.bench import reset_batch, time_call
 import tasks
 
 

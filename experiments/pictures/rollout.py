@@ -1,4 +1,4 @@
-"""python -m experiments.rollout --task blockfit [--run DIR [--seed K]] [--config A]
+"""python -m experiments.pictures.rollout --task blockfit [--run DIR [--seed K]] [--config A]
 [--start S] [--set KEY=VALUE] [--trace] [--out DIR]
 
 One episode of a task from a fixed start, by the hand-written policy
@@ -202,14 +202,15 @@ def render_frames(env, episode: dict, config_id: int, path: Path, frames: int = 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.rollout",
+    parser = argparse.ArgumentParser(prog="python -m experiments.pictures.rollout",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--task", required=True, help=", ".join(tasks.names()))
     parser.add_argument("--run", type=Path, help="a training run directory; default: scripted")
     parser.add_argument("--seed", type=int, default=0, help="which seed of --run")
     parser.add_argument("--config", help="configuration name; default the first train one")
     parser.add_argument("--start", type=int, default=0, help="random start number")
-    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "report")
+    parser.add_argument("--out", type=Path,
+                        default=Path(__file__).resolve().parents[1] / "report")
     parser.add_argument("--frames", action=argparse.BooleanOptionalAction, default=True,
                         help="also render the MuJoCo frame strip (needs an OpenGL context)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
@@ -244,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
     if not has_hook(env, "plot_path"):
         print(f"error: task {args.task!r} draws no path (it gives no plot_path): "
-              f"experiments.rollout draws the tasks that do", file=sys.stderr)
+              f"experiments.pictures.rollout draws the tasks that do", file=sys.stderr)
         return 2
     name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:

@@ -1,4 +1,4 @@
-"""`python -m experiments.unseen_controllers --run RUN [--beside RUN] [--episodes N]
+"""`python -m experiments.studies.unseen_controllers --run RUN [--beside RUN] [--episodes N]
 [--variants NAME,...] [--record PATH]`: a trained 3-Exp-Features policy, with no
 retraining, on every bank variant of its task (`tasks.bank`, the task's `bank_variants`:
 its own bank, controllers removed, duplicated, distractors added), the success of its

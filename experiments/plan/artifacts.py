@@ -1,7 +1,7 @@
 """The manifest of the kept policies (`experiments/results/policies/manifest.json`): for
 each kept policy, every file's SHA-256 and size, the code revision that trained it and a
 command that trains it again (`train_command`), so that a policy in the tree can be
-checked byte for byte and traced to how it was made. `python -m experiments.artifacts`
+checked byte for byte and traced to how it was made. `python -m experiments.plan.artifacts`
 writes it; `tests/test_artifacts.py` holds the committed one against the tree.
 """
 

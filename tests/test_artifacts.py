@@ -8,7 +8,7 @@ import shlex
 
 from experiments.plan import artifacts
 from train.cli import parse_overrides
-from train.config import make_config
+from train.config import RUN_OPTION_KEYS, make_config
 
 
 def test_the_committed_manifest_is_the_kept_policies_byte_for_byte():
@@ -27,5 +27,7 @@ def test_each_kept_policys_command_trains_its_recorded_config():
                              parse_overrides(pairs), seeds=int(flag("--seeds")))
         recorded = json.loads((artifacts.POLICIES / name / "results.json").read_text())["config"]
         made = json.loads(json.dumps(dataclasses.asdict(config)))
-        # a key newer than the record trained at its default, which the command leaves
-        assert {key: made[key] for key in recorded} == recorded, name
+        # a key newer than the record trained at its default, which the command leaves; an
+        # older record's run options (checkpoint_every) are no config keys
+        assert {key: made[key] for key in recorded if key not in RUN_OPTION_KEYS} == {
+            key: value for key, value in recorded.items() if key not in RUN_OPTION_KEYS}, name

@@ -185,7 +185,7 @@ def test_a_sweep_item_whose_checkpoint_other_code_made_waits_for_that_code(tmp_p
     """A kept checkpoint of other code (another `code_digest`) cannot be resumed by this
     code: its item waits, naming the revision to run, instead of failing on the device."""
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
-        extra=', "checkpoint_every=1"', lines="round_s = 400"))
+        extra="", lines="round_s = 400\ncheckpoint_every = 1"))
     results, runs = tmp_path / "results", tmp_path / "runs" / "sweep"
     kept = plan_items.resume_dir(results, "reach1d", "cpu", "ee-space")
     kept.mkdir(parents=True)
@@ -255,9 +255,9 @@ why = "test"
 ])
 def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
         tmp_path, checkpoint_every, checkpoint_s, least_start):
-    extra = f', "checkpoint_every={checkpoint_every}"' if checkpoint_every else ""
+    every = f"\ncheckpoint_every = {checkpoint_every}" if checkpoint_every else ""
     items = write_queue(tmp_path / "q.toml",
-                        SWEEP.format(extra=extra, lines=f"round_s = 400{checkpoint_s}"))
+                        SWEEP.format(extra="", lines=f"round_s = 400{checkpoint_s}{every}"))
     results, runs = tmp_path / "results", tmp_path / "runs"
     assert plan_items.next_unit(items, results, runs, least_start, set()).item == "reach"
     assert plan_items.next_unit(items, results, runs, least_start - 1, set()) is None
@@ -266,7 +266,7 @@ def test_a_checkpointed_round_starts_only_where_its_first_checkpoint_fits(
 @smoke
 def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call_carries(
         tmp_path, monkeypatch):
-    text = SWEEP.format(extra=', "checkpoint_every=1"', lines="round_s = 400").replace(
+    text = SWEEP.format(extra="", lines="round_s = 400\ncheckpoint_every = 1").replace(
         'methods = ["ee-space"]\njobs = 1', 'methods = ["ee-space", "1-ctrlr"]\njobs = 2')
     items = write_queue(tmp_path / "q.toml", text)
     results, runs = tmp_path / "results", tmp_path / "runs"
@@ -281,8 +281,9 @@ def test_a_checkpointed_round_trains_only_the_methods_whose_checkpoints_one_call
             jobs = unit.command[unit.command.index("--jobs") + 1]
             assert unit.command[unit.command.index("--methods") + 1] == ",".join(methods)
             assert jobs == str(len(methods))
+            assert unit.command[unit.command.index("--checkpoint-every") + 1] == "1"
     monkeypatch.setattr(dq, "CARRY_MIB", tree + dq.WHEELS_MIB)  # nothing to carry: it runs
-    unchecked = write_queue(tmp_path / "u.toml", text.replace(', "checkpoint_every=1"', ""))
+    unchecked = write_queue(tmp_path / "u.toml", text.replace("\ncheckpoint_every = 1", ""))
     assert plan_items.next_unit(unchecked, results, runs, 400, set(),
                           dq.within_carry).methods == ("ee-space", "1-ctrlr")
 
@@ -527,11 +528,11 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     programs plus checkpoint_every of its seconds per update are left, not the item's
     estimate; a cut-off method's own checkpoint measures it first."""
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
-        extra=', "checkpoint_every=1"', lines="round_s = 400\ncheckpoint_s = 250"))
+        extra="", lines="round_s = 400\ncheckpoint_s = 250\ncheckpoint_every = 1"))
     results, runs = tmp_path / "results", tmp_path / "runs"
     (config,) = plan_items.sweep_configs(items[0])
-    made = {"config": {"num_envs": 4, "num_steps": 8, "total_env_steps": 64,
-                       "checkpoint_every": 1},
+    made = {"config": {"num_envs": 4, "num_steps": 8, "total_env_steps": 64},
+            "checkpoint_every": 1,
             "train_s": 20.0, "compiles": [
                 {"device": "d", "programs": {"start": {"s": 30.0}, "segment": {"s": 50.0},
                                              "evaluation": {"s": 9.0}}},

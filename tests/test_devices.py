@@ -51,13 +51,11 @@ report["split"] = {"mesh": dict(mesh.shape), "eval_success": np.asarray(out.eval
 
 # The same seed's envs split over the 4 devices, trained in segments that end mid-episode
 # (their envs carried across) and in one piece.
-import dataclasses
 from train import run as train_run
 config = make_config("reach1d", "ee-space", "cpu", seeds=1, num_envs=32, num_steps=7,
-                     num_minibatches=2, total_env_steps=896, eval_episodes=4,
-                     checkpoint_every=2)
-pieces = train_run.run(config)
-whole = train_run.run(dataclasses.replace(config, checkpoint_every=0))
+                     num_minibatches=2, total_env_steps=896, eval_episodes=4)
+pieces = train_run.run(config, checkpoint_every=2)
+whole = train_run.run(config)
 report["segments"] = {"mesh": dict(train_mesh(config).shape),
                       "curves_equal": pieces["curves"] == whole["curves"],
                       "final_equal": pieces["final"] == whole["final"],

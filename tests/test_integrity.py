@@ -17,7 +17,8 @@ from train.integrity import CheckpointError, run_folder_lock
 from train.record import load_learnt
 
 SMALL = dict(seeds=2, num_envs=8, num_steps=10, num_minibatches=2, total_env_steps=320,
-             eval_episodes=2, checkpoint_every=2)
+             eval_episodes=2)
+EVERY = 2  # updates a segment: checkpoints at updates 2 and 4
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def runs(tmp_path_factory):
     finished."""
     root = tmp_path_factory.mktemp("runs")
     config = make_config("reach1d", "exp-single", "cpu", **SMALL)
-    train_run.run(config, root / "finished")
+    train_run.run(config, root / "finished", checkpoint_every=EVERY)
     save = train_run.save_segment
 
     def save_then_die(*args):
@@ -36,7 +37,7 @@ def runs(tmp_path_factory):
     train_run.save_segment = save_then_die
     try:
         with pytest.raises(KeyboardInterrupt):
-            train_run.run(config, root / "cut")
+            train_run.run(config, root / "cut", checkpoint_every=EVERY)
     finally:
         train_run.save_segment = save
     return config, root
@@ -61,7 +62,7 @@ def overwrite(path, at: int = 16, size: int = 4):
 def refused(config, folder, capsys) -> str:
     """The one-line error of resuming `config` in `folder`, through the CLI's path."""
     with pytest.raises(CheckpointError) as error:
-        train_run.run(config, folder, resume=True)
+        train_run.run(config, folder, resume=True, checkpoint_every=EVERY)
     message = str(error.value)
     assert "\n" not in message
     return message
@@ -99,7 +100,7 @@ def test_a_checkpoint_come_without_its_envs_restarts_them_and_the_record_says_wh
     folder = copy(runs, "cut", tmp_path)
     state = json.loads((folder / "resume" / "state.json").read_text())
     shutil.rmtree(folder / "resume" / f"{state['name']}.envs")
-    restarted = train_run.run(config, folder, resume=True)
+    restarted = train_run.run(config, folder, resume=True, checkpoint_every=EVERY)
     assert "holds no envs: they restart from fresh resets at update 2" in capsys.readouterr().out
     assert restarted["env_restarts"] == [state["next_update"]]
     finished = json.loads((root / "finished" / "results.json").read_text())
@@ -133,7 +134,7 @@ def test_resume_without_a_checkpoint_says_so_and_a_changed_key_is_refused(runs, 
                                                                            capsys):
     config, _ = runs
     fresh = make_config("reach1d", "exp-single", "cpu", **{**SMALL, "total_env_steps": 160})
-    train_run.run(fresh, tmp_path / "fresh", resume=True)
+    train_run.run(fresh, tmp_path / "fresh", resume=True, checkpoint_every=EVERY)
     assert "--resume: no checkpoint in" in capsys.readouterr().out
     folder = copy(runs, "cut", tmp_path)
     changed = make_config("reach1d", "exp-single", "cpu", **{**SMALL, "learning_rate": 1e-3})
@@ -141,7 +142,7 @@ def test_resume_without_a_checkpoint_says_so_and_a_changed_key_is_refused(runs, 
     assert "another config" in message and "learning_rate 0.00025 there, 0.001 now" in message
     assert (folder / "resume" / "state.json").exists()  # kept, not overwritten
     with pytest.raises(CheckpointError, match="pass --resume to go on from it"):
-        train_run.run(config, folder)
+        train_run.run(config, folder, checkpoint_every=EVERY)
 
 
 def test_a_second_writer_of_a_run_folder_is_refused_in_one_line(tmp_path, capsys):
@@ -209,7 +210,7 @@ def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(r
     state = json.loads((folder / "resume" / "state.json").read_text())
     (cut,) = state["compiles"]
     assert set(cut["programs"]) == {"start", "segment"}
-    results = train_run.run(config, folder, resume=True)
+    results = train_run.run(config, folder, resume=True, checkpoint_every=EVERY)
     first, second = results["compiles"]
     assert first == cut and set(second["programs"]) == {"segment", "evaluation"}
     assert results["compile_s"] == pytest.approx(
@@ -233,9 +234,9 @@ def test_a_run_cut_off_before_its_evaluation_resumes_to_it_alone(runs, tmp_path,
 
     monkeypatch.setattr(train_run, "save_segment", save_then_die_at_the_end)
     with pytest.raises(KeyboardInterrupt):
-        train_run.run(config, tmp_path / "cut")
+        train_run.run(config, tmp_path / "cut", checkpoint_every=EVERY)
     monkeypatch.setattr(train_run, "save_segment", save)
-    results = train_run.run(config, tmp_path / "cut", resume=True)
+    results = train_run.run(config, tmp_path / "cut", resume=True, checkpoint_every=EVERY)
     assert set(results["compiles"][-1]["programs"]) == {"evaluation"}
     finished = json.loads((root / "finished" / "results.json").read_text())
     assert (results["final"], results["final_return"]) == (finished["final"],

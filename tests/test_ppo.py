@@ -17,7 +17,7 @@ from tasks.base import evaluation_ids
 from train import ppo
 from train import run as train_run
 from train.cli import main as cli
-from train.config import METHODS, ConfigError, make_config
+from train.config import METHODS, ConfigError, make_config, recorded_config
 from train.envs import make_env, make_train_env
 from train.record import load_policy
 
@@ -123,6 +123,21 @@ def test_bad_config_is_a_one_line_error_before_compiling(capsys):
     assert cli(["--task", "hexagon", "--method", "exp-single", "--preset", "cpu"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: unknown task") and "\n" not in err
+
+
+@pytest.mark.smoke
+def test_the_checkpoint_interval_is_a_run_option_checked_before_anything_compiles(capsys):
+    """How often a run checkpoints is the runner's choice, not a config key: an interval
+    that does not divide the run's updates is a one-line error before anything compiles,
+    and an older record's config that held it reads as the same TrainConfig."""
+    config = make_config("reach1d", "ee-space", "cpu", seeds=1)
+    assert config.num_updates % 3
+    assert cli(["--task", "reach1d", "--method", "ee-space", "--preset", "cpu", "--seeds", "1",
+                "--checkpoint-every", "3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --checkpoint-every 3 must be 0 or divide") and "\n" not in err
+    older = {**dataclasses.asdict(config), "checkpoint_every": 2}
+    assert recorded_config(older) == config
 
 
 @pytest.mark.smoke
@@ -291,11 +306,11 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
     are the run in one piece's: segments do not change the algorithm. The checkpoint is
     gone once the run is written."""
     config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=7,
-                         num_minibatches=2, total_env_steps=224, eval_episodes=2,
-                         checkpoint_every=2)
-    assert config.checkpoint_every * config.num_steps % reach1d.EPISODE_LENGTH  # mid-episode
-    whole = train_run.run(config, tmp_path / "whole")
-    one_piece = train_run.run(dataclasses.replace(config, checkpoint_every=0))
+                         num_minibatches=2, total_env_steps=224, eval_episodes=2)
+    every = 2
+    assert every * config.num_steps % reach1d.EPISODE_LENGTH  # segments end mid-episode
+    whole = train_run.run(config, tmp_path / "whole", checkpoint_every=every)
+    one_piece = train_run.run(config)
     assert whole["curves"] == one_piece["curves"] and whole["final"] == one_piece["final"]
     assert whole["env_restarts"] == []
     seen = np.array(whole["curves"]["episodes_seen"][0])  # counted across the segments
@@ -308,12 +323,12 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
 
     monkeypatch.setattr(train_run, "save_segment", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        train_run.run(config, tmp_path / "resumed")
+        train_run.run(config, tmp_path / "resumed", checkpoint_every=every)
     state = json.loads((tmp_path / "resumed" / "resume" / "state.json").read_text())
     assert state["next_update"] == 2 and config.num_updates == 4
     saved = []
     monkeypatch.setattr(train_run, "save_segment", lambda *args: saved.append(args[5]) or save(*args))
-    resumed = train_run.run(config, tmp_path / "resumed", resume=True)
+    resumed = train_run.run(config, tmp_path / "resumed", resume=True, checkpoint_every=every)
     assert "at update 2 of 4" in capsys.readouterr().out and saved == [4]
     assert resumed["curves"] == whole["curves"]
     assert resumed["final"] == whole["final"] and resumed["final_sampled"] == whole["final_sampled"]
@@ -323,7 +338,7 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
             np.testing.assert_array_equal(a, b)
     assert not (tmp_path / "resumed" / "resume").exists()
     assert cli(["--task", "reach1d", "--method", "exp-single", "--preset", "cpu",
-                "--resume"]) == 2
+                "--resume"]) == 2  # a resume needs --checkpoint-every
 
 
 def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path,
@@ -337,9 +352,8 @@ def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path
     from experiments.studies import transfer
 
     config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=8, num_steps=10,
-                         num_minibatches=2, total_env_steps=160, eval_episodes=1,
-                         checkpoint_every=1)
-    train_run.run(config, tmp_path / "whole")
+                         num_minibatches=2, total_env_steps=160, eval_episodes=1)
+    train_run.run(config, tmp_path / "whole", checkpoint_every=1)
     save = train_run.save_segment
 
     def save_then_die_at_the_end(*args):
@@ -349,7 +363,7 @@ def test_a_run_cut_off_at_its_last_checkpoint_loads_as_the_finished_run(tmp_path
 
     monkeypatch.setattr(train_run, "save_segment", save_then_die_at_the_end)
     with pytest.raises(KeyboardInterrupt):
-        train_run.run(config, tmp_path / "cut")
+        train_run.run(config, tmp_path / "cut", checkpoint_every=1)
     checkpoint = tmp_path / "cut" / "resume"
     for seed in range(2):
         agent, *learnt = rollout.resumed_policy(checkpoint, seed, config.task_settings)

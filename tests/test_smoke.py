@@ -32,7 +32,8 @@ def test_one_ppo_update_trains():
     config = make_config("reach1d", "exp-single", "cpu", seeds=2, num_envs=4, num_steps=8,
                          num_minibatches=2, total_env_steps=32, eval_episodes=1)
     env, keys = tasks.make("reach1d"), jax.random.split(jax.random.PRNGKey(0), 2)
-    before, _ = ppo.make_segments(config, env).start(keys[0])  # seed 0's initial learner
+    segments = ppo.make_segments(config, env, config.num_updates)
+    before, _ = segments.start(keys[0])  # seed 0's initial learner
     out = jax.jit(jax.vmap(ppo.make_train(config, env)))(keys)
     assert np.asarray(out.curves["finite"]).all()
     changed = [not np.array_equal(a[0], b) for a, b in zip(jax.tree.leaves(out.params),

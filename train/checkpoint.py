@@ -8,7 +8,6 @@ the largest): a resume without them restarts the envs (`train.run.run_segments`)
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import shutil
@@ -18,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from train.config import TrainConfig
+from train.config import TrainConfig, recorded_config
 from train.integrity import (CheckpointError, file_digest, folder_digests, read_json,
                              restore_checked, verify_digests)
 from train.record import code_digest, code_revision, write_json_atomic
@@ -151,4 +150,4 @@ def cut_off_learner(checkpoint: Path) -> tuple[TrainConfig, dict]:
     state = read_json(checkpoint / "state.json", remedy)
     if "files" in state:
         verify_digests(checkpoint, state["files"], remedy)
-    return TrainConfig(**state["config"]), restore_checked(checkpoint / state["name"], remedy)
+    return recorded_config(state["config"]), restore_checked(checkpoint / state["name"], remedy)

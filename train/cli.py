@@ -2,8 +2,8 @@
 [--preset cpu|gpu] [--set key=value ...] [--out DIR] [--resume]
 
 Trains every seed in one program and writes DIR (default runs/<task>/<method>): see
-train/run.py. With `--set checkpoint_every=N` the run checkpoints every N updates, and
-`--resume` continues an interrupted one from DIR. Bad input gives a one-line error before
+train/run.py. With `--checkpoint-every N` the run checkpoints every N updates (the same
+run in segments), and `--resume` continues an interrupted one from DIR. Bad input gives a one-line error before
 anything compiles.
 """
 
@@ -14,8 +14,8 @@ import sys
 from pathlib import Path
 
 import tasks
-from train.config import (METHODS, PRESETS, ConfigError, check_task_settings, make_config,
-                          typed_task_settings)
+from train.config import (METHODS, PRESETS, ConfigError, check_checkpoint_every,
+                          check_task_settings, make_config, typed_task_settings)
 from train.integrity import CheckpointError
 
 
@@ -28,6 +28,10 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="KEY=VALUE", help="override a config key")
     parser.add_argument("--distributed", action="store_true",
                         help="one host of a multi-host run (jax.distributed.initialize)")
+    parser.add_argument("--checkpoint-every", type=int, default=0, metavar="N",
+                        help="train in segments of N updates, checkpointing after each, so "
+                             "that an interrupted run resumes (the same run as in one piece; "
+                             "default 0: one program)")
 
 
 def join_and_pick_preset(args: argparse.Namespace) -> str:
@@ -74,13 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--method", required=True, help=", ".join(METHODS))
     parser.add_argument("--out", type=Path)
     parser.add_argument("--resume", action="store_true",
-                        help="continue from DIR's checkpoint (a run with checkpoint_every > 0)")
+                        help="continue from DIR's checkpoint (with --checkpoint-every)")
     add_run_arguments(parser)
     args = parser.parse_args(argv)
     try:
         preset = join_and_pick_preset(args)
         config = make_config(args.task, args.method, preset, parse_overrides(args.overrides),
                              seeds=args.seeds)
+        check_checkpoint_every(args.checkpoint_every, config)
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -92,12 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"training {config.task} {config.method}: {config.seeds} seeds x {config.num_envs} envs, "
           f"{config.num_updates} updates of {config.env_steps_per_update:,} env steps "
           f"(preset {preset}); writing {out}", flush=True)
-    if args.resume and not config.checkpoint_every:
-        print("error: --resume needs a run that checkpoints: --set checkpoint_every=N",
+    if args.resume and not args.checkpoint_every:
+        print("error: --resume needs a run that checkpoints: --checkpoint-every N",
               file=sys.stderr)
         return 2
     try:
-        results = run(config, out, resume=args.resume)
+        results = run(config, out, resume=args.resume, checkpoint_every=args.checkpoint_every)
     except CheckpointError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

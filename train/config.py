@@ -65,10 +65,9 @@ class TrainConfig:
     "terminal" as the end of the episode, as stable-baselines' PPO2 (the paper's
     implementation) did, which the paper's tasks keep as their setting. `impl` is the MJX physics
     implementation (`tasks.physics`); `make_config` defaults it to "warp" where an NVIDIA GPU
-    and warp-lang are present. `checkpoint_every` > 0 trains in segments of that many
-    updates, checkpointing the learner and its envs after each (`train.run`, `--resume`);
-    the result is the run in one piece's, unless a resume came without its envs (the
-    record's `env_restarts`). An env step whose
+    and warp-lang are present. How often a run checkpoints is not a config key but the
+    runner's choice (`train.run.run`'s `checkpoint_every`): a run in segments is the run in
+    one piece. An env step whose
     observation or reward is not finite ends that env's episode, as with reward 0
     (`train.ppo.end_nonfinite_steps`); a seed with more than `nonfinite_limit` of them stops
     the run. `features_pool` is how 3-Exp-Features' value pools the controllers: "sum"
@@ -114,7 +113,6 @@ class TrainConfig:
     impl: str = "jax"
     time_limit: str = "bootstrap"  # or "terminal": the paper tasks' setting (their paper_ppo)
     progress_lines: int = 10  # progress printed this many times over the run
-    checkpoint_every: int = 0  # updates per segment between checkpoints; 0: one program
     nonfinite_limit: int = 100  # env steps a seed may end for non-finite numbers, then stop
     features_pool: str = "sum"  # 3-Exp-Features' value: "sum" (the paper's) or "mean"
     hide_controllers: float = 0.0  # 3-Exp-Features: chance a controller hides for an episode
@@ -160,10 +158,6 @@ class TrainConfig:
                               f"method {self.method} has a fixed one")
         if self.nonfinite_limit < 0:
             raise ConfigError(f"nonfinite_limit must be at least 0, got {self.nonfinite_limit}")
-        if self.checkpoint_every < 0 or (self.checkpoint_every
-                                         and self.num_updates % self.checkpoint_every):
-            raise ConfigError(f"checkpoint_every={self.checkpoint_every} must be 0 or divide "
-                              f"the run's {self.num_updates} updates")
 
     @property
     def expanded(self) -> bool:
@@ -242,6 +236,22 @@ def typed_task_settings(task: str, texts: dict[str, str]) -> dict:
     if spec.settings is None:
         return dict(texts)  # check_task_settings names the problem
     return typed_overrides(type(spec.settings()), texts, fixed=TASK_FIXED_KEYS)
+
+
+RUN_OPTION_KEYS = ("checkpoint_every",)  # in older records' configs; run options now
+
+
+def recorded_config(values: dict) -> TrainConfig:
+    """The TrainConfig of a record's or a checkpoint's `config`, less `RUN_OPTION_KEYS`."""
+    return TrainConfig(**{k: v for k, v in values.items() if k not in RUN_OPTION_KEYS})
+
+
+def check_checkpoint_every(checkpoint_every: int, config: TrainConfig) -> None:
+    """A ConfigError unless `checkpoint_every` (updates a segment) is 0, one program, or
+    divides the run's updates."""
+    if checkpoint_every < 0 or (checkpoint_every and config.num_updates % checkpoint_every):
+        raise ConfigError(f"--checkpoint-every {checkpoint_every} must be 0 or divide the "
+                          f"run's {config.num_updates} updates")
 
 
 def make_config(task: str, method: str, preset: str | None = None,

@@ -312,7 +312,7 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
     With `env_shards` > 1, `train` must run under `shard_map` over a mesh axis ENV_AXIS of that
     size: each shard steps `num_envs / env_shards` envs (see the module docstring).
     """
-    segments = make_segments(config, env, progress, env_shards, config.num_updates)
+    segments = make_segments(config, env, config.num_updates, progress, env_shards)
 
     def train(key):
         learner, _, curves = segments.run(*segments.start(key), 0)
@@ -321,17 +321,15 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
     return train
 
 
-def make_segments(config: TrainConfig, env, progress: Callable | None = None,
-                  env_shards: int = 1, segment_updates: int | None = None) -> Segments:
-    """`make_train`'s run cut into segments of `segment_updates` updates (default
-    `config.checkpoint_every`), between which the host may checkpoint the `Learner` and
+def make_segments(config: TrainConfig, env, segment_updates: int,
+                  progress: Callable | None = None, env_shards: int = 1) -> Segments:
+    """`make_train`'s run cut into segments of `segment_updates` updates, between which the host may checkpoint the `Learner` and
     the `Rollouts`. A segment's envs go on where the last one's stopped, mid-episode, so
     a run in segments, resumed at any boundary or not, is the run in one piece, bit for
     bit; only where the envs are lost (`restart`) does a segment begin on fresh resets,
     drawn from the learner's reset key folded with its first update. Under
     `config.hide_controllers` the training episodes hide controllers
     (`train.envs.HidingControllers`); the evaluation's do not."""
-    segment_updates = segment_updates or config.checkpoint_every
     if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
         raise ValueError(f"num_envs={config.num_envs} with {config.num_minibatches} minibatches "
                          f"does not split into {env_shards} equal env shards")

@@ -23,7 +23,7 @@ import numpy as np
 import tasks
 from tasks.base import SPLITS, evaluation_ids
 from train.agent import Agent
-from train.config import TrainConfig
+from train.config import TrainConfig, recorded_config
 from train.envs import make_env
 from train.integrity import (DIGESTS, CheckpointError, folder_digests, read_json,
                              restore_checked, verify_digests)
@@ -222,7 +222,7 @@ def load_config(run_dir: Path) -> TrainConfig:
     if not path.is_file():
         raise CheckpointError(f"{run_dir} holds no run: no results.json there (a finished "
                               f"run's folder, e.g. runs/<task>/<method>)")
-    return TrainConfig(**read_json(path, "train the run again")["config"])
+    return recorded_config(read_json(path, "train the run again")["config"])
 
 
 def load_learnt(run_dir: Path, seed: int = 0) -> tuple:

@@ -4,8 +4,8 @@ spread over the visible devices, then write what came out (`train.record`).
 A run directory holds `results.json` (config, per-seed curves, final success per
 configuration and per split, wall-clock, env steps per second, device), `tensorboard/seed_K`
 scalars and `checkpoints/seed_K` (orbax: each seed's final parameters and observation
-statistics, which `train.record.load_policy` turns back into a policy). A run with `checkpoint_every` >
-0 trains in segments and keeps `resume/` while it runs: the learner of every seed, its
+statistics, which `train.record.load_policy` turns back into a policy). A run with
+`checkpoint_every` > 0 trains in segments and keeps `resume/` while it runs: the learner of every seed, its
 envs mid-episode and the curves so far after the last finished segment, from which
 `run(..., resume=True)` goes on.
 Each process's compile of each program it built (seconds, and whether JAX's persistent
@@ -29,9 +29,9 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from train.checkpoint import RESUME_DIR, checked_state, restore_segment, save_segment
-from train.config import TrainConfig
+from train.config import TrainConfig, check_checkpoint_every
 from train.envs import make_train_env
-from train.integrity import run_folder_lock
+from train.integrity import CheckpointError, run_folder_lock
 from train.ppo import ENV_AXIS, make_segments, make_train
 from train.record import code_digest, code_revision, summarize, write_run
 
@@ -162,30 +162,39 @@ def gather_to_host(output):
     return multihost_utils.process_allgather(output, tiled=True)
 
 
-def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False) -> dict:
+def run(config: TrainConfig, out_dir: Path | None = None, resume: bool = False,
+        checkpoint_every: int = 0) -> dict:
     """Train `config.seeds` seeds; write the run directory if `out_dir`, the first host
     holding its lock (`train.integrity.run_folder_lock`) throughout. With
-    `checkpoint_every` > 0 the run goes in segments, checkpointed to `out_dir/resume`, and
+    `checkpoint_every` > 0 the run goes in segments of that many updates, checkpointed to
+    `out_dir/resume` (the runner's choice: the result is the run in one piece's), and
     `resume` continues from the checkpoint there, checked before anything compiles
     (`train.checkpoint.checked_state`)."""
+    check_checkpoint_every(checkpoint_every, config)
     if out_dir is None or jax.process_index() != 0:
-        return train_and_write(config, None if out_dir is None else Path(out_dir), resume)
+        return train_and_write(config, None if out_dir is None else Path(out_dir), resume,
+                               checkpoint_every)
     with run_folder_lock(Path(out_dir)):
-        return train_and_write(config, Path(out_dir), resume)
+        return train_and_write(config, Path(out_dir), resume, checkpoint_every)
 
 
-def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> dict:
+def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool,
+                    checkpoint_every: int) -> dict:
     """`run`'s work, its folder (if any) already locked."""
     code_revision(), code_digest()  # read now: records name the code this process runs
     state = (checked_state(out_dir / RESUME_DIR, config, resume)
-             if config.checkpoint_every and out_dir is not None else None)
+             if checkpoint_every and out_dir is not None else None)
+    if state is not None and (config.num_updates - state["next_update"]) % checkpoint_every:
+        raise CheckpointError(f"{out_dir / RESUME_DIR} holds update {state['next_update']}: "
+                              f"--checkpoint-every {checkpoint_every} does not divide the "
+                              f"{config.num_updates - state['next_update']} updates left")
     env = make_train_env(config)
     mesh = train_mesh(config)  # each host hears the progress reports of its own devices
     progress = Progress(config, config.seeds * mesh.shape[ENV_AXIS]
                         * len(mesh.local_devices) // mesh.devices.size, env.has_success)
-    if config.checkpoint_every:
+    if checkpoint_every:
         output, compiles, train_s, restarts = run_segments(config, env, progress, mesh,
-                                                           out_dir, state)
+                                                           out_dir, state, checkpoint_every)
     else:
         compiled, keys, _, timing = compile_train(config, env, progress, mesh)
         compiles = [process_compiles({"train": timing})]
@@ -197,17 +206,18 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool) -> 
     check_finite(output)
     check_capacity(output, config)
     results = summarize(config, env, output, compiles, train_s, mesh.devices.size)
-    if config.checkpoint_every:
+    if checkpoint_every:
+        results["checkpoint_every"] = checkpoint_every  # this process's segment length
         results["env_restarts"] = restarts  # updates whose envs began on fresh resets
     if out_dir is not None:
         write_run(Path(out_dir), config, results, output)
-        if config.checkpoint_every and jax.process_index() == 0:
+        if checkpoint_every and jax.process_index() == 0:
             shutil.rmtree(Path(out_dir) / RESUME_DIR, ignore_errors=True)
     return results
 
 
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
-                 state: dict | None):
+                 state: dict | None, checkpoint_every: int):
     """(output, every process's compile figures (`process_compiles`, this one's last),
     train seconds, the updates at which envs restarted) of `config`'s run in segments of
     `checkpoint_every` updates (`train.ppo.make_segments`), each seed's learner, its envs
@@ -220,11 +230,12 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     segment's, at the last update), and the final evaluation's compiles after the last
     segment, so a process cut off before it never builds it."""
     if jax.process_count() > 1:
-        raise RuntimeError("checkpoint_every > 0 runs on one host; set checkpoint_every=0 "
+        raise RuntimeError("a run in segments runs on one host; leave --checkpoint-every 0 "
                            "for a multi-host run")
     seeds, update = PartitionSpec("seeds"), PartitionSpec()
     envs = PartitionSpec("seeds", ENV_AXIS)  # a seed's envs split over its env shards
-    segments = make_segments(config, env, progress, env_shards=mesh.shape[ENV_AXIS])
+    segments = make_segments(config, env, checkpoint_every, progress,
+                             env_shards=mesh.shape[ENV_AXIS])
     over_seeds = lambda fn, in_specs, axes, out_specs=seeds: jax.jit(jax.shard_map(
         jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=in_specs, out_specs=out_specs,
         check_vma=False))
@@ -259,14 +270,14 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
     compiles = earlier + [process_compiles(programs)]
     progress.started(first_update)
     began = time.perf_counter()
-    for first in range(first_update, config.num_updates, config.checkpoint_every):
+    for first in range(first_update, config.num_updates, checkpoint_every):
         learner, rollouts, segment_curves = step(learner, rollouts, jnp.int32(first))
         curves.append(jax.device_get(segment_curves))
         check_nonfinite_steps({"nonfinite_steps": np.concatenate(
             [part["nonfinite_steps"] for part in curves], axis=1)}, config)
         if checkpoint is not None:
             save_segment(checkpoint, config, learner, rollouts, curves,
-                         first + config.checkpoint_every,
+                         first + checkpoint_every,
                          train_s + time.perf_counter() - began, compiles, restarts)
     finish, programs["evaluation"] = timed_compile(
         lambda: over_seeds(segments.finish, seeds, 0).lower(learner))

@@ -6,8 +6,8 @@
 # and each new run's results.json + seed-0 checkpoint into $OUT/sweep_TASK.tar.gz (the
 # methods finished before the limit; the next call resumes at the first unfinished one),
 # and, for each method trained here, draws the selection picture of its seed 0 on the
-# first train configuration into $OUT/pictures. A method whose config checkpoints
-# (checkpoint_every) and did not finish packs its last checkpoint (runs/sweep/TASK/gpu/
+# first train configuration into $OUT/pictures. A method that checkpoints
+# (--checkpoint-every N among the extra arguments) and did not finish packs its last checkpoint (runs/sweep/TASK/gpu/
 # METHOD/resume): carry runs/sweep/TASK/gpu in the next call and it goes on there. The log
 # goes to $OUT/sweep_TASK.log as it is written. Warp's kernel cache comes back as
 # $OUT/warp_kernels.tar.xz (setup.sh).

@@ -93,10 +93,10 @@ def within_carry(unit: Unit, item: dict, results: Path, runs: Path) -> Unit | No
     where the first's alone would not. A unit that never checkpoints carries nothing."""
     from experiments.tables.sweep import record_group
 
+    if not item.get("checkpoint_every"):
+        return unit
     configs = {config.method: config for config in sweep_configs(item)}
     batch = [configs[method] for method in unit.methods]
-    if not all(config.checkpoint_every for config in batch):
-        return unit
     group = record_group(item.get("preset", "gpu"), item.get("variant"))
     kept = tuple(resume_dir(results, item["task"], group, config.method) for config in batch)
     room = CARRY_MIB - WHEELS_MIB - travelling_mib(leave_out=kept)

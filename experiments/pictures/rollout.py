@@ -89,12 +89,12 @@ def resumed_config(checkpoint: Path):
     """The TrainConfig of the run that left the resume checkpoint `checkpoint`, read from
     its state.json alone (its files are checked where its learner is read:
     `resumed_learner`)."""
-    from train.config import TrainConfig
+    from train.config import recorded_config
     from train.integrity import read_json
 
     state = read_json(checkpoint / "state.json",
                       f"take another checkpoint of that run than {checkpoint}")
-    return TrainConfig(**state["config"])
+    return recorded_config(state["config"])
 
 
 def resumed_learner(checkpoint: Path) -> tuple:

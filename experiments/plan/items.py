@@ -7,7 +7,8 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   gpu), `variant`, `seeds` (8), `set` (KEY=VALUE texts for every method), `round_s` (the
   seconds one round of `jobs` methods takes, compile included) and `checkpoint_s`. Done
   when every method has its record with this config (`experiments.tables.sweep.finished`). A
-  round whose methods checkpoint (`checkpoint_every`) may start once `checkpoint_s` (the
+  round whose methods checkpoint (`checkpoint_every`, updates a segment: the sweep's
+  `--checkpoint-every`) may start once `checkpoint_s` (the
   seconds to its first checkpoint, compile included; `round_s` where not given; measured
   where a run of the task has measured it, `measured_checkpoint_s`, which for a method cut
   off with every update done is its final evaluation alone) are left.
@@ -64,7 +65,8 @@ KINDS = {"sweep": ("task", "methods", "jobs", "round_s"),
          "unseen": ("task", "set", "unit_s"),
          "transfer": ("task", "episodes", "unit_s"),
          "waiting": ("needs",)}
-OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "checkpoint_s"),
+OPTIONAL = {"sweep": ("preset", "variant", "seeds", "set", "keep_policies", "checkpoint_every",
+                      "checkpoint_s"),
             "scripted": ("set",), "bench": (), "unseen": ("seeds",),
             "transfer": ("set", "policy", "exclude"), "waiting": ()}
 KEPT_POLICY_SEEDS = 4  # of a kept policy: 4 x 350 kB for a block method, and 4 seeds x 64
@@ -237,7 +239,8 @@ def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
     return compile_s + updates * run["train_s"] / max(updates_done, 1)
 
 
-def measured_checkpoint_s(config, results: Path, runs: Path, group: str) -> float | None:
+def measured_checkpoint_s(config, every: int, results: Path, runs: Path,
+                          group: str) -> float | None:
     """Seconds to `config`'s next checkpoint (or, with every update done, its end) on a
     cold machine as measured: from its own checkpoint where it was cut off, else the
     slowest of its task's records in `group` made with the same envs per seed and
@@ -248,16 +251,15 @@ def measured_checkpoint_s(config, results: Path, runs: Path, group: str) -> floa
         done = state["next_update"]
         if done >= config.num_updates:
             return evaluation_measures(state, done, config)
-        return run_measures(state, done, min(config.checkpoint_every,
-                                             config.num_updates - done))
+        return run_measures(state, done, min(every, config.num_updates - done))
     measures = []
     for path in sorted((results / config.task / group).glob("*.json")):
         record = read_record(path)
         made = record.get("config", {})
-        if (made.get("num_envs"), made.get("checkpoint_every")) == (config.num_envs,
-                                                                     config.checkpoint_every):
+        made_every = record.get("checkpoint_every", made.get("checkpoint_every"))
+        if (made.get("num_envs"), made_every) == (config.num_envs, every):
             updates = made["total_env_steps"] // (made["num_envs"] * made["num_steps"])
-            measures.append(run_measures(record, updates, config.checkpoint_every))
+            measures.append(run_measures(record, updates, every))
     measures = [m for m in measures if m is not None]
     return max(measures) if measures else None
 
@@ -274,13 +276,15 @@ def sweep_unit(item: dict, batch: list, results: Path, runs: Path) -> Unit:
                "--results", str(results), "--runs", str(runs),
                *(["--variant", variant] if variant else []),
                *(f"--set={pair}" for pair in item.get("set", [])))
-    checkpointed = all(config.checkpoint_every for config in batch)
+    every = item.get("checkpoint_every", 0)
+    if every:
+        command += ("--checkpoint-every", str(every))
     group = record_group(preset, variant)
-    measured = [measured_checkpoint_s(config, results, runs, group) for config in batch]
-    if checkpointed and all(s is not None for s in measured):
+    measured = [measured_checkpoint_s(config, every, results, runs, group) for config in batch]
+    if every and all(s is not None for s in measured):
         start_s = max(measured)
     else:
-        start_s = item.get("checkpoint_s", item["round_s"]) if checkpointed else item["round_s"]
+        start_s = item.get("checkpoint_s", item["round_s"]) if every else item["round_s"]
     return Unit(item["id"], f"{item['task']} {','.join(methods)}", command, item["round_s"],
                 start_s, methods)
 

@@ -16,6 +16,7 @@ that moves the work between machines wraps `run_plan` (its `fits` and `after_uni
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import subprocess
@@ -58,8 +59,8 @@ def start_check() -> str:
 
 def run_unit(unit: Unit, seconds: float, log, environment: dict | None = None) -> int:
     """Run `unit`'s command under `environment` for at most `seconds` (then SIGTERM to its
-    whole process group, and SIGKILL 20 s later), its output to `log`; its exit status
-    (124 when cut off)."""
+    whole process group, and SIGKILL 20 s later; no limit where `seconds` is infinite),
+    its output to `log`; its exit status (124 when cut off)."""
     process = subprocess.Popen(unit.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True, start_new_session=True, env=environment)
     deadline = time.monotonic() + seconds
@@ -73,15 +74,17 @@ def run_unit(unit: Unit, seconds: float, log, environment: dict | None = None) -
             except (ProcessLookupError, subprocess.TimeoutExpired):
                 continue
 
-    timer = threading.Timer(max(seconds, 1), stop)
-    timer.start()
+    timer = threading.Timer(max(seconds, 1), stop) if math.isfinite(seconds) else None
+    if timer is not None:
+        timer.start()
     try:
         for line in process.stdout:
             log.write(line)
             log.flush()
         process.wait()
     finally:
-        timer.cancel()
+        if timer is not None:
+            timer.cancel()
     return 124 if time.monotonic() >= deadline and process.returncode else process.returncode
 
 

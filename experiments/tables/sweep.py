@@ -1,7 +1,6 @@
 """python -m experiments.tables.sweep --task blockfit [--methods ee-space,exp-single]
-[--seeds 8]
-[--preset cpu|gpu] [--set key=value ...] [--variant NAME] [--results DIR] [--runs DIR]
-[--jobs N]
+[--seeds 8] [--preset cpu|gpu] [--set key=value ...] [--variant NAME] [--results DIR]
+[--runs DIR] [--jobs N] [--checkpoint-every N]
 
 Trains every method (default: all seven) on one task, each method's seeds in one program
 (`train.run.run`), and writes one record per (task, method) to
@@ -9,8 +8,8 @@ Trains every method (default: all seven) on one task, each method's seeds in one
 which `make report` reads, are experiments/results). It resumes: a method
 whose record exists with the same config is skipped, so an interrupted sweep (Ctrl-C or a
 killed process) starts again at the first unfinished method and never recomputes or loses
-a finished one; records are written atomically. A method whose config checkpoints
-(`checkpoint_every`) resumes inside the run from its last checkpoint. With `--jobs N`, N
+a finished one; records are written atomically. With `--checkpoint-every N` each method
+trains in segments of N updates and resumes inside the run from its last checkpoint. With `--jobs N`, N
 methods train at once, each in its own process on the same device. `--variant NAME` applies
 one of `VARIANTS` to every method and records under `<task>/<preset>_<variant>/`.
 Checkpoints and tensorboard scalars go to `runs/sweep/<task>/<group>/<method>/` (group: the
@@ -39,8 +38,8 @@ from pathlib import Path
 from experiments import EVIDENCE, WORK_RESULTS
 from experiments.executors import EXECUTORS
 from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
-from train.config import (METHODS, ConfigError, TrainConfig, make_config,
-                          of_todays_configurations, task_spec)
+from train.config import (METHODS, ConfigError, TrainConfig, check_checkpoint_every,
+                          make_config, of_todays_configurations, task_spec)
 from tasks import shifts, task_settings
 
 DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of a run
@@ -55,7 +54,7 @@ DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of 
 # settings, sized so that one method trains in well under an hour on 2 CPU cores.
 VARIANTS = {
     "paper-horizon": {"task.episode_length": "120", "num_steps": "120",
-                      "total_env_steps": "10080000", "checkpoint_every": "12"},
+                      "total_env_steps": "10080000"},
     "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
             "total_env_steps": "300000"},
     "budget": {},
@@ -161,7 +160,8 @@ def method_command(args: argparse.Namespace, preset: str, method: str) -> list[s
             method, "--seeds", str(args.seeds), "--preset", preset, "--results",
             str(args.results), "--runs", str(args.runs),
             *(f"--set={pair}" for pair in args.overrides),
-            *([f"--variant={args.variant}"] if args.variant else [])]
+            *([f"--variant={args.variant}"] if args.variant else []),
+            *([f"--checkpoint-every={args.checkpoint_every}"] if args.checkpoint_every else [])]
 
 
 def run_as_jobs(args: argparse.Namespace, preset: str, methods: list[str]) -> int:
@@ -257,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
                      **parse_overrides(args.overrides)}
         configs = plan(args.task, [m for m in args.methods.split(",") if m], args.seeds,
                        preset, overrides)
+        for config in configs:
+            check_checkpoint_every(args.checkpoint_every, config)
         todo = [c for c in configs if not finished(c, record_path(args.results, c, group))]
         if args.jobs < 1:
             raise ConfigError(f"--jobs must be at least 1, not {args.jobs}")
@@ -297,7 +299,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{config.num_envs} envs, {config.num_updates} updates", flush=True)
         began = time.perf_counter()
         try:
-            results = run(config, args.runs / config.task / group / config.method, resume=True)
+            results = run(config, args.runs / config.task / group / config.method, resume=True,
+                          checkpoint_every=args.checkpoint_every)
         except CheckpointError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2

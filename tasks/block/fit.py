@@ -108,7 +108,7 @@ TASKS = (
              gpu_preset=dict(num_steps=24, total_env_steps=1_000_000),
              variants=_budget_variants(dict(seeds="3", num_envs="64", num_steps="24",
                                             num_minibatches="8", total_env_steps="245760",
-                                            eval_episodes="16", checkpoint_every="40")),
+                                            eval_episodes="16")),
              configuration_files=(LAYOUT_DIR / "blockfit.json",),
              bank_variants=size_variants(
                  spare=("rot-y-normal[0]", "rot-y-normal[1]"),

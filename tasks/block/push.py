@@ -176,7 +176,7 @@ TASKS = (
                             time_limit="terminal"),
              gpu_preset=dict(num_envs=512, num_steps=60, num_minibatches=240,
                              total_env_steps=4_000_000, clip_decay_every="update",
-                             value_clip="off", checkpoint_every=26),
+                             value_clip="off"),
              gpu_preset_tuning="tuned on 3-Exp-Multi alone, then used for every method",
              configuration_files=(LAYOUT_DIR / "blockpush.json",),
              bank_variants=size_variants(

@@ -469,7 +469,7 @@ TASKS = (
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.0),
              gpu_preset=dict(num_envs=512, num_steps=70, num_minibatches=64,
                              total_env_steps=1_433_600, value_clip="off",
-                             clip_decay_every="update", checkpoint_every=10),
+                             clip_decay_every="update"),
              cpu_preset=dict(num_envs=8, num_steps=35, num_minibatches=5,
                              total_env_steps=560, eval_episodes=1),
              gpu_preset_tuning="3-Exp-Single, 8 seeds on an H200 at these settings solved "
@@ -477,7 +477,7 @@ TASKS = (
              variants={"budget": dict(seeds="3", num_envs="32", num_steps="70",
                                       num_minibatches="16", total_env_steps="100800",
                                       value_clip="off", clip_decay_every="update",
-                                      eval_episodes="8", checkpoint_every="9")},
+                                      eval_episodes="8")},
              bank_variants=panda.bank_variants(
                  spare=("align-x", "open"),
                  duplicated=("pos-grasp", "curl", "align-y", "close"))),

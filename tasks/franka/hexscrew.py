@@ -471,14 +471,12 @@ TASKS = (
                             time_limit="terminal", repeats="penalty", repeat_penalty=0.1),
              gpu_preset=dict(num_envs=512, num_steps=100, num_minibatches=64,
                              total_env_steps=3_072_000, value_clip="off",
-                             clip_decay_every="update", grad_clip="apart",
-                             checkpoint_every=10),
+                             clip_decay_every="update", grad_clip="apart"),
              cpu_preset=dict(num_envs=8, num_steps=25, num_minibatches=5,
                              total_env_steps=400, eval_episodes=1),
              gpu_preset_tuning="Door's settings, and gradients clipped apart: one seed on "
              "a CPU from the in-socket start stalled after its first successes with one "
-             "clip (value loss 1e3, KL 1e-5) and learnt with two; a budget that fits the "
-             "device calls",
+             "clip (value loss 1e3, KL 1e-5) and learnt with two",
              bank_variants=panda.bank_variants(
                  spare=("rotate-ccw", "no-vertical-move"),
                  duplicated=("pos-error", "force-down", "keep-vertical", "rotate-cw"))),

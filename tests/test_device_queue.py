@@ -11,6 +11,7 @@ import tarfile
 import pytest
 
 import tasks
+from experiments import ARTIFACTS
 from experiments.device import transport as dq
 from experiments.plan import items as plan_items
 from experiments.plan import runner
@@ -40,7 +41,7 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
     """A cut-off learner travels in the next call beside the tree and the wheels, so each
     checkpointed sweep item's largest learner (`resume_mib`) fits what one call carries:
     otherwise `within_carry` never lets it start."""
-    tree = dq.travelling_mib(leave_out=(dq.RESULTS_DIR / "resume",))
+    tree = dq.travelling_mib(leave_out=(ARTIFACTS / "resume",))
     over = []
     for item in plan_items.load_plan():
         if item["kind"] == "sweep" and "checkpoint_s" in item:
@@ -134,7 +135,7 @@ def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_pa
     import os
 
     results = tmp_path / "device" / "experiments" / "results"
-    kept = results / "resume" / "door" / "gpu" / "3-combo"
+    kept = results.parent / "artifacts" / "resume" / "door" / "gpu" / "3-combo"
     kept.mkdir(parents=True)
     weights = os.urandom(5000)  # incompressible, as trained weights are
     (kept / "weights").write_bytes(weights)
@@ -146,7 +147,7 @@ def test_an_archive_over_a_returned_file_travels_in_parts_and_lands_whole(tmp_pa
     assert all(p.stat().st_size <= 2000 for p in parts)
     here = tmp_path / "here"
     dq.unpack(out, here)
-    assert (here / "experiments/results/resume/door/gpu/3-combo/weights").read_bytes() == weights
+    assert (here / "experiments/artifacts/resume/door/gpu/3-combo/weights").read_bytes() == weights
     parts[1].unlink()
     with pytest.raises(dq.TransportError, match="part2-of-3 did not come back"):
         dq.unpack(out, tmp_path / "again")
@@ -159,7 +160,7 @@ def test_a_returned_policy_replaces_the_kept_one_and_leaves_none_of_its_files(tm
     the new checkpoint alone, and a record returned alone leaves the checkpoint there."""
     device, here = tmp_path / "device", tmp_path / "here"
     for tree, name in ((device, "new"), (here, "old")):
-        seed = tree / "experiments/results/policies/blockfit_gpu_ee-space/checkpoints/seed_0"
+        seed = tree / "experiments/artifacts/policies/blockfit_gpu_ee-space/checkpoints/seed_0"
         (seed / "d").mkdir(parents=True)
         (seed / "d" / name).write_bytes(name.encode())
         (seed.parents[1] / "results.json").write_text(name)
@@ -167,10 +168,10 @@ def test_a_returned_policy_replaces_the_kept_one_and_leaves_none_of_its_files(tm
     out.mkdir()
     dq.pack(device / "experiments" / "results", 0, out)
     dq.unpack(out, here)
-    kept = here / "experiments/results/policies/blockfit_gpu_ee-space"
+    kept = here / "experiments/artifacts/policies/blockfit_gpu_ee-space"
     assert sorted(p.name for p in (kept / "checkpoints/seed_0/d").iterdir()) == ["new"]
-    (device / "experiments/results/policies/blockfit_gpu_ee-space/results.json").write_text("r")
-    since = (device / "experiments/results/policies/blockfit_gpu_ee-space/results.json"
+    (device / "experiments/artifacts/policies/blockfit_gpu_ee-space/results.json").write_text("r")
+    since = (device / "experiments/artifacts/policies/blockfit_gpu_ee-space/results.json"
              ).stat().st_mtime
     again = tmp_path / "again"
     again.mkdir()
@@ -218,7 +219,7 @@ def test_a_cut_off_checkpoint_travels_back_and_goes_once_its_record_lands(tmp_pa
     with tarfile.open(out / "results.tar.gz") as tar:
         assert tar.getnames() == ["experiments/results/blockfit/gpu/ee-space.json"]
     landed = dq.unpack(out, here)
-    kept = here / "experiments" / "results" / "resume" / "hexscrew" / "gpu" / "exp-single"
+    kept = here / "experiments" / "artifacts" / "resume" / "hexscrew" / "gpu" / "exp-single"
     assert (kept / "update_10" / "weights").read_bytes() == b"w"
     assert "experiments/results/blockfit/gpu/ee-space.json" in landed
     # The next call: the kept checkpoint goes where the sweep resumes; its record lands.
@@ -308,7 +309,7 @@ def test_a_call_trains_what_is_left_and_the_next_finds_it_done(tmp_path):
     summary = dq.run_queue(items, results, runs, 400, out)
     assert "reach1d ee-space finished" in summary and "the plan is done" in summary
     assert json.loads((results / "reach1d" / "cpu" / "ee-space.json").read_text())["code"]
-    kept = "experiments/results/policies/reach1d_cpu_ee-space"
+    kept = "experiments/artifacts/policies/reach1d_cpu_ee-space"
     with tarfile.open(out / "results.tar.gz") as tar:
         assert "experiments/results/reach1d/cpu/ee-space.json" in tar.getnames()
         names = tar.getnames()
@@ -356,7 +357,8 @@ def test_a_workstation_runs_the_plan_with_no_transport(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "start check ok" in out and "reach1d ee-space finished" in out
     assert (results / "reach1d" / "cpu" / "ee-space.json").exists()
-    assert (results / "policies" / "reach1d_cpu_ee-space" / "results.json").exists()
+    assert (results.parent / "artifacts" / "policies" / "reach1d_cpu_ee-space"
+            / "results.json").exists()
     assert not list(tmp_path.glob("**/*.tar.gz"))
     assert runner.main(args) == 0 and "the plan is done" in capsys.readouterr().out
 
@@ -383,7 +385,8 @@ def test_submitit_runs_a_two_item_plan_with_its_local_executor(tmp_path):
     assert first.stdout.count(" is job ") == 2 and first.stdout.count("finished (job") == 2
     for method in ("ee-space", "1-ctrlr"):
         assert (results / "reach1d" / "cpu" / f"{method}.json").exists()
-        assert (results / "policies" / f"reach1d_cpu_{method}" / "results.json").exists()
+        assert (results.parent / "artifacts" / "policies" / f"reach1d_cpu_{method}"
+                / "results.json").exists()
     assert "the plan is done" in run().stdout
     refused = run("--until", "60")
     assert refused.returncode == 2 and "--until paces units on this machine" in refused.stderr

@@ -32,7 +32,7 @@ def test_rollout_notebook_runs_top_to_bottom(tmp_path, monkeypatch):
     outputs = executed_outputs("block_rollouts.ipynb", tmp_path / "out", monkeypatch)
     assert "hand-written: solved in" in outputs
     assert "exp-single: " in outputs
-    policy = ROOT / "experiments" / "results" / "policies" / "blockfit_gpu_exp-single"
+    policy = ROOT / "experiments" / "artifacts" / "policies" / "blockfit_gpu_exp-single"
     if of_todays_configurations(json.loads((policy / "results.json").read_text())):
         assert "exp-single: solved in" in outputs
     for name in ("scripted.png", "trained.png"):

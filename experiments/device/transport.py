@@ -31,6 +31,7 @@ import time
 import tomllib
 from pathlib import Path
 
+from experiments import artifacts_beside
 from experiments.plan import items as plan_items
 from experiments.plan import runner
 from experiments.plan.items import (PLAN_FILE, RESULTS_DIR, ROOT, RUNS_DIR, PlanError, Unit,
@@ -113,7 +114,7 @@ def within_carry(unit: Unit, item: dict, results: Path, runs: Path) -> Unit | No
 
 def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
     """After a sweep unit: a method that left a learner checkpoint and no record keeps it
-    under `<results>/resume/`, without its envs (a call's carry holds the learner,
+    under `<artifacts>/resume/`, without its envs (a call's carry holds the learner,
     `resume_mib`, and a resume without envs restarts them, on record); a method whose
     record landed drops its kept one."""
     from experiments.tables.sweep import record_group
@@ -131,8 +132,9 @@ def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
 
 def restore_checkpoints(results: Path, runs: Path) -> None:
     """Before a call's first unit: every kept checkpoint goes where its sweep resumes."""
-    for kept in sorted((results / "resume").glob("*/*/*")):
-        task, group, method = kept.relative_to(results / "resume").parts
+    kept_checkpoints = artifacts_beside(results) / "resume"
+    for kept in sorted(kept_checkpoints.glob("*/*/*")):
+        task, group, method = kept.relative_to(kept_checkpoints).parts
         target = runs / task / group / method / "resume"
         if not target.exists():
             shutil.copytree(kept, target)
@@ -140,13 +142,14 @@ def restore_checkpoints(results: Path, runs: Path) -> None:
 
 def pack(results: Path, since: float, out: Path, part_bytes: int = RETURN_FILE_BYTES
          ) -> list[Path]:
-    """Every file under `results` changed since `since` (epoch s), as
-    `out/results.tar.gz`, and each kept checkpoint as its own archive, paths inside
-    relative to the repository root; an archive over `part_bytes` (what one returned file
+    """Every file under `results` and its kept policies (`artifacts_beside`) changed since
+    `since` (epoch s), as `out/results.tar.gz`, and each kept checkpoint as its own
+    archive, paths inside relative to the repository root; an archive over `part_bytes` (what one returned file
     may hold) is cut into parts `NAME.partK-of-N` that `unpack` joins."""
     root = results.resolve().parents[1]
-    changed = [p for p in results.rglob("*") if p.is_file() and p.stat().st_mtime >= since
-               and "resume" not in p.relative_to(results).parts[:1]]
+    artifacts = artifacts_beside(results)
+    changed = [p for folder in (results, artifacts / "policies") for p in folder.rglob("*")
+               if p.is_file() and p.stat().st_mtime >= since]
     written = []
 
     def archive(name: str, paths: list[Path]) -> None:
@@ -158,10 +161,10 @@ def pack(results: Path, since: float, out: Path, part_bytes: int = RETURN_FILE_B
             written.extend(split_file(path, part_bytes))
 
     archive("results.tar.gz", changed)
-    for kept in sorted((results / "resume").glob("*/*/*")):
+    for kept in sorted((artifacts / "resume").glob("*/*/*")):
         files = [p for p in kept.rglob("*") if p.is_file()]
         if any(p.stat().st_mtime >= since for p in files):
-            archive(f"resume_{'_'.join(kept.relative_to(results / 'resume').parts)}.tar.gz",
+            archive(f"resume_{'_'.join(kept.relative_to(artifacts / 'resume').parts)}.tar.gz",
                     files)
     return written
 
@@ -261,8 +264,8 @@ class _Relay:
 
 def replaced_folder(path: Path) -> Path | None:
     """The folder that a returned file at `path` (relative to the tree) replaces whole: its
-    method's resume checkpoint (`<results>/resume/<task>/<group>/<method>`) or a kept
-    policy's checkpoints (`<results>/policies/<name>/checkpoints`); None for any other."""
+    method's resume checkpoint (`<artifacts>/resume/<task>/<group>/<method>`) or a kept
+    policy's checkpoints (`<artifacts>/policies/<name>/checkpoints`); None for any other."""
     parts = path.parts
     if "resume" in parts[:-4]:
         return Path(*parts[:parts.index("resume") + 4])
@@ -287,8 +290,9 @@ def unpack(folder: Path, root: Path = ROOT) -> list[str]:
                 tar.extractall(root, filter="data")
                 landed += names
     results = root / RESULTS_DIR.relative_to(ROOT)
-    for kept in sorted((results / "resume").glob("*/*/*")):
-        task, group, method = kept.relative_to(results / "resume").parts
+    kept_checkpoints = artifacts_beside(results) / "resume"
+    for kept in sorted(kept_checkpoints.glob("*/*/*")):
+        task, group, method = kept.relative_to(kept_checkpoints).parts
         if (results / task / group / f"{method}.json").exists():
             shutil.rmtree(kept)
             landed.append(f"removed {kept.relative_to(root)} (its record landed)")

@@ -4,7 +4,7 @@
 One episode of a task from a fixed start, by the hand-written policy
 (`Task.scripted_policy`) or, with `--run`, by a trained checkpoint: a finished run's
 (`train.record.load_policy`) or, where DIR holds a `state.json`, the learner of a run cut
-off at a checkpoint (`train.checkpoint`, e.g. the transport's `experiments/results/resume/...`),
+off at a checkpoint (`train.checkpoint`, e.g. the transport's `experiments/artifacts/resume/...`),
 jitted as one `lax.scan`, in the task's settings (the run's) changed by `--set`. Draws the
 controller-selection picture of the paper's appendix (the trajectory over the walls where
 the task draws one, and which controller held each priority at each policy step) and,

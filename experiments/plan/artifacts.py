@@ -1,4 +1,4 @@
-"""The manifest of the kept policies (`experiments/results/policies/manifest.json`): for
+"""The manifest of the kept policies (`experiments/artifacts/policies/manifest.json`): for
 each kept policy, every file's SHA-256 and size, the code revision that trained it and a
 command that trains it again (`train_command`), so that a policy in the tree can be
 checked byte for byte and traced to how it was made. `python -m experiments.plan.artifacts`
@@ -12,10 +12,10 @@ import shlex
 import sys
 from pathlib import Path
 
-from experiments import EVIDENCE
+from experiments import ARTIFACTS
 from train.integrity import folder_digests
 
-POLICIES = EVIDENCE / "policies"
+POLICIES = ARTIFACTS / "policies"
 MANIFEST = POLICIES / "manifest.json"
 SIZES = ("num_envs", "num_steps", "num_minibatches", "total_env_steps")  # always set
 

@@ -14,7 +14,8 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   off with every update done is its final evaluation alone) are left.
   `keep_policies` (methods) keeps those methods' trained policies, their first
   `KEPT_POLICY_SEEDS` seeds without their value networks, as
-  `<results>/policies/<task>_<group>_<method>/` for the transfer items.
+  `<artifacts>/policies/<task>_<group>_<method>/` (`experiments.artifacts_beside`) for
+  the transfer items.
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.
@@ -26,7 +27,7 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   parameters stay on the machine). Done when `<results>/unseen/<id>.json` holds every
   variant.
 - `transfer`: `task`, `episodes`, `unit_s`, optional `set` (task config texts), `policy`
-  (a folder under `<results>/policies/`; without it, the task's scripted policy) and
+  (a folder under `<artifacts>/policies/`; without it, the task's scripted policy) and
   `exclude` (shift names this item leaves out): `experiments.studies.transfer` under every shift
   the task can feel. Waits until its policy is there; done when the record holds every
   shift not excluded at `episodes`.
@@ -51,7 +52,7 @@ import tomllib
 from pathlib import Path
 from typing import Callable
 
-from experiments import EVIDENCE
+from experiments import EVIDENCE, artifacts_beside
 from train.record import read_record
 
 PLAN_FILE = Path(__file__).resolve().parent / "plan.toml"
@@ -128,7 +129,7 @@ def has_warp() -> bool:
 def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
     """Where a cut-off method's learner checkpoint is kept beside the records, for a run
     elsewhere to go on from (`experiments.device.transport`)."""
-    return results / "resume" / task / group / method
+    return artifacts_beside(results) / "resume" / task / group / method
 
 
 def checkpoint_state(results: Path, runs: Path, task: str, group: str,
@@ -365,7 +366,7 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
 
 def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
     """Where a sweep item's `keep_policies` keeps a method's trained policy (committed)."""
-    return results / "policies" / f"{task}_{group}_{method}"
+    return artifacts_beside(results) / "policies" / f"{task}_{group}_{method}"
 
 
 def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> None:
@@ -425,7 +426,7 @@ def policy_only(agent, params):
 
 def transfer_policy_dir(results: Path, item: dict) -> Path | None:
     """A transfer item's kept policy folder; None for the task's scripted policy."""
-    return results / "policies" / item["policy"] if "policy" in item else None
+    return artifacts_beside(results) / "policies" / item["policy"] if "policy" in item else None
 
 
 def transfer_path(results: Path, item: dict) -> Path:

@@ -88,3 +88,27 @@ def test_experiment_hooks_a_task_lacks_are_refused_in_one_line(capsys, tmp_path)
     assert rollout.main(["--task", "reach1d", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "has no scripted policy" in err
+
+
+ENTRY_POINTS = ("train.cli", "experiments.tables.sweep", "experiments.tables.report",
+                "experiments.plan.runner", "experiments.plan.artifacts",
+                "experiments.studies.transfer", "experiments.studies.unseen_controllers",
+                "experiments.probes.scripted", "experiments.probes.random_selections",
+                "experiments.probes.key_slip", "experiments.probes.selection_sequences",
+                "experiments.probes.fingerprint", "experiments.speed.bench",
+                "experiments.speed.solver_cost", "experiments.pictures.rollout",
+                "experiments.device.transport")
+
+
+@pytest.mark.parametrize("module", ENTRY_POINTS)
+def test_every_entry_point_builds_its_parser_from_the_shared_one(module, capsys):
+    """Each `python -m` entry point's parser comes from `train.cli.entry_parser`: its usage
+    names the command a user types."""
+    import importlib
+
+    command = {"train.cli": "train", "experiments.plan.runner": "experiments.plan"}.get(
+        module, module)
+    with pytest.raises(SystemExit) as ended:
+        importlib.import_module(module).main(["--help"])
+    assert ended.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: python -m {command} ")

@@ -19,6 +19,24 @@ from train.config import (METHODS, PRESETS, ConfigError, check_checkpoint_every,
 from train.integrity import CheckpointError
 
 
+def entry_parser(module: str, doc: str) -> argparse.ArgumentParser:
+    """The parser of every entry point, `python -m MODULE` (pass `__spec__.name`), its
+    description the first paragraph of the module's docstring `doc`."""
+    return argparse.ArgumentParser(prog=f"python -m {module}",
+                                   description=doc.strip().split("\n\n")[0])
+
+
+def add_task_arguments(parser: argparse.ArgumentParser, settings: str,
+                       default: str | None = None) -> None:
+    """`--task` (a registered task or package.module:factory; required unless `default`)
+    and `--set KEY=VALUE` of the task's config, which `settings` describes
+    (`experiment_task_settings` reads them)."""
+    parser.add_argument("--task", default=default, required=default is None,
+                        help=f"{', '.join(tasks.names())}, or package.module:factory")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help=settings)
+
+
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The options `python -m train` and `python -m experiments.tables.sweep` share."""
     parser.add_argument("--seeds", type=int, default=8)
@@ -71,8 +89,7 @@ def experiment_task_settings(parser: argparse.ArgumentParser, task: str, pairs: 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m train",
-                                     description="Train one method on one task, every seed in one program.")
+    parser = entry_parser("train", "Train one method on one task, every seed in one program.")
     parser.add_argument("--task", required=True,
                         help=f"{', '.join(tasks.names())}, or package.module:factory")
     parser.add_argument("--method", required=True, help=", ".join(METHODS))

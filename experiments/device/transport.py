@@ -19,7 +19,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import fnmatch
 import json
 import os
@@ -36,6 +35,7 @@ from experiments.plan import items as plan_items
 from experiments.plan import runner
 from experiments.plan.items import (PLAN_FILE, RESULTS_DIR, ROOT, RUNS_DIR, PlanError, Unit,
                                     abstract_reset, resume_dir, sweep_configs, sweep_unit)
+from train.cli import entry_parser
 from train.record import RecordError
 
 LIMITS = tomllib.loads((Path(__file__).resolve().parent / "limits.toml").read_text())
@@ -300,8 +300,7 @@ def unpack(folder: Path, root: Path = ROOT) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.device.transport",
-                                     description=__doc__.split("\n")[0])
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("action", choices=("run", "unpack"))
     parser.add_argument("folder", nargs="?", type=Path, help="unpack: a call's returned files")
     parser.add_argument("--queue", type=Path, default=PLAN_FILE, help="the plan file")

@@ -33,6 +33,7 @@ import numpy as np
 from objctrl.compose import NUM_SLOTS
 import tasks
 from tasks.base import has_hook
+from train.cli import add_task_arguments, entry_parser
 
 NO_SELECTION = -1  # EE-Space steps select no controller
 
@@ -202,9 +203,8 @@ def render_frames(env, episode: dict, config_id: int, path: Path, frames: int = 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.pictures.rollout",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--task", required=True, help=", ".join(tasks.names()))
+    parser = entry_parser(__spec__.name, __doc__)
+    add_task_arguments(parser, "a key of the task's settings (the run's)")
     parser.add_argument("--run", type=Path, help="a training run directory; default: scripted")
     parser.add_argument("--seed", type=int, default=0, help="which seed of --run")
     parser.add_argument("--config", help="configuration name; default the first train one")
@@ -213,8 +213,6 @@ def main(argv: list[str] | None = None) -> int:
                         default=Path(__file__).resolve().parents[1] / "report")
     parser.add_argument("--frames", action=argparse.BooleanOptionalAction, default=True,
                         help="also render the MuJoCo frame strip (needs an OpenGL context)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="a key of the task's settings (the run's)")
     parser.add_argument("--trace", action="store_true",
                         help="print the task's metrics at every policy step")
     args = parser.parse_args(argv)

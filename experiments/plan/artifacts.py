@@ -61,5 +61,15 @@ def write_manifest(policies: Path = POLICIES) -> Path:
     return path
 
 
+def main(argv: list[str] | None = None) -> int:
+    from train.cli import entry_parser
+
+    parser = entry_parser("experiments.plan.artifacts", __doc__)
+    parser.add_argument("policies", nargs="?", type=Path, default=POLICIES,
+                        help=f"a folder of kept policies (default {POLICIES})")
+    print(write_manifest(parser.parse_args(argv).policies))
+    return 0
+
+
 if __name__ == "__main__":
-    print(write_manifest(Path(sys.argv[1]) if len(sys.argv) > 1 else POLICIES))
+    sys.exit(main())

@@ -15,7 +15,6 @@ that moves the work between machines wraps `run_plan` (its `fits` and `after_uni
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import signal
@@ -30,6 +29,7 @@ from experiments.executors import EXECUTORS, parse_slurm, submitit_executor
 from experiments.plan.items import (PLAN_FILE, RESULTS_DIR, RUNS_DIR, PlanError, Unit,
                                     has_warp, item_state, keep_policy, load_plan, next_unit,
                                     plan_lines, policy_dir)
+from train.cli import entry_parser
 from train.record import RecordError
 
 END_MARGIN_S = 30  # seconds a run keeps at its end for what follows its last unit
@@ -176,8 +176,7 @@ def checked_start(environment: dict | None = None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.plan",
-                                     description=__doc__.split("\n")[0])
+    parser = entry_parser("experiments.plan", __doc__)
     parser.add_argument("action", nargs="?", default="status", choices=("status", "check", "run"))
     parser.add_argument("--plan", type=Path, default=PLAN_FILE)
     parser.add_argument("--results", type=Path, default=RESULTS_DIR)

@@ -17,7 +17,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import hashlib
 import json
 import sys
@@ -119,7 +118,9 @@ def program_fingerprints() -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[2])
+    from train.cli import entry_parser
+
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("--programs", action="store_true",
                         help="hash the traced programs instead of running them")
     parser.add_argument("--out", type=Path)

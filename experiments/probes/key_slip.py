@@ -24,7 +24,7 @@ import numpy as np
 
 import tasks
 from tasks.franka.hexscrew import key_free_play_deg
-from train.cli import experiment_task_settings
+from train.cli import entry_parser, experiment_task_settings
 
 IN_SOCKET = {"start_above_socket": -0.006, "start_joint_noise": 0.005}
 
@@ -58,12 +58,12 @@ def key_turn_in_socket(env, starts: int, steps: int, key: jax.Array) -> np.ndarr
     return np.degrees(np.abs(np.asarray(slip)).max(axis=1)).reshape(-1, starts)
 
 
-def seated_command_line(prog: str, description: str, starts: int, steps: int,
+def seated_command_line(module: str, doc: str, starts: int, steps: int,
                         argv: list[str] | None) -> tuple[argparse.Namespace, object]:
     """(arguments, env) of a command that runs Hex-Screw from the in-socket start
     (`IN_SOCKET`): `--starts`, `--steps`, `--seed` and `--set` keys of its config, each
     checked before anything compiles."""
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser = entry_parser(module, doc)
     parser.add_argument("--starts", type=int, default=starts)
     parser.add_argument("--steps", type=int, default=steps)
     parser.add_argument("--seed", type=int, default=0)
@@ -75,8 +75,7 @@ def seated_command_line(prog: str, description: str, starts: int, steps: int,
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, env = seated_command_line("python -m experiments.probes.key_slip",
-                                    __doc__.split("\n")[0], 4, 15, argv)
+    args, env = seated_command_line(__spec__.name, __doc__, 4, 15, argv)
     turns = key_turn_in_socket(env, args.starts, args.steps, jax.random.PRNGKey(args.seed))
     play = key_free_play_deg(env.settings.socket_clearance)
     print(f"hexscrew: the key's largest turn in a held socket, {args.steps} policy steps of "

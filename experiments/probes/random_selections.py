@@ -19,7 +19,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import time
 from pathlib import Path
 
@@ -29,7 +28,7 @@ import numpy as np
 
 import tasks
 from objctrl.compose import NUM_SLOTS
-from train.cli import experiment_task_settings
+from train.cli import add_task_arguments, entry_parser, experiment_task_settings
 from train.record import code_revision, write_record
 
 
@@ -78,13 +77,10 @@ def fixed_slots(pairs: list[str], names: tuple[str, ...]) -> dict[int, int] | st
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.probes.random_selections",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--task", required=True, help=", ".join(tasks.names()))
+    parser = entry_parser(__spec__.name, __doc__)
+    add_task_arguments(parser, "a key of the task's config")
     parser.add_argument("--envs", type=int, default=32)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="a key of the task's config")
     parser.add_argument("--fix", action="append", default=[], metavar="SLOT=CONTROLLER",
                         help="hold priority slot SLOT (0 = highest) at CONTROLLER")
     parser.add_argument("--slots", type=int, default=NUM_SLOTS, choices=range(1, NUM_SLOTS + 1),

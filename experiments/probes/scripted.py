@@ -16,7 +16,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import dataclasses
 from pathlib import Path
 from typing import NamedTuple
@@ -28,7 +27,7 @@ import numpy as np
 import tasks
 from tasks import physics
 from tasks.base import finite_step, has_hook
-from train.cli import experiment_task_settings
+from train.cli import add_task_arguments, entry_parser, experiment_task_settings
 from train.record import code_revision, write_record
 
 
@@ -110,8 +109,9 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--task", default="blockfit", help=", ".join(tasks.names()))
+    parser = entry_parser(__spec__.name, __doc__)
+    add_task_arguments(parser, "override a key of the task's config (e.g. "
+                       "solver_iterations=8) for every physics compared", default="blockfit")
     parser.add_argument("--split", default="train")
     parser.add_argument("--starts", type=int, default=64, help="starts per configuration")
     parser.add_argument("--impls", nargs="+", default=["jax"], choices=physics.IMPLS,
@@ -119,9 +119,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--native", action="store_true",
                         help="also run the starts with MuJoCo's own physics "
                              "(task.simulator=native)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="override a key of the task's config (e.g. "
-                        "solver_iterations=8) for every physics compared")
     parser.add_argument("--out", type=Path, help="write the rates per impl as JSON here")
     args = parser.parse_args(argv)
     try:

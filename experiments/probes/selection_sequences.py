@@ -49,8 +49,7 @@ def screw_turns(env, sequence: jax.Array, starts: int, steps: int, key: jax.Arra
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, env = seated_command_line("python -m experiments.probes.selection_sequences",
-                                    __doc__.split("\n")[0], 8, 260, argv)
+    args, env = seated_command_line(__spec__.name, __doc__, 8, 260, argv)
     print(f"hexscrew from the seated key, {args.steps} policy steps, {args.starts} starts a "
           f"size, compose_every={env.settings.compose_every}: the screw's turn (deg; target "
           f"{env.settings.screw_target_deg:g}), solved starts")

@@ -39,6 +39,7 @@ from experiments import WORK_RESULTS
 from objctrl.compose import compose
 import tasks
 from tasks import physics
+from train.cli import entry_parser
 from train.compilation_cache import enable_compilation_cache
 from train.record import code_revision, write_record
 
@@ -383,8 +384,8 @@ def markdown(record: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+def main(argv: list[str] | None = None) -> None:
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--tasks", nargs="*", default=["blockfit", "blockpush"])
     parser.add_argument("--batches", nargs="*", type=int,
@@ -403,7 +404,7 @@ def main() -> None:
     parser.add_argument("--merge", nargs="+", type=Path, metavar="FILE",
                         help="merge these bench files, returned from device machines, into "
                              "--out's file of their device (in this order), and stop")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.merge:
         for path in merge_files(args.merge, args.out):
             print(f"merged into {path} and {path.with_suffix('.md')}")

@@ -14,13 +14,13 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 
 import jax
 import numpy as np
 
 from experiments.speed.bench import reset_batch, time_call
 import tasks
+from train.cli import entry_parser
 
 
 def fresh_against_rolled(task: str, batch: int, steps: int) -> dict:
@@ -40,12 +40,12 @@ def fresh_against_rolled(task: str, batch: int, steps: int) -> dict:
             "touching": float(touching.mean())}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("--batch", type=int, default=64)
     parser.add_argument("--steps", type=int, default=6)
     parser.add_argument("--tasks", nargs="+", default=["blockfit", "blockpush"])
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     for task in args.tasks:
         r = fresh_against_rolled(task, args.batch, args.steps)
         print(f"{task} x{args.batch} on {jax.devices()[0].device_kind}: one step from fresh "

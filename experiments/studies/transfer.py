@@ -34,7 +34,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import json
 import math
 import sys
@@ -46,6 +45,7 @@ import numpy as np
 
 from experiments import WORK_RESULTS
 from experiments.probes.scripted import MAX_BATCH
+from train.cli import add_task_arguments, entry_parser
 
 RESULTS = WORK_RESULTS / "transfer"
 # Table 4: real-world K_S, K_D and T over simulation's (600 / 1000, 2 sqrt(600) / 2 sqrt(1000),
@@ -382,8 +382,8 @@ def record_name(task: str, run_dir: Path | None, policy: str, samples: bool = Fa
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--task", required=True)
+    parser = entry_parser(__spec__.name, __doc__)
+    add_task_arguments(parser, "a key of the scripted policy's task config")
     parser.add_argument("--run", type=Path,
                         help="a trained run's DIR, or a resume checkpoint of one cut off "
                              "(default: the scripted policy)")
@@ -396,8 +396,6 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"default {RESULTS}/TASK/NAME.json: NAME "
                              "scripted, or the run's folder name less TASK_ (samples_ "
                              "before it with --samples)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE", help="a key of the scripted policy's task config")
     args = parser.parse_args(argv)
 
     import jax

@@ -20,7 +20,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import json
 import sys
 import time
@@ -126,7 +125,9 @@ def table(results: dict, beside: dict | None, method: str, beside_method: str) -
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    from train.cli import entry_parser
+
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("--run", type=Path, required=True, help="a 3-Exp-Features run's DIR")
     parser.add_argument("--beside", type=Path, help="a fixed-bank run of the same task")
     parser.add_argument("--episodes", type=int, help="per configuration (default the run's)")

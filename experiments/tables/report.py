@@ -20,7 +20,6 @@ if __name__ == "__main__":  # an entry point: XLA flags and a quiet MJX before e
 
     prepare_process()
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -34,6 +33,7 @@ from tasks.base import SPLITS
 from experiments import EVIDENCE
 from experiments.tables.sweep import (TASK_VARIANTS, VARIANTS, record_group,
                                variant_settings)
+from train.cli import entry_parser
 from train.config import METHODS, of_todays_configurations
 from train.record import RecordError, read_record
 
@@ -550,8 +550,7 @@ def update_readme(path: Path, table: list[str]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.tables.report",
-                                     description=__doc__.split("\n")[0])
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("--preset", default="gpu")
     parser.add_argument("--results", type=Path, default=EVIDENCE)
     parser.add_argument("--out", type=Path, default=REPORT_DIR)

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from experiments import EVIDENCE, WORK_RESULTS
 from experiments.executors import EXECUTORS
-from train.cli import add_run_arguments, join_and_pick_preset, parse_overrides
+from train.cli import add_run_arguments, entry_parser, join_and_pick_preset, parse_overrides
 from train.config import (METHODS, ConfigError, TrainConfig, check_checkpoint_every,
                           make_config, of_todays_configurations, task_spec)
 from tasks import shifts, task_settings
@@ -224,8 +224,7 @@ def _schedule(pending: list, running: dict, failed: list, jobs: int, launch) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.tables.sweep",
-                                     description=__doc__.split("\n")[0])
+    parser = entry_parser(__spec__.name, __doc__)
     parser.add_argument("--task", required=True)
     parser.add_argument("--methods", default=",".join(METHODS),
                         help="comma-separated; default all: " + ",".join(METHODS))

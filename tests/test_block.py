@@ -88,7 +88,7 @@ def test_force_controller_holds_its_target_and_contact_force_points_out_of_the_w
     state = reset(jax.random.split(jax.random.PRNGKey(0), 1), jnp.zeros(1, jnp.int32))
     # layout A's goal wall faces +x; the block starts 5 cm out, turned 3 deg, and is turned
     # flat against it on the way. (Put there exactly flat, MJX's box-box collision can
-    # miss that contact altogether: experiments/results/NOTES.md.)
+    # miss that contact altogether: experiments/results/notes/blocks.md.)
     goal = np.asarray(fit.layouts.goal[0])
     state = _place(state, jnp.array([[goal[0] + 0.05, goal[1] + 0.01, goal[2] + 0.05]]))
     order = jnp.array([[fit.controller_index("force-normal", GOAL_WALL),

@@ -29,7 +29,7 @@ STOP_WALL, TOP_WALL, VERTICAL_WALL = 0, 1, 2  # wall numbers of the chain (tasks
 class BlockPushSettings(BlockSettings):
     """Block Push: Table 3's D_x = 0.5, D_f = 0.1, D_R = 120 deg; appendix B.2 rewards. At
     12 solver iterations MJX's JAX solver converges on the contact states that decide a
-    push (experiments/results/NOTES.md)."""
+    push (experiments/results/notes/framework.md, "History moved from the README")."""
 
     positive_fields: ClassVar[tuple[str, ...]] = ("robot_mass", "pushed_mass")
 
@@ -168,7 +168,7 @@ class BlockPush(BlockEnv):
 
 
 # Table 5's column, and our GPU preset, tuned on 3-Exp-Multi alone and used for every method
-# (experiments/results/NOTES.md): minibatches of 384 transitions, PPO2's per-update clip
+# (experiments/results/notes/framework.md): minibatches of 384 transitions, PPO2's per-update clip
 # schedule and an unclipped value loss.
 TASKS = (
     TaskSpec("blockpush", make=maker(BlockPush, BlockPushSettings), settings=BlockPushSettings,

@@ -461,7 +461,7 @@ def _make(split="train", impl="jax", max_envs=1, **overrides) -> Door:
 # presets are ours, the CPU preset a smoke run as Hex-Screw's. The GPU preset's value loss
 # is unclipped and its clip range decays once per update (PPO2's schedule), the settings
 # that learn where Table 5's value clipping and per-epoch decay do not
-# (experiments/results/NOTES.md).
+# (experiments/results/notes/franka.md).
 TASKS = (
     TaskSpec("door", make=_make, settings=DoorSettings,
              poses="the tip's start sampled relative to the handle, not aligned with it",

@@ -13,7 +13,7 @@ the key's contact with the socket walls turns the screw against the hinge's damp
 lock is decided at every control step from that step's state (`control_model`). MuJoCo's
 dry friction is a soft constraint whose give grows with the dof's inverse inertia, so the
 hinge carries a rotor inertia (armature) of 1 kg m^2, which holds the screw
-(experiments/results/NOTES.md has the alternatives measured).
+(experiments/results/notes/franka.md has the alternatives measured).
 
 Configurations are the size multiplier of key and socket (their section and the socket's
 depth; the key's length is fixed): train 0.9, 1.0, 1.3; test-small 0.8, 1.1, 1.2 and
@@ -60,7 +60,7 @@ class HexScrewSettings(panda.PandaSettings):
     delta is composed afresh at every control step (ours, `compose_every` = 1): the
     original's window, the delta held for ten control steps, builds the force
     controller's press ten times slower, and a ramp on the delta only scaled the push
-    down (experiments/results/NOTES.md).
+    down (experiments/results/notes/franka.md).
     """
 
     positive_fields: ClassVar[tuple[str, ...]] = (

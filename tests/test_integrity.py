@@ -204,7 +204,8 @@ def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(r
     """The cut-off process compiled the start and segment programs and never the final
     evaluation (its checkpoint says so); the resuming process compiled no start program
     (it restores onto the start's shapes); its record keeps both processes' figures, the
-    evaluation's in the second only, and `compile_s` is the second's sum."""
+    evaluation's in the second only, and `compile_s` is the second's sum; each kept its
+    start-up to its first training step (`ready_s`)."""
     config, _ = runs
     folder = copy(runs, "cut", tmp_path)
     state = json.loads((folder / "resume" / "state.json").read_text())
@@ -217,6 +218,9 @@ def test_a_resumed_run_records_every_processs_compiles_and_the_evaluation_once(r
         sum(p["s"] for p in second["programs"].values()), abs=0.02)
     assert all(p["cache"] in ("off", "cold", "warm", "partly")
                for p in second["programs"].values())
+    # each process's start to its first training step holds its compiles before it
+    assert cut["ready_s"] >= cut["programs"]["start"]["s"] + cut["programs"]["segment"]["s"]
+    assert second["ready_s"] >= second["programs"]["segment"]["s"]
 
 
 def test_a_run_cut_off_before_its_evaluation_resumes_to_it_alone(runs, tmp_path,

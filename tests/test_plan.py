@@ -335,9 +335,11 @@ def test_a_transfer_item_is_done_once_every_shift_the_task_feels_is_recorded(tmp
 @smoke
 def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     """Where a record of the task (same envs, same checkpoint interval) kept its compile
-    figures, the round may start once its slowest cold compile of the start and segment
-    programs plus checkpoint_every of its seconds per update are left, not the item's
-    estimate; a cut-off method's own checkpoint measures it first."""
+    figures, the round may start once its slowest process's start to its first training
+    step (`ready_s`, else its cold compile of the start and segment programs) plus
+    checkpoint_every of its seconds per update are left, not the item's estimate; a
+    cut-off method's own checkpoint measures it first; with every update done, the final
+    evaluation alone."""
     items = write_queue(tmp_path / "q.toml", SWEEP.format(
         extra="", lines="round_s = 400\ncheckpoint_s = 250\ncheckpoint_every = 1"))
     results, runs = tmp_path / "results", tmp_path / "runs"
@@ -373,3 +375,15 @@ def test_a_measured_first_checkpoint_sizes_the_round(tmp_path):
     assert plan_items.next_unit(items, results, runs, evaluation + 0.1, set()).item == "reach"
     assert plan_items.next_unit(items, results, runs, evaluation - 0.1, set()) is None
     assert "ee-space at update 2 of" in plan_items.item_state(items[0], results, runs).detail
+    # a process that kept its start-up (`ready_s`: 95 s to its first step, of which 80 s
+    # compiling): its 15 s besides compiling come first
+    (own / "state.json").write_text(json.dumps({
+        **made, "compiles": [{**made["compiles"][0], "ready_s": 95.0}], "next_update": 2,
+        "train_s": 20.0, "code": code_digest(), "revision": "abc"}))
+    assert plan_items.next_unit(items, results, runs, evaluation + 15.1, set()).item == "reach"
+    assert plan_items.next_unit(items, results, runs, evaluation + 14.9, set()) is None
+    own.joinpath("state.json").write_text(json.dumps({
+        **made, "compiles": [{**made["compiles"][0], "ready_s": 95.0}], "next_update": 1,
+        "train_s": 20.0, "code": code_digest(), "revision": "abc"}))
+    assert plan_items.next_unit(items, results, runs, 115.1, set()).item == "reach"  # 95 + 20
+    assert plan_items.next_unit(items, results, runs, 114.9, set()) is None

@@ -67,8 +67,24 @@ def timed_compile(lower: Callable) -> tuple:
 
 
 def process_compiles(programs: dict) -> dict:
-    """One process's compile figures: its device and each program's `timed_compile`."""
-    return {"device": jax.devices()[0].device_kind, "programs": programs}
+    """One process's compile figures: its device, each program's `timed_compile` and, where
+    the OS tells a process's age (`process_age_s`), `ready_s`: the seconds from the
+    process's start to its first training step (imports, the env, restoring and compiling:
+    what a job pays before it trains)."""
+    figures = {"device": jax.devices()[0].device_kind, "programs": programs}
+    age = process_age_s()
+    return figures if age is None else {**figures, "ready_s": round(age, 2)}
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux's /proc: its start in clock ticks since
+    boot against the uptime); None where /proc does not tell."""
+    try:
+        stat = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, IndexError, ValueError):
+        return None
+    return uptime - int(stat[19]) / os.sysconf("SC_CLK_TCK")  # field 22, the start time
 
 
 class Progress:

@@ -212,13 +212,21 @@ def slowest_compile_s(run: dict, programs: tuple[str, ...]) -> float:
 def run_measures(run: dict, updates_done: int, updates: int) -> float | None:
     """Seconds from a cold start to a checkpoint `updates` updates on, at the pace of `run`
     (a record, or a checkpoint's state.json, holding `compiles` and the `train_s` of its
-    first `updates_done` updates): its processes' slowest compile of the start and segment
-    programs, plus `updates` of its seconds per update; None where it kept no compile
+    first `updates_done` updates): its processes' slowest start to their first training
+    step (`ready_s`; where none kept it, their slowest compile of the start and segment
+    programs), plus `updates` of its seconds per update; None where it kept no compile
     figures."""
     if not run.get("compiles"):
         return None
     per_update = run["train_s"] / max(updates_done, 1)
-    return slowest_compile_s(run, ("start", "segment")) + updates * per_update
+    return slowest_start_s(run) + updates * per_update
+
+
+def slowest_start_s(run: dict) -> float:
+    """The slowest of `run`'s processes from its start to its first training step: its
+    `ready_s`, or its compile of the start and segment programs where it kept none."""
+    return max(p.get("ready_s", slowest_compile_s({"compiles": [p]}, ("start", "segment")))
+               for p in run["compiles"])
 
 
 def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
@@ -226,8 +234,9 @@ def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
     its checkpoint's state.json): the final evaluation's compile (the segment's stands in
     where no process of it built the evaluation) plus its env steps, mode and samples of
     `eval_episodes` episodes a configuration to the episode length, at the run's seconds
-    per update's env steps (an update also learns: on the long side). None where the
-    run kept no compile figures."""
+    per update's env steps (an update also learns: on the long side), after the slowest
+    process's start-up besides compiling (`ready_s` less its compiles, where kept). None
+    where the run kept no compile figures."""
     from tasks.base import evaluation_ids
 
     if not run.get("compiles"):
@@ -237,7 +246,10 @@ def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
     env, _ = abstract_reset(config.task, json.dumps(config.task_settings, sort_keys=True))
     steps = 2 * len(evaluation_ids(env)) * config.eval_episodes * env.episode_length
     updates = steps / (config.num_envs * config.num_steps)
-    return compile_s + updates * run["train_s"] / max(updates_done, 1)
+    start_up = max((p["ready_s"] - sum(program["s"] for name, program in p["programs"].items()
+                                       if name != "evaluation")
+                    for p in run["compiles"] if "ready_s" in p), default=0.0)
+    return start_up + compile_s + updates * run["train_s"] / max(updates_done, 1)
 
 
 def measured_checkpoint_s(config, every: int, results: Path, runs: Path,

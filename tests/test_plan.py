@@ -30,7 +30,11 @@ def test_committed_queue_builds_every_config(queue):
     assert len(lines) == len(items)
     assert not [line for line in lines if "stands in the way" in line]
     sweeps = [item for item in items if item["kind"] == "sweep"]
-    assert all("impl=jax" in item["set"] for item in sweeps)  # the same config anywhere
+    # each sweep names its physics, so a record under one never blocks the other's sweep
+    assert all({"impl=jax", "impl=warp"} & set(item["set"]) for item in sweeps)
+    if not plan_items.has_warp():  # a Warp sweep waits for warp-lang, building no config
+        assert all("needs warp-lang" in line for item, line in zip(items, lines)
+                   if item["kind"] == "sweep" and "impl=warp" in item["set"])
 
 
 @smoke

@@ -169,9 +169,12 @@ def abstract_reset(task: str, settings: str) -> tuple:
 def sweep_state(item: dict, results: Path, runs: Path) -> State:
     """Which of a sweep item's methods have their records; units of `jobs` methods each."""
     from experiments.tables.sweep import finished, record_group, record_path
+    from train.cli import parse_overrides
     from train.config import ConfigError
     from train.record import code_digest
 
+    if parse_overrides(item.get("set", [])).get("impl") == "warp" and not has_warp():
+        return State("waiting", "needs warp-lang on the machine (experiments/device/README.md)")
     group = record_group(item.get("preset", "gpu"), item.get("variant"))
     configs = sweep_configs(item)
     todo, notes = [], []
@@ -194,8 +197,6 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
                          f"{config.num_updates}")
     if not todo:
         return State("done", f"{len(configs)} of {len(configs)} records")
-    if any(config.impl == "warp" for config in todo) and not has_warp():
-        return State("waiting", "needs warp-lang on the machine (experiments/device/README.md)")
     units = [sweep_unit(item, todo[start:start + item["jobs"]], results, runs)
              for start in range(0, len(todo), item["jobs"])]
     done = len(configs) - len(todo)

@@ -174,8 +174,9 @@ def test_a_sweep_as_local_jobs_writes_the_records_a_sequential_sweep_writes(tmp_
     small = [*ARGS[:-1], "total_env_steps=800"]
     jobs, reference = tmp_path / "jobs", tmp_path / "reference"
     done = subprocess.run([sys.executable, "-m", "experiments.tables.sweep", *small,
-                           "--results", str(jobs), "--runs", str(tmp_path / "runs"), "--executor", "local",
-                           "--jobs", "2"], cwd=ROOT, capture_output=True, text=True)
+                           "--results", str(jobs), "--runs", str(tmp_path / "runs"),
+                           "--executor", "local", "--jobs", "2"], cwd=ROOT,
+                          capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.count(" is job ") == 2 and "2 of 2 methods trained as local jobs" in done.stdout
     assert sweep([*small, "--results", str(reference), "--runs", str(tmp_path / "ref")]) == 0

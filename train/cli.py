@@ -3,8 +3,8 @@
 
 Trains every seed in one program and writes DIR (default runs/<task>/<method>): see
 train/run.py. With `--checkpoint-every N` the run checkpoints every N updates (the same
-run in segments), and `--resume` continues an interrupted one from DIR. Bad input gives a one-line error before
-anything compiles.
+run in segments), and `--resume` continues an interrupted one from DIR. Bad input gives a
+one-line error before anything compiles.
 """
 
 from __future__ import annotations

@@ -323,13 +323,13 @@ def make_train(config: TrainConfig, env, progress: Callable | None = None, env_s
 
 def make_segments(config: TrainConfig, env, segment_updates: int,
                   progress: Callable | None = None, env_shards: int = 1) -> Segments:
-    """`make_train`'s run cut into segments of `segment_updates` updates, between which the host may checkpoint the `Learner` and
-    the `Rollouts`. A segment's envs go on where the last one's stopped, mid-episode, so
-    a run in segments, resumed at any boundary or not, is the run in one piece, bit for
-    bit; only where the envs are lost (`restart`) does a segment begin on fresh resets,
-    drawn from the learner's reset key folded with its first update. Under
-    `config.hide_controllers` the training episodes hide controllers
-    (`train.envs.HidingControllers`); the evaluation's do not."""
+    """`make_train`'s run cut into segments of `segment_updates` updates, between which
+    the host may checkpoint the `Learner` and the `Rollouts`. A segment's envs go on where
+    the last one's stopped, mid-episode, so a run in segments, resumed at any boundary or
+    not, is the run in one piece, bit for bit; only where the envs are lost (`restart`)
+    does a segment begin on fresh resets, drawn from the learner's reset key folded with
+    its first update. Under `config.hide_controllers` the training episodes hide
+    controllers (`train.envs.HidingControllers`); the evaluation's do not."""
     if config.num_envs % env_shards or config.batch_size % (env_shards * config.num_minibatches):
         raise ValueError(f"num_envs={config.num_envs} with {config.num_minibatches} minibatches "
                          f"does not split into {env_shards} equal env shards")

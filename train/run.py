@@ -5,9 +5,9 @@ A run directory holds `results.json` (config, per-seed curves, final success per
 configuration and per split, wall-clock, env steps per second, device), `tensorboard/seed_K`
 scalars and `checkpoints/seed_K` (orbax: each seed's final parameters and observation
 statistics, which `train.record.load_policy` turns back into a policy). A run with
-`checkpoint_every` > 0 trains in segments and keeps `resume/` while it runs: the learner of every seed, its
-envs mid-episode and the curves so far after the last finished segment, from which
-`run(..., resume=True)` goes on.
+`checkpoint_every` > 0 trains in segments and keeps `resume/` while it runs: the learner
+of every seed, its envs mid-episode and the curves so far after the last finished
+segment, from which `run(..., resume=True)` goes on.
 Each process's compile of each program it built (seconds, and whether JAX's persistent
 cache held it: `timed_compile`) goes into the checkpoint and the record, so a run made in
 several processes keeps every one's; the final evaluation compiles only once the last

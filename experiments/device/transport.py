@@ -144,8 +144,9 @@ def pack(results: Path, since: float, out: Path, part_bytes: int = RETURN_FILE_B
          ) -> list[Path]:
     """Every file under `results` and its kept policies (`artifacts_beside`) changed since
     `since` (epoch s), as `out/results.tar.gz`, and each kept checkpoint as its own
-    archive, paths inside relative to the repository root; an archive over `part_bytes` (what one returned file
-    may hold) is cut into parts `NAME.partK-of-N` that `unpack` joins."""
+    archive, paths inside relative to the repository root; an archive over `part_bytes`
+    (what one returned file may hold) is cut into parts `NAME.partK-of-N` that `unpack`
+    joins."""
     root = results.resolve().parents[1]
     artifacts = artifacts_beside(results)
     changed = [p for folder in (results, artifacts / "policies") for p in folder.rglob("*")

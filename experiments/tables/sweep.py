@@ -9,12 +9,13 @@ which `make report` reads, are experiments/results). It resumes: a method
 whose record exists with the same config is skipped, so an interrupted sweep (Ctrl-C or a
 killed process) starts again at the first unfinished method and never recomputes or loses
 a finished one; records are written atomically. With `--checkpoint-every N` each method
-trains in segments of N updates and resumes inside the run from its last checkpoint. With `--jobs N`, N
-methods train at once, each in its own process on the same device. `--variant NAME` applies
-one of `VARIANTS` to every method and records under `<task>/<preset>_<variant>/`.
-Checkpoints and tensorboard scalars go to `runs/sweep/<task>/<group>/<method>/` (group: the
-preset or preset_variant). `make report` reads the committed records; `python -m
-experiments.tables.report --results runs/results --out runs/report` reads these.
+trains in segments of N updates and resumes inside the run from its last checkpoint.
+With `--jobs N`, N methods train at once, each in its own process on the same device.
+`--variant NAME` applies one of `VARIANTS` to every method and records under
+`<task>/<preset>_<variant>/`. Checkpoints and tensorboard scalars go to
+`runs/sweep/<task>/<group>/<method>/` (group: the preset or preset_variant). `make report`
+reads the committed records; `python -m experiments.tables.report --results runs/results
+--out runs/report` reads these.
 """
 
 from __future__ import annotations

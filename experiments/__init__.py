@@ -22,4 +22,13 @@ def artifacts_beside(results: Path) -> Path:
     return Path(results).parent / "artifacts"
 
 
-ARTIFACTS = artifacts_beside(EVIDENCE)
+def policies_beside(results: Path) -> Path:
+    """Where the kept policies of the records folder `results` lie (with their manifest)."""
+    return artifacts_beside(results) / "policies"
+
+
+def checkpoints_beside(results: Path) -> Path:
+    """Where the kept resume checkpoints of the records folder `results` lie, one folder
+    `<task>/<group>/<method>` each."""
+    return artifacts_beside(results) / "resume"
+

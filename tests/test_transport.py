@@ -9,7 +9,7 @@ import tarfile
 
 import pytest
 
-from experiments import ARTIFACTS
+from experiments import checkpoints_beside
 from experiments.device import transport as dq
 from experiments.plan import items as plan_items
 from experiments.plan import runner
@@ -22,7 +22,7 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
     """A cut-off learner travels in the next call beside the tree and the wheels, so each
     checkpointed sweep item's largest learner (`resume_mib`) fits what one call carries:
     otherwise `within_carry` never lets it start."""
-    tree = dq.travelling_mib(leave_out=(ARTIFACTS / "resume",))
+    tree = dq.travelling_mib(leave_out=(checkpoints_beside(dq.RESULTS_DIR),))
     over = []
     for item in plan_items.load_plan():
         if item["kind"] == "sweep" and "checkpoint_s" in item:

@@ -26,13 +26,17 @@ def entry_parser(module: str, doc: str) -> argparse.ArgumentParser:
                                    description=doc.strip().split("\n\n")[0])
 
 
-def add_task_arguments(parser: argparse.ArgumentParser, settings: str,
-                       default: str | None = None) -> None:
-    """`--task` (a registered task or package.module:factory; required unless `default`)
-    and `--set KEY=VALUE` of the task's config, which `settings` describes
-    (`experiment_task_settings` reads them)."""
+def add_task_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """`--task`: a registered task or package.module:factory; required unless `default`."""
     parser.add_argument("--task", default=default, required=default is None,
                         help=f"{', '.join(tasks.names())}, or package.module:factory")
+
+
+def add_task_arguments(parser: argparse.ArgumentParser, settings: str,
+                       default: str | None = None) -> None:
+    """`--task` (`add_task_argument`) and `--set KEY=VALUE` of the task's config, which
+    `settings` describes (`experiment_task_settings` reads them)."""
+    add_task_argument(parser, default)
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE", help=settings)
 
@@ -90,8 +94,7 @@ def experiment_task_settings(parser: argparse.ArgumentParser, task: str, pairs: 
 
 def main(argv: list[str] | None = None) -> int:
     parser = entry_parser("train", "Train one method on one task, every seed in one program.")
-    parser.add_argument("--task", required=True,
-                        help=f"{', '.join(tasks.names())}, or package.module:factory")
+    add_task_argument(parser)
     parser.add_argument("--method", required=True, help=", ".join(METHODS))
     parser.add_argument("--out", type=Path)
     parser.add_argument("--resume", action="store_true",

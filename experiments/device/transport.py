@@ -30,11 +30,12 @@ import time
 import tomllib
 from pathlib import Path
 
-from experiments import artifacts_beside
+from experiments import policies_beside
 from experiments.plan import items as plan_items
 from experiments.plan import runner
 from experiments.plan.items import (PLAN_FILE, RESULTS_DIR, ROOT, RUNS_DIR, PlanError, Unit,
-                                    abstract_reset, resume_dir, sweep_configs, sweep_unit)
+                                    abstract_reset, kept_checkpoints, resume_dir, sweep_configs,
+                                    sweep_unit)
 from train.cli import entry_parser
 from train.record import RecordError
 
@@ -132,9 +133,7 @@ def keep_checkpoints(unit: Unit, item: dict, results: Path, runs: Path) -> None:
 
 def restore_checkpoints(results: Path, runs: Path) -> None:
     """Before a call's first unit: every kept checkpoint goes where its sweep resumes."""
-    kept_checkpoints = artifacts_beside(results) / "resume"
-    for kept in sorted(kept_checkpoints.glob("*/*/*")):
-        task, group, method = kept.relative_to(kept_checkpoints).parts
+    for (task, group, method), kept in kept_checkpoints(results):
         target = runs / task / group / method / "resume"
         if not target.exists():
             shutil.copytree(kept, target)
@@ -142,14 +141,13 @@ def restore_checkpoints(results: Path, runs: Path) -> None:
 
 def pack(results: Path, since: float, out: Path, part_bytes: int = RETURN_FILE_BYTES
          ) -> list[Path]:
-    """Every file under `results` and its kept policies (`artifacts_beside`) changed since
+    """Every file under `results` and its kept policies (`policies_beside`) changed since
     `since` (epoch s), as `out/results.tar.gz`, and each kept checkpoint as its own
     archive, paths inside relative to the repository root; an archive over `part_bytes`
     (what one returned file may hold) is cut into parts `NAME.partK-of-N` that `unpack`
     joins."""
     root = results.resolve().parents[1]
-    artifacts = artifacts_beside(results)
-    changed = [p for folder in (results, artifacts / "policies") for p in folder.rglob("*")
+    changed = [p for folder in (results, policies_beside(results)) for p in folder.rglob("*")
                if p.is_file() and p.stat().st_mtime >= since]
     written = []
 
@@ -162,11 +160,10 @@ def pack(results: Path, since: float, out: Path, part_bytes: int = RETURN_FILE_B
             written.extend(split_file(path, part_bytes))
 
     archive("results.tar.gz", changed)
-    for kept in sorted((artifacts / "resume").glob("*/*/*")):
+    for names, kept in kept_checkpoints(results):
         files = [p for p in kept.rglob("*") if p.is_file()]
         if any(p.stat().st_mtime >= since for p in files):
-            archive(f"resume_{'_'.join(kept.relative_to(artifacts / 'resume').parts)}.tar.gz",
-                    files)
+            archive(f"resume_{'_'.join(names)}.tar.gz", files)
     return written
 
 
@@ -291,9 +288,7 @@ def unpack(folder: Path, root: Path = ROOT) -> list[str]:
                 tar.extractall(root, filter="data")
                 landed += names
     results = root / RESULTS_DIR.relative_to(ROOT)
-    kept_checkpoints = artifacts_beside(results) / "resume"
-    for kept in sorted(kept_checkpoints.glob("*/*/*")):
-        task, group, method = kept.relative_to(kept_checkpoints).parts
+    for (task, group, method), kept in kept_checkpoints(results):
         if (results / task / group / f"{method}.json").exists():
             shutil.rmtree(kept)
             landed.append(f"removed {kept.relative_to(root)} (its record landed)")

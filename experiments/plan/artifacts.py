@@ -12,10 +12,10 @@ import shlex
 import sys
 from pathlib import Path
 
-from experiments import ARTIFACTS
+from experiments import EVIDENCE, policies_beside
 from train.integrity import folder_digests
 
-POLICIES = ARTIFACTS / "policies"
+POLICIES = policies_beside(EVIDENCE)
 MANIFEST = POLICIES / "manifest.json"
 SIZES = ("num_envs", "num_steps", "num_minibatches", "total_env_steps")  # always set
 

@@ -14,7 +14,7 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
   off with every update done is its final evaluation alone) are left.
   `keep_policies` (methods) keeps those methods' trained policies, their first
   `KEPT_POLICY_SEEDS` seeds without their value networks, as
-  `<artifacts>/policies/<task>_<group>_<method>/` (`experiments.artifacts_beside`) for
+  `<artifacts>/policies/<task>_<group>_<method>/` (`experiments.policies_beside`) for
   the transfer items.
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
@@ -52,7 +52,7 @@ import tomllib
 from pathlib import Path
 from typing import Callable
 
-from experiments import EVIDENCE, artifacts_beside
+from experiments import EVIDENCE, checkpoints_beside, policies_beside
 from train.record import read_record
 
 PLAN_FILE = Path(__file__).resolve().parent / "plan.toml"
@@ -129,7 +129,14 @@ def has_warp() -> bool:
 def resume_dir(results: Path, task: str, group: str, method: str) -> Path:
     """Where a cut-off method's learner checkpoint is kept beside the records, for a run
     elsewhere to go on from (`experiments.device.transport`)."""
-    return artifacts_beside(results) / "resume" / task / group / method
+    return checkpoints_beside(results) / task / group / method
+
+
+def kept_checkpoints(results: Path) -> list[tuple[tuple[str, ...], Path]]:
+    """Every method's checkpoint kept beside `results` (`resume_dir`): ((task, group,
+    method), its folder), in order."""
+    root = checkpoints_beside(results)
+    return [(kept.relative_to(root).parts, kept) for kept in sorted(root.glob("*/*/*"))]
 
 
 def checkpoint_state(results: Path, runs: Path, task: str, group: str,
@@ -204,10 +211,14 @@ def sweep_state(item: dict, results: Path, runs: Path) -> State:
     return State("partial" if done or notes else "waiting to run", detail, units)
 
 
+def compile_s(process: dict, programs) -> float:
+    """One process's compile (a `compiles` entry) of those of `programs` it built."""
+    return sum(process["programs"][name]["s"] for name in programs if name in process["programs"])
+
+
 def slowest_compile_s(run: dict, programs: tuple[str, ...]) -> float:
     """The slowest of `run`'s processes' compile of `programs` (those it built)."""
-    return max(sum(p["programs"][name]["s"] for name in programs if name in p["programs"])
-               for p in run["compiles"])
+    return max(compile_s(p, programs) for p in run["compiles"])
 
 
 def run_measures(run: dict, updates_done: int, updates: int) -> float | None:
@@ -226,8 +237,7 @@ def run_measures(run: dict, updates_done: int, updates: int) -> float | None:
 def slowest_start_s(run: dict) -> float:
     """The slowest of `run`'s processes from its start to its first training step: its
     `ready_s`, or its compile of the start and segment programs where it kept none."""
-    return max(p.get("ready_s", slowest_compile_s({"compiles": [p]}, ("start", "segment")))
-               for p in run["compiles"])
+    return max(p.get("ready_s", compile_s(p, ("start", "segment"))) for p in run["compiles"])
 
 
 def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
@@ -243,14 +253,13 @@ def evaluation_measures(run: dict, updates_done: int, config) -> float | None:
     if not run.get("compiles"):
         return None
     built = any("evaluation" in p["programs"] for p in run["compiles"])
-    compile_s = slowest_compile_s(run, ("evaluation",) if built else ("segment",))
+    evaluation_compile_s = slowest_compile_s(run, ("evaluation",) if built else ("segment",))
     env, _ = abstract_reset(config.task, json.dumps(config.task_settings, sort_keys=True))
     steps = 2 * len(evaluation_ids(env)) * config.eval_episodes * env.episode_length
     updates = steps / (config.num_envs * config.num_steps)
-    start_up = max((p["ready_s"] - sum(program["s"] for name, program in p["programs"].items()
-                                       if name != "evaluation")
+    start_up = max((p["ready_s"] - compile_s(p, set(p["programs"]) - {"evaluation"})
                     for p in run["compiles"] if "ready_s" in p), default=0.0)
-    return start_up + compile_s + updates * run["train_s"] / max(updates_done, 1)
+    return start_up + evaluation_compile_s + updates * run["train_s"] / max(updates_done, 1)
 
 
 def measured_checkpoint_s(config, every: int, results: Path, runs: Path,
@@ -379,7 +388,7 @@ def unseen_state(item: dict, results: Path, runs: Path) -> State:
 
 def policy_dir(results: Path, task: str, group: str, method: str) -> Path:
     """Where a sweep item's `keep_policies` keeps a method's trained policy (committed)."""
-    return artifacts_beside(results) / "policies" / f"{task}_{group}_{method}"
+    return policies_beside(results) / f"{task}_{group}_{method}"
 
 
 def keep_policy(run_dir: Path, target: Path, seeds: int = KEPT_POLICY_SEEDS) -> None:
@@ -439,7 +448,7 @@ def policy_only(agent, params):
 
 def transfer_policy_dir(results: Path, item: dict) -> Path | None:
     """A transfer item's kept policy folder; None for the task's scripted policy."""
-    return artifacts_beside(results) / "policies" / item["policy"] if "policy" in item else None
+    return policies_beside(results) / item["policy"] if "policy" in item else None
 
 
 def transfer_path(results: Path, item: dict) -> Path:

@@ -38,7 +38,8 @@ from pathlib import Path
 
 from experiments import EVIDENCE, WORK_RESULTS
 from experiments.executors import EXECUTORS
-from train.cli import add_run_arguments, entry_parser, join_and_pick_preset, parse_overrides
+from train.cli import (add_run_arguments, add_task_argument, entry_parser, join_and_pick_preset,
+                       parse_overrides)
 from train.config import (METHODS, ConfigError, TrainConfig, check_checkpoint_every,
                           make_config, of_todays_configurations, task_spec)
 from tasks import shifts, task_settings
@@ -226,7 +227,7 @@ def _schedule(pending: list, running: dict, failed: list, jobs: int, launch) -> 
 
 def main(argv: list[str] | None = None) -> int:
     parser = entry_parser(__spec__.name, __doc__)
-    parser.add_argument("--task", required=True)
+    add_task_argument(parser)
     parser.add_argument("--methods", default=",".join(METHODS),
                         help="comma-separated; default all: " + ",".join(METHODS))
     parser.add_argument("--results", type=Path, default=WORK_RESULTS,

@@ -13,6 +13,7 @@ share one code path.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 
 import jax
@@ -74,21 +75,57 @@ def overflowed(data: mjx.Data, impl: str) -> jax.Array:
     return ((data._impl.overflow & CAPACITY_OVERFLOW_BITS) != 0).astype(jnp.float32)
 
 
+IMPL_FIELD = "_impl."  # config_fields' prefix for a field of the implementation's own arrays
+
+
+def field_key(model: mjx.Model, name: str) -> str | None:
+    """Where MJX `model` holds MuJoCo's model field `name`: the name of one of its own
+    fields, `IMPL_FIELD` + the name of one of its implementation's arrays (MuJoCo Warp
+    keeps `dof_length` there), or None (not held, or held as a static numpy array that no
+    program can change per env: Warp's `bvh_aabb`, read by SDF collisions alone)."""
+    if name in {f.name for f in dataclasses.fields(model)}:
+        return name
+    impl = getattr(model, "_impl", None)
+    if (impl is not None and name in {f.name for f in dataclasses.fields(impl)}
+            and isinstance(getattr(impl, name), jax.Array)):
+        return IMPL_FIELD + name
+    return None
+
+
 def config_fields(mj_models, model: mjx.Model) -> dict[str, jax.Array]:
     """The arrays of MJX `model` that differ between MuJoCo models of one scene's
-    configurations (a key's size, say, and the bounding volumes that follow from it),
-    stacked with the configuration as their first axis: `model.replace(**{k: v[config_id]})`
-    gives each configuration's MJX model in one program. Arrays MJX does not hold (MuJoCo's
-    own bounding-volume hierarchy, say) are left out."""
+    configurations (a key's size, say, and the bounding volumes and dof lengths that follow
+    from it), stacked with the configuration as their first axis and keyed as `field_key`
+    names them: `with_config` gives each configuration's MJX model in one program. Arrays
+    MJX does not hold (MuJoCo's own bounding-volume hierarchy, say) are left out."""
     first = mj_models[0]
     fields = {}
     for name in dir(first):
         value = getattr(first, name)
-        if name.startswith("_") or not isinstance(value, np.ndarray) or not hasattr(model, name):
+        if name.startswith("_") or not isinstance(value, np.ndarray):
+            continue
+        key = field_key(model, name)
+        if key is None:
             continue
         values = [np.asarray(getattr(m, name)) for m in mj_models]
         if any(v.shape != value.shape for v in values):
             raise ValueError(f"model field {name} changes shape between configurations")
         if any(not np.array_equal(v, value) for v in values[1:]):
-            fields[name] = jnp.asarray(np.stack(values), getattr(model, name).dtype)
+            # stacked in the MJX model's own layout: Warp's geom_aabb is (ngeom, 2, 3) where
+            # MuJoCo's is (ngeom, 6), both (centre, half-size)
+            held = getattr(model._impl if key != name else model, name)
+            fields[key] = jnp.asarray(np.stack(values).reshape(len(values), *held.shape),
+                                      held.dtype)
     return fields
+
+
+def with_config(model: mjx.Model, fields: dict[str, jax.Array], config_id: jax.Array
+                ) -> mjx.Model:
+    """`model` with each of `fields` (`config_fields`) at configuration `config_id`, the
+    implementation's own arrays among them."""
+    own = {k: v[config_id] for k, v in fields.items() if not k.startswith(IMPL_FIELD)}
+    impl = {k.removeprefix(IMPL_FIELD): v[config_id] for k, v in fields.items()
+            if k.startswith(IMPL_FIELD)}
+    if impl:
+        own["_impl"] = model._impl.replace(**impl)
+    return model.replace(**own)

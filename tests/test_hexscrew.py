@@ -4,6 +4,8 @@ One env and a few jitted programs shared by every test (module scope): on CPU an
 is 20 physics steps of a 7-link arm and MJX compile time dominates.
 """
 
+import json
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -197,6 +199,19 @@ def test_scripted_policy_solves_every_size(env):
     least 90% of 8 random starts of every size, train and test, within SCRIPTED_STEPS."""
     rates = scripted.success_per_config(env, starts=8, split=None)  # every split at once
     assert min(rates.values()) >= 0.9, rates
+
+
+def test_scripted_policy_solves_each_size_under_warp_with_room_for_its_batch(tmp_path):
+    """Under impl=warp (where warp-lang is installed) the scripted probe's one start on
+    each test-small size succeeds and no world runs out of contact room: Warp's room is
+    shared by the batch's worlds, so the probe sizes it for every configuration's starts
+    at once (`scripted.episodes_per_call`), not one configuration's."""
+    pytest.importorskip("warp")
+    out = tmp_path / "rates.json"
+    scripted.main(["--task", "hexscrew", "--split", "test-small", "--starts", "1",
+                   "--impls", "warp", "--out", str(out)])
+    rates = json.loads(out.read_text())["success"]["warp"]
+    assert len(rates) == 3 and min(rates.values()) == 1.0, rates
 
 
 def test_random_selections_stay_finite(env, reset):

@@ -12,7 +12,7 @@ from tasks.bank import BankVariant, EditedBank, edited_rows, make_variant
 from train import ppo
 from train.agent import Agent
 from train.config import ConfigError, make_config
-from train.envs import AVAILABLE, HidingControllers, make_env
+from train.envs import AVAILABLE, HidingControllers, first_env, make_env
 from train.networks import ControllerFeaturesActorCritic, FeatureInput
 
 
@@ -59,7 +59,7 @@ def test_a_hidden_controller_is_never_selected():
     agent = Agent(config, env)
     keys = jax.random.split(jax.random.PRNGKey(3), 64)
     states = jax.vmap(env.reset)(keys)
-    params = agent.init(jax.random.PRNGKey(0), jax.tree.map(lambda x: x[0], states))
+    params = agent.init(jax.random.PRNGKey(0), first_env(env, states))
     stats = ppo.init_stats(env.observation_size)
 
     def step(carry, key):

@@ -36,7 +36,7 @@ from objctrl.compose import NUM_SLOTS
 from tasks.base import evaluation_ids, finite_step
 from train.agent import Agent
 from train.config import TrainConfig
-from train.envs import hiding_controllers, reset_done
+from train.envs import first_env, hiding_controllers, reset_done
 
 ENV_AXIS = "envs"  # the mesh axis over which one seed's envs are split
 
@@ -373,7 +373,7 @@ def make_segments(config: TrainConfig, env, segment_updates: int,
             shard = jax.lax.axis_index(env_axis)
             reset_key, key = jax.random.fold_in(reset_key, shard), jax.random.fold_in(key, shard)
         rollouts = fresh_envs(reset_key, 0)
-        params = agent.init(init_key, jax.tree.map(lambda leaf: leaf[0], rollouts.states))
+        params = agent.init(init_key, first_env(env, rollouts.states))
         no_episode_yet = jnp.zeros(2)  # (return, episodes seen)
         return Learner(params, optimizer.init(params), init_stats(env.observation_size), key,
                        reset_key, no_episode_yet), rollouts

@@ -232,6 +232,15 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool,
     return results
 
 
+def rollout_specs(shard_rollouts, envs: PartitionSpec, config: TrainConfig, mesh: Mesh):
+    """The partition of each leaf of the rollouts (one shard's shapes, `shard_rollouts`):
+    `envs` for a leaf of every seed's envs, none for one that all envs of a batch share
+    (MuJoCo Warp's contact buffer and counts, which its vmap leaves unbatched)."""
+    shard = (config.seeds // mesh.shape["seeds"], config.num_envs // mesh.shape[ENV_AXIS])
+    return jax.tree.map(lambda leaf: envs if leaf.shape[:2] == shard else PartitionSpec(),
+                        shard_rollouts)
+
+
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
                  state: dict | None, checkpoint_every: int):
     """(output, every process's compile figures (`process_compiles`, this one's last),
@@ -257,6 +266,8 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
         check_vma=False))
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
                           NamedSharding(mesh, seeds))
+    envs = rollout_specs(jax.eval_shape(over_seeds(segments.start, seeds, 0, PartitionSpec()),
+                                        keys)[1], envs, config, mesh)
     programs = {}
     begin = over_seeds(segments.start, seeds, 0, (seeds, envs))
     if state is None:

@@ -80,6 +80,20 @@ MAX_BATCH = 2048  # episodes of one program call: larger ones hang XLA's CPU bac
 #                   often (jaxlib's batched LAPACK Cholesky deadlocks in its thread pool)
 
 
+def evaluated_ids(env, split: str | None) -> np.ndarray:
+    """The configuration ids `success_per_config` evaluates: those of `split`, or every
+    configuration where None."""
+    return (np.arange(len(env.config_names)) if split is None
+            else np.asarray(env.split_ids(split)))
+
+
+def episodes_per_call(num_configs: int, starts: int) -> int:
+    """Episodes of one program call of `success_per_config`: every configuration's starts
+    where they number MAX_BATCH or fewer, else one configuration's. Warp's contact room
+    (`max_envs`) is sized for this batch."""
+    return num_configs * starts if num_configs * starts <= MAX_BATCH else starts
+
+
 def success_per_config(env, starts: int, seed: int = 0, split: str | None = "train"
                        ) -> dict[str, float]:
     """Success rate of the task's scripted policy on each configuration of `split` (every
@@ -88,10 +102,10 @@ def success_per_config(env, starts: int, seed: int = 0, split: str | None = "tra
     compiled program where they number MAX_BATCH or fewer, else one configuration a
     batch."""
     run = jax.jit(lambda k, c: episode_outcomes(env, scripted_act(env), k, c))
-    config_ids = (np.arange(len(env.config_names)) if split is None
-                  else np.asarray(env.split_ids(split)))
+    config_ids = evaluated_ids(env, split)
     keys = start_keys(config_ids, starts, seed)
-    groups = ([np.arange(len(config_ids))] if len(config_ids) * starts <= MAX_BATCH
+    together = episodes_per_call(len(config_ids), starts) == len(config_ids) * starts
+    groups = ([np.arange(len(config_ids))] if together
               else [np.array([i]) for i in range(len(config_ids))])
     rates = {}
     for group in groups:
@@ -131,8 +145,9 @@ def main(argv: list[str] | None = None) -> None:
     rates, jax_env = {}, make()
     if not has_hook(jax_env, "scripted_policy"):
         parser.error(f"task {args.task!r} has no scripted policy")
+    batch = episodes_per_call(len(evaluated_ids(jax_env, args.split)), args.starts)
     runs = [(impl, lambda impl=impl: success_per_config(
-        jax_env if impl == "jax" else make(impl, args.starts), args.starts, split=args.split))
+        jax_env if impl == "jax" else make(impl, batch), args.starts, split=args.split))
         for impl in args.impls]
     if args.native:
         runs.append(("native", lambda: success_per_config(

@@ -91,11 +91,13 @@ def bench_ceiling(task: str, batch: int, impl: str, repeats: int = 5) -> dict:
     steps/s, the ceiling for `bench_env`."""
     from mujoco import mjx
 
+    from train.envs import first_env
+
     env = tasks.make(task, impl=impl, max_envs=batch)
     states, _ = reset_batch(env, batch)
     physics_per_step = env.physics_steps_per_step
     torques = jax.eval_shape(lambda d: env.robot_torques(d, jnp.zeros(6)),
-                             jax.tree.map(lambda x: x[0], states.pipeline_state)).shape
+                             first_env(env, states).pipeline_state).shape
 
     def physics(config_id, data, force):
         model = env.model_for(config_id)

@@ -224,8 +224,7 @@ class PandaTask(ControlledTask):
 
     def model_for(self, config_id: jax.Array) -> mjx.Model:
         """The MJX model of configuration `config_id`."""
-        return self._mjx_model.replace(**{k: v[config_id]
-                                          for k, v in self._config_fields.items()})
+        return physics.with_config(self._mjx_model, self._config_fields, config_id)
 
     def arm_qpos(self, data: mjx.Data) -> jax.Array:
         return data.qpos[self._arm_qpos]

@@ -163,6 +163,25 @@ def test_hexscrew_sizes_show_the_papers_cell_beside_ours(tmp_path):
     assert "Paper test config" not in text
 
 
+def test_a_claim_holds_only_by_its_margin_and_unmeasured_without_its_methods():
+    """The paper's claims (`paper.CLAIMS`) hold on ours only where the comparison clears
+    `paper.CLAIM_MARGIN`; a claim about a method without a record is not measured."""
+    margin = paper.CLAIM_MARGIN
+    ours = {"train": {"exp-single": 0.9, "3-combo": 0.2, "1-ctrlr": 0.9 - margin / 2},
+            "test-small": {"exp-single": 0.9, "1-ctrlr": 0.9},
+            "test-large": {"exp-single": 0.9, "ee-space": 0.9 - 2 * margin,
+                           "1-ctrlr": 0.9 - 2 * margin, "3-priority": 0.9 - 3 * margin}}
+    held = lambda comparison: report.claim_holds(comparison, ours)
+    assert held(("above", "test-large", "exp-single", "ee-space"))[0]
+    assert not held(("above", "train", "exp-single", "1-ctrlr"))[0]  # within the margin
+    assert not held(("above", "test-large", "3-priority", "ee-space"))[0]
+    assert held(("drops_more", "1-ctrlr", "exp-single", "test-small", "test-large"))[0]
+    assert held(("lowest", "train", "3-combo"))[0]
+    assert held(("above", "train", "exp-single", "exp-multi")) is None
+    assert held(("fails", "3-combo")) == (False, "train 0.200")
+    assert held(("learns", "exp-single"))[0]
+
+
 def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
     results = tmp_path / "results"
     for method, (train, large) in {"ee-space": (0.9, 0.3), "exp-single": (0.95, 0.9)}.items():
@@ -183,6 +202,10 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
     assert "- test-large: ours led by 3-Exp-Single (0.900), the paper's by 3-Exp-Single (0.974)" \
         in section
     assert "| EE-Space | 0.600 | 0.499 |" in section
+    claims = section.split("The paper's claims (the policy's mode):", 1)[1]
+    assert ("- 3-Exp-Single above EE-Space on test-large (EE-Space performs poorly on large "
+            "deviations): holds (0.900 against 0.300)") in claims
+    assert "- 3-Priority above EE-Space on test-large: not measured" in claims
 
 
 def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_path):

@@ -11,11 +11,11 @@ METHOD_NAMES = {"ee-space": "EE-Space", "1-ctrlr": "1-Ctrlr", "3-priority": "3-P
 TASK_NAMES = {"blockfit": "Block Fit", "blockpush": "Block Push", "hexscrew": "Hex-Screw",
               "door": "Door-Open", "reach1d": "Reach1D (test task)"}
 
-_TABLE_METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi")
+TABLE_METHODS = ("ee-space", "1-ctrlr", "3-priority", "3-combo", "exp-single", "exp-multi")
 
 
 def _rows(rows: dict) -> dict:
-    return {split: dict(zip(_TABLE_METHODS, cells)) for split, cells in rows.items()}
+    return {split: dict(zip(TABLE_METHODS, cells)) for split, cells in rows.items()}
 
 
 # Table 1 (block tasks) and Table 2 (Franka tasks, simulation rows): split -> method -> (mean, sd).
@@ -107,3 +107,41 @@ PER_TEST_CONFIG = {
 }
 
 SAME_CONFIGURATIONS = ("hexscrew",)  # tasks whose configuration names are the paper's
+
+
+# The paper's claims about Tables 1 and 2 (section 5, "Block Tasks" and "Franka Tasks"), as
+# comparisons of mean success that `experiments.tables.report.claim_lines` checks on ours:
+# ("above", split, a, b): a's success above b's; ("drops_more", a, b, from, to): a loses more
+# than b from split `from` to split `to`; ("lowest", split, a): a below every other method of
+# the paper's tables; each by CLAIM_MARGIN at least (ours: the paper's gaps are 0.3 to 0.6).
+# ("fails", a) / ("learns", a): a's train success below FAILS_BELOW / at least LEARNS_FROM
+# (ours: the paper says "does not make progress" and "able to learn").
+CLAIM_MARGIN, FAILS_BELOW, LEARNS_FROM = 0.1, 0.2, 0.5
+_BLOCK_CLAIMS = (
+    ("3-Exp-Single above EE-Space on test-large (EE-Space performs poorly on large deviations)",
+     ("above", "test-large", "exp-single", "ee-space")),
+    ("EE-Space loses more than 3-Exp-Single from train to test-large",
+     ("drops_more", "ee-space", "exp-single", "train", "test-large")),
+    ("1-Ctrlr loses more than 3-Exp-Single from test-small to test-large",
+     ("drops_more", "1-ctrlr", "exp-single", "test-small", "test-large")),
+    ("3-Combo below every other method on train (its failure in Table 1)",
+     ("lowest", "train", "3-combo")),
+)
+CLAIMS = {
+    "blockfit": _BLOCK_CLAIMS + (
+        ("3-Priority above EE-Space on test-large",
+         ("above", "test-large", "3-priority", "ee-space")),),
+    "blockpush": _BLOCK_CLAIMS + (
+        ("3-Exp-Single above 1-Ctrlr on train (1-Ctrlr performs poorly on Block Push)",
+         ("above", "train", "exp-single", "1-ctrlr")),
+        ("3-Exp-Single above 3-Priority on train (3-Priority performs poorly on Block Push)",
+         ("above", "train", "exp-single", "3-priority"))),
+    "hexscrew": (("EE-Space does not make progress", ("fails", "ee-space")),
+                 ("1-Ctrlr does not make progress on Hex-Screw", ("fails", "1-ctrlr")),
+                 *((f"{METHOD_NAMES[m]} learns Hex-Screw", ("learns", m))
+                   for m in ("3-priority", "3-combo", "exp-single", "exp-multi"))),
+    "door": (("EE-Space does not make progress", ("fails", "ee-space")),
+             ("1-Ctrlr makes progress on Door-Open", ("learns", "1-ctrlr")),
+             *((f"{METHOD_NAMES[m]} learns Door-Open", ("learns", m))
+               for m in ("3-priority", "3-combo", "exp-single", "exp-multi"))),
+}

@@ -256,6 +256,55 @@ def orderings(task: str, methods: dict, evaluation: str = "final") -> list[str]:
     return lines
 
 
+def claim_holds(comparison: tuple, ours: dict) -> tuple[bool, str] | None:
+    """(whether it holds, the values it compared) of one of the paper's claims
+    (`paper.CLAIMS`' comparisons, by `paper.CLAIM_MARGIN`) on `ours` (split -> method ->
+    success), or None where ours lacks a method it compares."""
+    kind, *args = comparison
+    value = lambda split, method: ours[split].get(method)
+    if kind == "above":
+        split, a, b = args
+        if value(split, a) is None or value(split, b) is None:
+            return None
+        return (value(split, a) > value(split, b) + paper.CLAIM_MARGIN,
+                f"{value(split, a):.3f} against {value(split, b):.3f}")
+    if kind == "drops_more":
+        a, b, start, end = args
+        if None in (value(start, a), value(end, a), value(start, b), value(end, b)):
+            return None
+        drop_a, drop_b = (value(start, m) - value(end, m) for m in (a, b))
+        return (drop_a > drop_b + paper.CLAIM_MARGIN,
+                f"drops {drop_a:.3f} against {drop_b:.3f}")
+    if kind == "lowest":
+        split, a = args
+        others = [v for m, v in ours[split].items() if m != a and m in paper.TABLE_METHODS]
+        if value(split, a) is None or not others:
+            return None
+        return (value(split, a) < min(others) - paper.CLAIM_MARGIN,
+                f"{value(split, a):.3f} against {min(others):.3f}")
+    (a,) = args
+    if value("train", a) is None:
+        return None
+    if kind == "fails":
+        return value("train", a) < paper.FAILS_BELOW, f"train {value('train', a):.3f}"
+    return value("train", a) >= paper.LEARNS_FROM, f"train {value('train', a):.3f}"
+
+
+def claim_lines(task: str, methods: dict, evaluation: str = "final") -> list[str]:
+    """Which of the paper's claims about `task` (`paper.CLAIMS`, section 5) hold on our
+    records `methods` under `evaluation` (a record without it counts as none), a line
+    each."""
+    ours = {split: {m: r[evaluation]["per_split"][split]["mean"] for m, r in methods.items()
+                    if evaluation in r} for split in SPLITS}
+    lines = []
+    for text, comparison in paper.CLAIMS.get(task, ()):
+        held = claim_holds(comparison, ours)
+        lines.append(f"- {text}: " + ("not measured (a method has no record)" if held is None
+                                      else ("holds" if held[0] else "does not hold")
+                                      + f" ({held[1]})"))
+    return lines
+
+
 def budget_tables(results_dir: Path) -> list[str]:
     """A section per task with `budget` variant records (`<task>/cpu_budget/`): its
     settings, both evaluations' per-split tables beside the paper's, and the orderings."""
@@ -273,7 +322,9 @@ def budget_tables(results_dir: Path) -> list[str]:
                       ""]
         for evaluation, name in EVALUATIONS.items():  # at a small budget they can differ
             if all(evaluation in record for record in methods.values()):
-                lines += [f"Orderings ({name}):", "", *orderings(task, methods, evaluation), ""]
+                lines += [f"Orderings ({name}):", "", *orderings(task, methods, evaluation), "",
+                          f"The paper's claims ({name}):", "",
+                          *claim_lines(task, methods, evaluation), ""]
     return lines
 
 
@@ -480,6 +531,9 @@ def render(records: dict, preset: str, out_dir: Path, results_dir: Path = EVIDEN
     for title, tasks in TABLES.items():
         for evaluation, name in EVALUATIONS.items():
             lines += [f"## {title}, {name}", "", *split_table(records, tasks, evaluation), ""]
+            for task in (task for task in tasks if task in records):
+                lines += [f"The paper's claims on {paper.TASK_NAMES[task]} ({name}):", "",
+                          *claim_lines(task, records[task], evaluation), ""]
     lines += ["## GPU presets", "", "Every method of a task trains with the same preset.", "",
               *presets_table(), ""]
     for task, methods in records.items():

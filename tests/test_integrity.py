@@ -10,6 +10,7 @@ import jax
 import numpy as np
 import pytest
 
+from tests.cutoffs import run_killed_after_first_checkpoint
 from train import run as train_run
 from train.cli import main as cli
 from train.config import make_config
@@ -28,18 +29,7 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
     config = make_config("reach1d", "exp-single", "cpu", **SMALL)
     train_run.run(config, root / "finished", checkpoint_every=EVERY)
-    save = train_run.save_segment
-
-    def save_then_die(*args):
-        save(*args)
-        raise KeyboardInterrupt
-
-    train_run.save_segment = save_then_die
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            train_run.run(config, root / "cut", checkpoint_every=EVERY)
-    finally:
-        train_run.save_segment = save
+    run_killed_after_first_checkpoint(config, root / "cut", EVERY)
     return config, root
 
 

@@ -14,6 +14,7 @@ import pytest
 from objctrl import actions
 from tasks import reach1d
 from tasks.base import evaluation_ids
+from tests.cutoffs import run_killed_after_first_checkpoint
 from train import ppo
 from train import run as train_run
 from train.cli import main as cli
@@ -315,15 +316,8 @@ def test_a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_pa
     assert whole["env_restarts"] == []
     seen = np.array(whole["curves"]["episodes_seen"][0])  # counted across the segments
     assert np.all(np.diff(seen) > 0) and seen[-1] == np.sum(whole["curves"]["episodes"][0])
+    run_killed_after_first_checkpoint(config, tmp_path / "resumed", every)
     save = train_run.save_segment
-
-    def save_then_die(*args, **kwargs):
-        save(*args, **kwargs)
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(train_run, "save_segment", save_then_die)
-    with pytest.raises(KeyboardInterrupt):
-        train_run.run(config, tmp_path / "resumed", checkpoint_every=every)
     state = json.loads((tmp_path / "resumed" / "resume" / "state.json").read_text())
     assert state["next_update"] == 2 and config.num_updates == 4
     saved = []

@@ -9,25 +9,16 @@ import pytest
 
 from train import run as train_run
 from train.config import make_config
+from tests.cutoffs import run_killed_after_first_checkpoint
 from train.record import load_policy
 
 
-def test_a_warp_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(
-        tmp_path, monkeypatch):
+def test_a_warp_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_run(tmp_path):
     pytest.importorskip("warp")
     config = make_config("blockpush", "exp-multi", "cpu", seeds=2, num_envs=4, num_steps=4,
                          num_minibatches=1, total_env_steps=64, eval_episodes=1, impl="warp")
     whole = train_run.run(config, tmp_path / "whole", checkpoint_every=2)
-    save = train_run.save_segment
-
-    def save_then_die(*args, **kwargs):
-        save(*args, **kwargs)
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(train_run, "save_segment", save_then_die)
-    with pytest.raises(KeyboardInterrupt):
-        train_run.run(config, tmp_path / "resumed", checkpoint_every=2)
-    monkeypatch.setattr(train_run, "save_segment", save)
+    run_killed_after_first_checkpoint(config, tmp_path / "resumed", 2)
     resumed = train_run.run(config, tmp_path / "resumed", resume=True, checkpoint_every=2)
     assert config.num_updates == 4 and resumed["curves"] == whole["curves"]
     assert resumed["final"] == whole["final"]

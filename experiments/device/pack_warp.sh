@@ -5,10 +5,9 @@
 # warp.so), examples and tests, as one xz tarball of about 79 MB in parts of 31 MB, the
 # first with the tarball's sha256. From the repository root:
 #   bash experiments/device/pack_warp.sh warp_lang-1.18.0-py3-none-manylinux_2_28_x86_64.whl
-# then carry [".whl", ".part3"], [".part1"] and [".part2"] (one part beside the tree) in
-# consecutive calls to the warm machine, each running warp_parts.sh before its own work
-# (setup.sh keeps the first call's wheels installed; the third unpacks warp-lang and can
-# use it at once).
+# then carry the parts in consecutive calls to the warm machine as README.md says, each
+# running warp_parts.sh before its own work (setup.sh keeps the first call's wheels
+# installed; the call that completes the parts unpacks warp-lang and can use it at once).
 set -euo pipefail
 wheel=$(realpath "$1")
 work=$(mktemp -d)

@@ -26,7 +26,11 @@ def test_every_checkpointed_learner_of_the_committed_queue_travels_in_one_call()
     over = []
     for item in plan_items.load_plan():
         if item["kind"] == "sweep" and "checkpoint_s" in item:
-            largest = max(dq.resume_mib(config) for config in plan_items.sweep_configs(item))
+            # a learner's size is its physics implementation's whatever it is, and
+            # warp-lang, which an impl=warp config needs, may be absent here
+            as_jax = {**item, "set": [*(s for s in item["set"] if not s.startswith("impl=")),
+                                      "impl=jax"]}
+            largest = max(dq.resume_mib(config) for config in plan_items.sweep_configs(as_jax))
             if tree + dq.WHEELS_MIB + largest > dq.CARRY_MIB:
                 over.append(f"{item['id']}: {largest:.1f} MiB")
     assert not over, f"over the {dq.CARRY_MIB} MiB of a call (tree {tree:.1f} MiB): {over}"

@@ -68,11 +68,13 @@ def hiding_controllers(env, config: TrainConfig):
     return HidingControllers(env, config.hide_controllers) if config.hide_controllers else env
 
 
-def _single_state_leaves(env) -> list:
-    """Shapes of one env's state leaves: a batched leaf has one axis more; a leaf that
-    every env of a batch shares (MuJoCo Warp's contact buffer and counts, which its vmap
-    leaves unbatched) has none."""
-    return jax.tree.leaves(jax.eval_shape(env.reset, jax.random.PRNGKey(0)))
+def shared_leaves(env):
+    """A tree shaped as `env`'s state, True at each leaf that every env of a batch shares
+    (MuJoCo Warp's contact buffer and counts, which its vmap leaves unbatched), False at
+    each one that holds a value per env."""
+    one = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    batch = jax.eval_shape(jax.vmap(env.reset), jax.random.split(jax.random.PRNGKey(0), 2))
+    return jax.tree.map(lambda single, batched: single.ndim == batched.ndim, one, batch)
 
 
 def where_done(env, done: jax.Array, fresh, states):
@@ -80,15 +82,12 @@ def where_done(env, done: jax.Array, fresh, states):
     `env`); leaves shared by every env are kept from `states`, since the next physics step
     rewrites them."""
 
-    def pick(f, s, one):
-        if s.ndim == one.ndim:
+    def pick(shared, f, s):
+        if shared:
             return s
         return jnp.where(done.reshape(done.shape + (1,) * (s.ndim - 1)), f, s)
 
-    leaves = [pick(f, s, one) for f, s, one in zip(jax.tree.leaves(fresh),
-                                                  jax.tree.leaves(states),
-                                                  _single_state_leaves(env))]
-    return jax.tree.unflatten(jax.tree.structure(states), leaves)
+    return jax.tree.map(pick, shared_leaves(env), fresh, states)
 
 
 def reset_done(env, states, key):
@@ -100,6 +99,4 @@ def reset_done(env, states, key):
 
 def first_env(env, states):
     """The state of the first env of batched `states` (shared leaves as they are)."""
-    leaves = [s if s.ndim == one.ndim else s[0]
-              for s, one in zip(jax.tree.leaves(states), _single_state_leaves(env))]
-    return jax.tree.unflatten(jax.tree.structure(states), leaves)
+    return jax.tree.map(lambda shared, s: s if shared else s[0], shared_leaves(env), states)

@@ -295,12 +295,14 @@ class Segments(NamedTuple):
     rollouts, curves)`, `segment_updates` updates from update index `first_update` on,
     the envs going on from `rollouts`; `restart(learner, first_update) -> Rollouts`, envs
     reset afresh for a segment whose envs were lost; `finish(learner) -> TrainOutput`
-    (without curves), the final evaluation."""
+    (without curves), the final evaluation; `env`, the env they step (under
+    `HidingControllers` where the config hides controllers)."""
 
     start: Callable
     run: Callable
     restart: Callable
     finish: Callable
+    env: Any
 
 
 def make_train(config: TrainConfig, env, progress: Callable | None = None, env_shards: int = 1):
@@ -492,4 +494,4 @@ def make_segments(config: TrainConfig, env, segment_updates: int,
                            across_envs(jax.lax.psum, mode_overflowed + sampled_overflowed,
                                        env_axis), mean(mode_return), mean(sampled_return))
 
-    return Segments(start, run, restart, finish)
+    return Segments(start, run, restart, finish, env)

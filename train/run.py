@@ -30,9 +30,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from train.checkpoint import RESUME_DIR, checked_state, restore_segment, save_segment
 from train.config import TrainConfig, check_checkpoint_every
-from train.envs import make_train_env
+from train.envs import make_train_env, shared_leaves
 from train.integrity import CheckpointError, run_folder_lock
-from train.ppo import ENV_AXIS, make_segments, make_train
+from train.ppo import ENV_AXIS, Rollouts, make_segments, make_train
 from train.record import code_digest, code_revision, summarize, write_run
 
 
@@ -232,13 +232,11 @@ def train_and_write(config: TrainConfig, out_dir: Path | None, resume: bool,
     return results
 
 
-def rollout_specs(shard_rollouts, envs: PartitionSpec, config: TrainConfig, mesh: Mesh):
-    """The partition of each leaf of the rollouts (one shard's shapes, `shard_rollouts`):
-    `envs` for a leaf of every seed's envs, none for one that all envs of a batch share
-    (MuJoCo Warp's contact buffer and counts, which its vmap leaves unbatched)."""
-    shard = (config.seeds // mesh.shape["seeds"], config.num_envs // mesh.shape[ENV_AXIS])
-    return jax.tree.map(lambda leaf: envs if leaf.shape[:2] == shard else PartitionSpec(),
-                        shard_rollouts)
+def rollout_specs(env, envs: PartitionSpec) -> Rollouts:
+    """The partition of each leaf of `env`'s rollouts: `envs` for a leaf of every seed's
+    envs, none for one that all envs of a batch share (`train.envs.shared_leaves`)."""
+    states = jax.tree.map(lambda shared: PartitionSpec() if shared else envs, shared_leaves(env))
+    return Rollouts(states, envs)
 
 
 def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path | None,
@@ -258,16 +256,15 @@ def run_segments(config: TrainConfig, env, progress, mesh: Mesh, out_dir: Path |
         raise RuntimeError("a run in segments runs on one host; leave --checkpoint-every 0 "
                            "for a multi-host run")
     seeds, update = PartitionSpec("seeds"), PartitionSpec()
-    envs = PartitionSpec("seeds", ENV_AXIS)  # a seed's envs split over its env shards
     segments = make_segments(config, env, checkpoint_every, progress,
                              env_shards=mesh.shape[ENV_AXIS])
+    # a seed's envs split over its env shards
+    envs = rollout_specs(segments.env, PartitionSpec("seeds", ENV_AXIS))
     over_seeds = lambda fn, in_specs, axes, out_specs=seeds: jax.jit(jax.shard_map(
         jax.vmap(fn, in_axes=axes), mesh=mesh, in_specs=in_specs, out_specs=out_specs,
         check_vma=False))
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(config.seed), config.seeds),
                           NamedSharding(mesh, seeds))
-    envs = rollout_specs(jax.eval_shape(over_seeds(segments.start, seeds, 0, PartitionSpec()),
-                                        keys)[1], envs, config, mesh)
     programs = {}
     begin = over_seeds(segments.start, seeds, 0, (seeds, envs))
     if state is None:

@@ -10,7 +10,8 @@ PPO training (3-Exp-Single, EE-Space; `training_rate`, which leaves out what a r
 once) as a ratio of the env alone at 4096 envs on a GPU (64 on CPU), with the share of its
 time spent acting (policy and env); compile times
 throughout, and the device's peak memory. On a GPU (or with --peer), Brax's own PPO and
-ours train Block Fit EE-Space with the same sizes, side by side. Prints one line per
+ours train Block Fit EE-Space with the same sizes, side by side (`--peer-sides` runs one
+side, the other kept from an earlier run). Prints one line per
 measurement and merges them, with the device's name and the code revision, into
 runs/results/bench/<device>.json and its Markdown table <device>.md (`--out DIR`; the
 committed rows are experiments/results/bench/): a bench split over several calls
@@ -244,8 +245,13 @@ def first_reaching(curve, threshold: float):
                  if success >= threshold), None)
 
 
-def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 0.9) -> dict:
-    """Our PPO and Brax's (`experiments/speed/brax_peer.py`), EE-Space, one seed, the same sizes
+PEER_SIDES = ("ours", "brax")
+
+
+def bench_peer(task: str, preset: str, total_env_steps: int, sides=PEER_SIDES,
+               threshold: float = 0.9) -> dict:
+    """Our PPO and Brax's (`experiments/speed/brax_peer.py`) or one of them (`sides`), each a
+    side of the row with its code revision, EE-Space, one seed, the same sizes
     (the preset's envs, unroll length, minibatches): env steps/s of training, env steps
     and seconds to `threshold` train-rollout success, and the final deterministic success
     on train. Ours is also evaluated once more on one new set of starts both ways, its
@@ -257,20 +263,43 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     Our seconds to `threshold` count training from its start; Brax's count from its
     start, its compiling and evaluations included. Both run MJX's JAX physics, the
     implementation Brax's training loop (its pmap and tree reshapes of env states) was
-    written for."""
+    written for. A side measured later joins the row (`merge_rows`), so the two may run
+    in separate jobs."""
     from experiments.speed.brax_peer import train_brax_ppo
-    from train.agent import Agent
     from train.config import make_config
-    from train.envs import make_train_env
-    from tasks.base import evaluation_ids
-    from train.ppo import evaluate
 
+    revision = code_revision()
     sizes = make_config(task, "ee-space", preset)  # Brax's minibatches are whole envs:
     minibatches = max(m for m in range(1, sizes.num_minibatches + 1) if sizes.num_envs % m == 0)
     config_for = lambda n: make_config(task, "ee-space", preset, seeds=1, impl="jax",
                                        num_minibatches=minibatches,
                                        total_env_steps=n * sizes.env_steps_per_update)
     config = config_for(total_env_steps // sizes.env_steps_per_update)
+    row = {"name": f"{task}-peer-ee-space", "impl": config.impl, "batch": config.num_envs,
+           "env_steps": config.num_updates * config.env_steps_per_update,
+           "threshold": threshold}
+    if "ours" in sides:
+        row["ours"] = {**bench_peer_ours(config_for, config, threshold), "revision": revision}
+    if "brax" in sides:
+        peer = train_brax_ppo(config)
+        row["brax"] = {"env_steps_per_s": peer["env_steps_per_s"],
+                       "to_threshold": first_reaching(peer["train_curve"], threshold),
+                       "final_success": peer["final_success"],
+                       "eval_curve": peer["eval_curve"],
+                       "device_put_replicated_shim": peer["device_put_replicated_shim"],
+                       "revision": revision}
+    return row
+
+
+def bench_peer_ours(config_for, config, threshold: float) -> dict:
+    """`bench_peer`'s side for our PPO: training's rate, the train curve's first point at
+    `threshold`, the final train success, and the mode and samples on one new set of
+    starts."""
+    from train.agent import Agent
+    from train.envs import make_train_env
+    from tasks.base import evaluation_ids
+    from train.ppo import evaluate
+
     env = make_train_env(config)
     measured = training_rate(config_for, config.num_updates, env)
     output, rate = jax.device_get(measured.timing.output), measured.env_steps_per_s
@@ -283,28 +312,32 @@ def bench_peer(task: str, preset: str, total_env_steps: int, threshold: float = 
     same_starts = jax.jit(lambda key: {  # one key: the same starts for both
         way: evaluate(agent, params, stats, key, config.eval_episodes, way == "mode")[0]
         for way in ("mode", "samples")})(jax.random.PRNGKey(config.seed))
-    ours = {"env_steps_per_s": rate,
+    return {"env_steps_per_s": rate,
             "with_evaluation_env_steps_per_s": int(steps[-1]) / measured.timing.run_s,
             "compile_s": round(measured.timing.compile_s, 2),
             "to_threshold": first_reaching(ours_curve, threshold),
             "final_success": float(np.asarray(output.eval_success)[0][train].mean()),
             "same_starts": {way: float(np.asarray(success)[train].mean())
                             for way, success in same_starts.items()}}
-    peer = train_brax_ppo(config)
-    brax = {"env_steps_per_s": peer["env_steps_per_s"],
-            "to_threshold": first_reaching(peer["train_curve"], threshold),
-            "final_success": peer["final_success"], "eval_curve": peer["eval_curve"],
-            "device_put_replicated_shim": peer["device_put_replicated_shim"]}
-    return {"name": f"{task}-peer-ee-space", "impl": config.impl, "batch": config.num_envs,
-            "env_steps": int(steps[-1]), "threshold": threshold, "ours": ours, "brax": brax}
 
 
 def row_key(row: dict) -> tuple:
     return row["name"], row.get("impl", "jax"), row.get("batch")
 
 
+def with_earlier_sides(row: dict, earlier: dict | None) -> dict:
+    """A peer row (`bench_peer`) with the sides of its `earlier` copy that it did not
+    measure; any other row as it is."""
+    if "-peer-" not in row["name"] or earlier is None:
+        return row
+    return {**{who: earlier[who] for who in PEER_SIDES if who in earlier}, **row}
+
+
 def merge_rows(earlier: list, new: list) -> list:
-    """`earlier` rows not measured again in `new`, then `new`."""
+    """`earlier` rows not measured again in `new`, then `new` (a peer row keeping the
+    earlier row's side it did not measure)."""
+    earlier_by_key = {row_key(r): r for r in earlier}
+    new = [with_earlier_sides(r, earlier_by_key.get(row_key(r))) for r in new]
     measured = {row_key(r) for r in new}
     return [r for r in earlier if row_key(r) not in measured] + new
 
@@ -371,12 +404,15 @@ def markdown(record: dict) -> str:
         lines += ["", f"{r['name']}, {r['batch']} envs, {r['env_steps']:,} env steps, one seed:",
                   "", f"| PPO | env steps/s | env steps, seconds to {r['threshold']} train success "
                   "| final train success |", "| --- | --- | --- | --- |"]
-        for who in ("ours", "brax"):
+        for who in PEER_SIDES:
+            if who not in r:
+                lines.append(f"| {who} | not measured yet | - | - |")
+                continue
             reached = r[who]["to_threshold"]
             reached = f"{reached[0]:,}, {reached[1]:.0f} s" if reached else "not reached"
             lines.append(f"| {who} | {fmt(r[who]['env_steps_per_s'])} | {reached} | "
                          f"{r[who]['final_success']:.3f} |")
-        if "same_starts" in r["ours"]:
+        if "same_starts" in r.get("ours", {}):
             same = r["ours"]["same_starts"]
             lines += ["", "Our final policy once more, both ways on one new set of train "
                       f"starts: its mode {same['mode']:.3f}, its samples {same['samples']:.3f}."]
@@ -398,6 +434,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--peer", action=argparse.BooleanOptionalAction, default=None,
                         help="train Brax's PPO beside ours on --peer-task (default: on a GPU)")
     parser.add_argument("--peer-task", default="blockfit", help="the peer's task (EE-Space)")
+    parser.add_argument("--peer-sides", nargs="+", choices=PEER_SIDES, default=list(PEER_SIDES),
+                        help="which PPO the peer row measures this run (the other side, "
+                             "measured in another run, stays in the file)")
     parser.add_argument("--impls", nargs="*", choices=physics.IMPLS,
                         help="MJX implementations, side by side (default: jax, and warp "
                              "where it is the default: an NVIDIA GPU with warp-lang)")
@@ -471,17 +510,19 @@ def main(argv: list[str] | None = None) -> None:
                   f"{acting['env_steps_per_s']:.3g}, so acting takes {t['acting_share']:.0%} of "
                   f"PPO's time (compile {t['compile_s']} s)", flush=True)
     if args.peer if args.peer is not None else device.platform == "gpu":
-        peer = bench_peer(args.peer_task, preset, 1_000_000 if preset == "gpu" else 20_000)
+        peer = bench_peer(args.peer_task, preset, 1_000_000 if preset == "gpu" else 20_000,
+                          args.peer_sides)
         results.append(peer)
-        for who in ("ours", "brax"):
+        for who in args.peer_sides:
             r = peer[who]
             print(f"{args.peer_task} EE-Space, {who}: {r['env_steps_per_s']:.3g} env steps/s, "
                   f"{peer['threshold']} train success at (env steps, s) {r['to_threshold']}, "
                   f"final success {r['final_success']:.3f}", flush=True)
-        print(f"{args.peer_task} EE-Space, ours once more on the same new starts: mode "
-              "{mode:.3f}, samples {samples:.3f}".format(**peer["ours"]["same_starts"]),
-              flush=True)
-        if peer["brax"]["device_put_replicated_shim"]:
+        if "ours" in peer:
+            print(f"{args.peer_task} EE-Space, ours once more on the same new starts: mode "
+                  "{mode:.3f}, samples {samples:.3f}".format(**peer["ours"]["same_starts"]),
+                  flush=True)
+        if peer.get("brax", {}).get("device_put_replicated_shim"):
             print("brax ran with the jax.device_put_replicated shim "
                   "(experiments/speed/brax_peer.py)")
     save(results, complete=True)

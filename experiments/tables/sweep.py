@@ -63,6 +63,7 @@ VARIANTS = {
     "budget-blind": {},
     "budget-blind-hiding": {},
     "budget-randomised": {},
+    "long": {},
     "randomised": {"task.randomize": shifts.TRAINING},
     # half the training episodes from a task's reverse curriculum of starts nearer the goal
     # (Hex-Screw's `curriculum_share`), evaluated from the task's own start
@@ -72,8 +73,9 @@ VARIANTS = {
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
 # 3-Exp-Features policies that experiments.studies.unseen_controllers evaluates on other banks;
-# `budget-randomised` trains over the shifts' training ranges, for experiments.studies.transfer.
-TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised")
+# `budget-randomised` trains over the shifts' training ranges, for experiments.studies.transfer;
+# `long` trains on a GPU preset for longer (Hex-Screw's from its start without a curriculum).
+TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised", "long")
 
 
 def variant_settings(task: str, variant: str | None) -> dict[str, str]:

@@ -477,6 +477,9 @@ TASKS = (
              gpu_preset_tuning="Door's settings, and gradients clipped apart: one seed on "
              "a CPU from the in-socket start stalled after its first successes with one "
              "clip (value loss 1e3, KL 1e-5) and learnt with two",
+             # ours: four times the GPU preset's env steps a seed, about 6 % of the
+             # original's 2e8, for 3-Exp-Single from our start without the curriculum
+             variants={"long": dict(total_env_steps="12288000")},
              bank_variants=panda.bank_variants(
                  spare=("rotate-ccw", "no-vertical-move"),
                  duplicated=("pos-error", "force-down", "keep-vertical", "rotate-cw"))),

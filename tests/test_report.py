@@ -288,3 +288,23 @@ def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path)
     assert "code abc, episode_length" not in section.split("3-Exp-Single:")[0]
     assert "trained at fed, trained with randomize=mass=0.8:1.2" in section
     assert (tmp_path / "out" / "hexscrew_transfer.png").exists()
+
+
+def test_speed_compares_warp_with_jax_only_where_one_card_measured_both(tmp_path):
+    """The studies' speed section sets Warp's env rate against JAX's per card: a pair split
+    over two cards (Door's here) is not compared; a CPU bench file is left out."""
+    env = lambda task, impl, rate: {"name": f"{task}-env", "impl": impl, "batch": 4096,
+                                    "env_steps_per_s": rate, "physics_steps_per_s": rate * 20,
+                                    "step_compile_s": 1.0, "revision": "r"}
+    cards = {"GPU_A": [env("hexscrew", "jax", 1.0), env("hexscrew", "warp", 3.8),
+                       env("door", "warp", 5.0)],
+             "GPU_B": [env("door", "jax", 1.0)], "cpu": [env("hexscrew", "jax", 0.1)]}
+    (tmp_path / "bench").mkdir()
+    for name, rows in cards.items():
+        (tmp_path / "bench" / f"{name}.json").write_text(json.dumps(
+            {"device": name, "platform": "cpu" if name == "cpu" else "gpu",
+             "results": rows}))
+    text = "\n".join(report.speed_tables(tmp_path))
+    assert "- Hex-Screw: 3.8x on GPU_A" in text
+    assert f"- {paper.TASK_NAMES['door']}: no card has measured both yet" in text
+    assert "### GPU_A" in text and "### GPU_B" in text and "### cpu" not in text

@@ -39,8 +39,9 @@ def test_a_peer_side_measured_in_another_call_joins_the_row_and_keeps_its_revisi
     (tmp_path / "GPU_X.json").write_text(json.dumps(
         {**device, "results": [{**peer, "ours": side(5.0, "old"), "revision": "old"}]}))
     brax = tmp_path / "brax.json"
+    returned = {**peer, "brax": side(7.0, "new"), "revision": "new"}
     brax.write_text(json.dumps({**device, "finished": ["bench-peer-brax"],
-                                "results": [{**peer, "brax": side(7.0, "new"), "revision": "new"}]}))
+                                "results": [returned]}))
     [written] = merge_files([brax], tmp_path)
     [row] = json.loads(written.read_text())["results"]
     assert (row["ours"]["revision"], row["brax"]["revision"]) == ("old", "new")

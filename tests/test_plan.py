@@ -43,6 +43,9 @@ def test_malformed_queue_is_refused(tmp_path):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\nwhy = "x"\n')
     with pytest.raises(plan_items.PlanError, match="kind"):
         write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "train"\nwhy = "x"\n')
+    with pytest.raises(plan_items.PlanError, match="--impls"):  # else finished by JAX alone
+        write_queue(tmp_path / "q.toml", '[[item]]\nid = "a"\nkind = "bench"\n'
+                    'args = ["--tasks", "blockfit"]\nunit_s = 60\nwhy = "x"\n')
 
 
 SCRIPTED = '''
@@ -87,7 +90,8 @@ def test_a_bench_of_warp_waits_where_warp_lang_is_absent(tmp_path, monkeypatch):
 
 def test_a_bench_cut_off_with_rows_runs_again_until_it_finishes(tmp_path):
     [item] = write_queue(tmp_path / "q.toml", '[[item]]\nid = "bench-x"\nkind = "bench"\n'
-                         'args = ["--tasks", "reach1d"]\nunit_s = 60\nwhy = "test"\n')
+                         'args = ["--tasks", "reach1d", "--impls", "jax"]\nunit_s = 60\n'
+                         'why = "test"\n')
     results = tmp_path / "results"
     (results / "bench").mkdir(parents=True)
     rows = [{"name": "reach1d-env", "queue_item": "bench-x"}]

@@ -19,8 +19,9 @@ Item kinds (each a TOML table `[[item]]` with `id`, `kind` and `why`):
 - `scripted`: `task`, `splits`, `starts`, `impls`, optional `set` (task config texts),
   `split_s`. Done when `<results>/scripted/<task>_<split>_<starts>starts_gpu.json` holds
   every impl for every split.
-- `bench`: `args` (of `python -m experiments.speed.bench`) and `unit_s`. Done when a GPU bench
-  file under `<results>/bench/` lists the item's id among its `finished` runs.
+- `bench`: `args` (of `python -m experiments.speed.bench`, naming its `--impls`) and
+  `unit_s`. Done when a GPU bench file under `<results>/bench/` lists the item's id among
+  its `finished` runs.
 - `unseen`: `task`, `set` (`python -m train` KEY=VALUE texts), optional `seeds` (8),
   `unit_s`: a 3-Exp-Features run trained at the GPU preset and evaluated, in the same
   unit, on every bank variant of its task (`experiments.studies.unseen_controllers`; the run's
@@ -118,6 +119,9 @@ def load_plan(path: Path = PLAN_FILE) -> list[dict]:
         if missing or unknown or name in seen:
             raise PlanError(f"{path}: item {name!r}: missing {missing}, unknown "
                              f"{sorted(unknown)}{', a repeated id' if name in seen else ''}")
+        if kind == "bench" and "--impls" not in item["args"]:
+            raise PlanError(f"{path}: bench item {name!r} must name its --impls (without "
+                            "warp-lang a bench measures JAX alone and would finish it)")
         seen.add(name)
     return items
 

@@ -181,14 +181,22 @@ def run_as_jobs(args: argparse.Namespace, preset: str, methods: list[str]) -> in
     return sum(not phrase.endswith(" finished") for phrase in did)
 
 
+# Concurrent runs' JAX preallocation, all of them together, as a share of the GPU's
+# memory (ours): the rest is left to what allocates beside JAX, MuJoCo Warp's own memory
+# pool, which no JAX setting bounds. The bench's env programs peaked under 1 GiB of JAX
+# memory at 4096 envs, and a Hex-Screw GPU batch's env states are 354 MB.
+JAX_MEMORY_SHARE = 0.6
+
+
 def run_concurrently(args: argparse.Namespace, preset: str, methods: list[str],
                      environment: dict) -> int:
     """Train `methods` at once, `args.jobs` at a time, each in its own process of this
     sweep on the same device, under `environment` (compiling in parallel on the host's
-    cores; GPU memory split evenly). Each writes its own record, so the sweep resumes as a
-    sequential one does. Returns the number of methods that failed."""
+    cores; JAX's share of GPU memory, JAX_MEMORY_SHARE, split evenly). Each writes its own
+    record, so the sweep resumes as a sequential one does. Returns the number of methods
+    that failed."""
     jobs = min(args.jobs, len(methods))
-    env = {**environment, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{0.9 / jobs:.3f}"}
+    env = {**environment, "XLA_PYTHON_CLIENT_MEM_FRACTION": f"{JAX_MEMORY_SHARE / jobs:.3f}"}
     pending, running, failed = list(methods), {}, []
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a `timeout` ends them all
     try:

@@ -3,8 +3,9 @@
 # "NAME TASK METHOD SEEDS [--set key=value ...]", e.g.
 #   bash experiments/device/parallel_runs.sh "a blockpush exp-multi 4 --set num_envs=256" ...
 # They compile in parallel on the host's cores and share the GPU (each an equal part of
-# experiments.tables.sweep.JAX_MEMORY_SHARE of its memory, the rest left to Warp). Copies each run's results.json (with "shared_gpu_with": the number of other
-# runs, since its speed is a shared GPU's) and log to $OUT as NAME.json / NAME.log.
+# experiments.tables.sweep.JAX_MEMORY_SHARE of its memory, the rest left to Warp). Copies
+# each run's results.json (with "shared_gpu_with": the number of other runs, since its
+# speed is a shared GPU's) and log to $OUT as NAME.json / NAME.log.
 source "$(dirname "$0")/setup.sh"
 count=$#
 export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "from experiments.tables.sweep import JAX_MEMORY_SHARE as s; print(round(s / $count, 3))")

@@ -246,6 +246,7 @@ def first_reaching(curve, threshold: float):
 
 
 PEER_SIDES = ("ours", "brax")
+PEER_ROW = "-peer-ee-space"  # a peer row's name: the task, then this
 
 
 def bench_peer(task: str, preset: str, total_env_steps: int, sides=PEER_SIDES,
@@ -275,7 +276,7 @@ def bench_peer(task: str, preset: str, total_env_steps: int, sides=PEER_SIDES,
                                        num_minibatches=minibatches,
                                        total_env_steps=n * sizes.env_steps_per_update)
     config = config_for(total_env_steps // sizes.env_steps_per_update)
-    row = {"name": f"{task}-peer-ee-space", "impl": config.impl, "batch": config.num_envs,
+    row = {"name": f"{task}{PEER_ROW}", "impl": config.impl, "batch": config.num_envs,
            "env_steps": config.num_updates * config.env_steps_per_update,
            "threshold": threshold}
     if "ours" in sides:
@@ -325,10 +326,15 @@ def row_key(row: dict) -> tuple:
     return row["name"], row.get("impl", "jax"), row.get("batch")
 
 
+def is_peer(row: dict) -> bool:
+    """Whether `row` is `bench_peer`'s (our PPO beside Brax's)."""
+    return row["name"].endswith(PEER_ROW)
+
+
 def with_earlier_sides(row: dict, earlier: dict | None) -> dict:
     """A peer row (`bench_peer`) with the sides of its `earlier` copy that it did not
     measure; any other row as it is."""
-    if "-peer-" not in row["name"] or earlier is None:
+    if not is_peer(row) or earlier is None:
         return row
     return {**{who: earlier[who] for who in PEER_SIDES if who in earlier}, **row}
 
@@ -400,7 +406,7 @@ def markdown(record: dict) -> str:
     lines += ["", "A row with a half run's seconds rates training alone (`training_rate`); a "
               "row without rates its whole timed run, the final evaluation included; a row "
               "without a first run's seconds timed its first run."]
-    for r in (r for r in rows if "-peer-" in r["name"]):
+    for r in filter(is_peer, rows):
         lines += ["", f"{r['name']}, {r['batch']} envs, {r['env_steps']:,} env steps, one seed:",
                   "", f"| PPO | env steps/s | env steps, seconds to {r['threshold']} train success "
                   "| final train success |", "| --- | --- | --- | --- |"]

@@ -209,22 +209,24 @@ def test_budget_records_get_their_own_tables_and_orderings(tmp_path):
 
 
 def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_path):
-    """A record of experiments.studies.unseen_controllers under <results>/unseen/ becomes a
-    section:
-    the run's settings, a row per bank in order of size (mode / samples; n/a where it was
-    skipped), and the paper's sentence that the claim was not tested."""
+    """A record of experiments.studies.unseen_controllers under <results>/unseen/ whose run
+    trained on today's configurations becomes a section: the run's settings, a row per bank
+    in order of size (mode / samples; n/a where it was skipped), and the paper's sentence
+    that the claim was not tested. One whose run trained on other layouts is stale."""
     results = tmp_path / "results"
     split = lambda m: {s: {"mean": m, "std": 0.0, "per_seed": [m, m]} for s in SPLITS}
     unseen = {"episodes": 4, "run": {
         "config": {"task": "blockfit", "seeds": 2, "hide_controllers": 0.3},
         "task_config": {"observe_walls": False}, "device": "NVIDIA H100", "revision": "abc",
-        "final": {}}, "variants": {
+        "configurations": tasks.configuration_digest("blockfit"), "final": {}}, "variants": {
             "with-1-duplicate": {"controllers": 27, "per_split": split(0.5)},
             "own": {"controllers": 26, "per_split": split(0.75),
                     "sampled": {"per_split": split(0.875)}},
             "distractor-wall": {"controllers": 31, "skipped": "its observation differs"}}}
     (results / "unseen").mkdir(parents=True)
     (results / "unseen" / "blockfit-unseen.json").write_text(json.dumps(unseen))
+    old_layouts = {**unseen, "run": {**unseen["run"], "configurations": "other layouts"}}
+    (results / "unseen" / "blockfit-old.json").write_text(json.dumps(old_layouts))
     (results / "train").mkdir()  # a stopped run's curves, no final evaluation: no row
     (results / "train" / "stopped.json").write_text(json.dumps({"about": "x", "curves": {}}))
     assert report.main(["--results", str(results), "--out", str(tmp_path / "out")]) == 0
@@ -239,6 +241,8 @@ def test_unseen_controller_records_get_a_table_beside_the_papers_sentence(tmp_pa
     assert "| own | 26 | 0.750 / 0.875 | 0.750 / 0.875 | 0.750 / 0.875 |" in section
     assert "| with-1-duplicate | 27 | 0.500 | 0.500 | 0.500 |" in section  # mode alone
     assert "n/a" in section
+    assert "(blockfit-old;" not in (tmp_path / "out" / "studies.md").read_text()
+    assert "- `unseen/blockfit-old.json`" in (tmp_path / "out" / "report.md").read_text()
 
 
 def test_transfer_records_get_a_table_beside_the_papers_real_world_row(tmp_path):

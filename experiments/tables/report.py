@@ -60,14 +60,18 @@ def load_records(results_dir: Path, group: str) -> dict:
 
 
 def stale_records(results_dir: Path) -> list[str]:
-    """The sweep and transfer records under `results_dir` made on other configurations of
-    their task than today's (`of_todays_configurations`: other wall layouts or starts),
-    left out of every table, as paths relative to `results_dir`."""
+    """The sweep, transfer and unseen-bank records under `results_dir` made on other
+    configurations of their task than today's (`of_todays_configurations`: other wall
+    layouts or starts; an unseen-bank record by its run's), left out of every table, as
+    paths relative to `results_dir`."""
     stale = []
     for path in sorted(Path(results_dir).glob("*/*/*.json")):
         record = read_record(path)
         kind = "curves" in record or ("shifts" in record and "task" in record)
         if kind and not of_todays_configurations(record):
+            stale.append(str(path.relative_to(results_dir)))
+    for path in sorted(Path(results_dir).glob("unseen/*.json")):
+        if not of_todays_configurations(read_record(path)["run"]):
             stale.append(str(path.relative_to(results_dir)))
     return stale
 
@@ -333,14 +337,17 @@ PAPER_ON_UNSEEN = ("while 3-Exp-Features policies are invariant to the number of
 
 
 def unseen_tables(results_dir: Path) -> list[str]:
-    """A section per record of experiments.studies.unseen_controllers under `<results>/unseen/`:
-    the run's settings, then its success on each bank against the bank's size, beside the
-    paper's sentence that the claim was not tested."""
+    """A section per record of experiments.studies.unseen_controllers under `<results>/unseen/`
+    whose run trained on today's configurations: the run's settings, then its success on
+    each bank against the bank's size, beside the paper's sentence that the claim was not
+    tested."""
     from experiments.studies.unseen_controllers import table
 
     lines = []
     for path in sorted((results_dir / "unseen").glob("*.json")):
         record = read_record(path)
+        if not of_todays_configurations(record["run"]):
+            continue  # in stale_records
         config, task_config = record["run"]["config"], record["run"]["task_config"]
         settings = (f"seeds={config['seeds']}, "
                     f"hide_controllers={config.get('hide_controllers', 0.0)}, "

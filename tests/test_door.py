@@ -178,3 +178,17 @@ def test_start_postures_keep_a_margin_from_the_joint_limits(env):
     starts = np.asarray(env._start_postures)
     gap = np.minimum(starts - joint_range[:, 0], joint_range[:, 1] - starts)
     assert gap.min() - env.settings.start_joint_noise >= door.START_LIMIT_MARGIN, gap.min()
+
+
+def test_an_episode_rolls_out_without_a_path_picture(tmp_path, capsys):
+    """`experiments.pictures.rollout` on Door, which draws no path of its own: the
+    selections picture alone, and a trace line for every policy step to the episode's
+    end."""
+    from experiments.pictures import rollout
+
+    assert rollout.main(["--task", "door", "--no-frames", "--trace", "--set",
+                         "episode_length=3", "--out", str(tmp_path)]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["door_train-1_scripted_selections.png"]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("step ") and [line.split()[0] for line in lines[1:4]] == [
+        "1", "2", "3"]

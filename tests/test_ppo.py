@@ -12,7 +12,7 @@ import optax
 import pytest
 
 from objctrl import actions
-from tasks import reach1d
+from tasks import physics, reach1d
 from tasks.base import evaluation_ids
 from tests.cutoffs import run_killed_after_first_checkpoint
 from train import ppo
@@ -139,6 +139,21 @@ def test_the_checkpoint_interval_is_a_run_option_checked_before_anything_compile
     assert err.startswith("error: --checkpoint-every 3 must be 0 or divide") and "\n" not in err
     older = {**dataclasses.asdict(config), "checkpoint_every": 2}
     assert recorded_config(older) == config
+
+
+@pytest.mark.smoke
+def test_a_warp_runs_record_reads_where_warp_lang_is_absent(monkeypatch):
+    """A run to make under a physics implementation this machine lacks is a one-line
+    ConfigError; the config of a record made under it reads all the same (its policy is
+    evaluated under the physics here)."""
+    monkeypatch.setattr(physics, "warp_installed", lambda: False)
+    with pytest.raises(ConfigError, match="impl=warp needs warp-lang"):
+        make_config("reach1d", "ee-space", "cpu", overrides={"impl": "warp"})
+    made_elsewhere = {**dataclasses.asdict(make_config("reach1d", "ee-space", "cpu")),
+                      "impl": "warp"}
+    assert recorded_config(made_elsewhere).impl == "warp"
+    with pytest.raises(ConfigError, match="impl must be one of"):
+        recorded_config({**made_elsewhere, "impl": "cuda"})
 
 
 @pytest.mark.smoke

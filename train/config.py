@@ -130,10 +130,8 @@ class TrainConfig:
                               ("features_pool", FEATURE_POOLS)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        try:
-            physics.check_impl(self.impl)
-        except ValueError as error:
-            raise ConfigError(str(error)) from None
+        if self.impl not in physics.IMPLS:  # whether this machine has it: make_config
+            raise ConfigError(f"impl must be one of {physics.IMPLS}, got {self.impl!r}")
         for name in ("seeds", "num_envs", "num_steps", "total_env_steps", "num_minibatches",
                      "update_epochs", "hidden", "eval_episodes", "progress_lines"):
             if getattr(self, name) < 1:
@@ -242,7 +240,9 @@ RUN_OPTION_KEYS = ("checkpoint_every",)  # in older records' configs; run option
 
 
 def recorded_config(values: dict) -> TrainConfig:
-    """The TrainConfig of a record's or a checkpoint's `config`, less `RUN_OPTION_KEYS`."""
+    """The TrainConfig of a record's or a checkpoint's `config`, less `RUN_OPTION_KEYS`;
+    read where its physics implementation may be absent (a Warp run's policy evaluated
+    under JAX), which `tasks.physics.put` checks where an env is built with it."""
     return TrainConfig(**{k: v for k, v in values.items() if k not in RUN_OPTION_KEYS})
 
 
@@ -273,6 +273,10 @@ def make_config(task: str, method: str, preset: str | None = None,
               **typed_overrides(TrainConfig, ppo_texts,
                                 fixed=("task", "method", "task_settings"))}
     config = TrainConfig(task=task, method=method, task_settings=settings, **merged)
+    try:
+        physics.check_impl(config.impl)  # a run to make here; a record may name any impl
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
     if ":" in task:  # an import path, not a registered task
         check_foreign_env(config)
     return config

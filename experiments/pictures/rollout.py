@@ -241,10 +241,6 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         env = agent.env  # the run's task, with the task settings it trained on and --set's
         advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
-    if not has_hook(env, "plot_path"):
-        print(f"error: task {args.task!r} draws no path (it gives no plot_path): "
-              f"experiments.pictures.rollout draws the tasks that do", file=sys.stderr)
-        return 2
     name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:
         print(f"error: unknown configuration {name!r}; expected one of "

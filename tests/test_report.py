@@ -53,6 +53,10 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     randomised.parent.mkdir()
     randomised.write_text(json.dumps(record("blockfit", "exp-single", {
         "train": (0.85, 0.1), "test-small": (0.8, 0.1), "test-large": (0.75, 0.1)})))
+    longer = results / "hexscrew" / "gpu_long" / "exp-single.json"  # a task's own, on a GPU
+    longer.parent.mkdir(parents=True)
+    longer.write_text(json.dumps(record("hexscrew", "exp-single", {
+        "train": (0.6, 0.1), "test-small": (0.5, 0.1), "test-large": (0.4, 0.1)})))
     tuning = results / "train" / "blockpush_exp-multi_256envs.json"
     tuning.parent.mkdir(parents=True)
     tuning.write_text(json.dumps(record("blockpush", "exp-multi", {
@@ -86,6 +90,8 @@ def test_report_sets_ours_beside_the_papers_and_names_missing_cells(tmp_path):
     assert "0.750 (0.100) / 0.974 (0.048)" in randomised  # 3-Exp-Single's test-large
     assert text.count("| Block Fit | test-large |") == 2  # mode, samples
     assert studies.count("| Block Fit | test-large |") == 2  # both variants
+    longer = studies.split("## Variant `long` (total_env_steps=12288000; preset `gpu`)", 1)[1]
+    assert "| 0.400 (0.100) / 0.936 (0.028) **!** |" in longer  # its test-large, flagged
     assert "[studies.md](studies.md)" in text
 
 

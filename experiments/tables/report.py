@@ -31,8 +31,7 @@ from tasks import spec as task_spec
 from tasks import task_settings
 from tasks.base import SPLITS
 from experiments import EVIDENCE
-from experiments.tables.sweep import (TASK_VARIANTS, VARIANTS, record_group,
-                               variant_settings)
+from experiments.tables.sweep import VARIANTS, record_group, variant_settings
 from train.cli import entry_parser
 from train.config import METHODS, of_todays_configurations
 from train.record import RecordError, read_record
@@ -215,22 +214,25 @@ def single_runs_table(results_dir: Path) -> list[str]:
 
 
 def variant_tables(results_dir: Path, preset: str) -> list[str]:
-    """A section per sweep variant (experiments.tables.sweep.VARIANTS) with records: what it
-    changes, then each task's per-split table, ours / the paper's Table 1 (its T = 10)."""
+    """A section per sweep variant (experiments.tables.sweep.VARIANTS) and preset (`preset`,
+    then the CPU's) with records: what it changes, then each task's per-split table, ours
+    / the paper's Table 1 (its T = 10)."""
     lines = []
     for variant in VARIANTS:
         if variant == "budget":
             continue  # its own section: `budget_tables`
-        on = "cpu" if variant in TASK_VARIANTS else preset  # a task's own: CPU-sized runs
-        records = load_records(results_dir, record_group(on, variant))
-        if not records:
-            continue
-        texts = {task: ", ".join(f"{k}={v}" for k, v in variant_settings(task, variant).items())
-                 for task in records}
-        changes = (next(iter(texts.values())) if len(set(texts.values())) == 1 else "; ".join(
-            f"{paper.TASK_NAMES.get(task, task)}: {text}" for task, text in texts.items()))
-        lines += [f"## Variant `{variant}` ({changes})", "",
-                  *split_table(records, tuple(records)), "", *runs_table(records), ""]
+        for on in dict.fromkeys((preset, "cpu")):
+            records = load_records(results_dir, record_group(on, variant))
+            if not records:
+                continue
+            texts = {task: ", ".join(f"{k}={v}"
+                                     for k, v in variant_settings(task, variant).items())
+                     for task in records}
+            changes = (next(iter(texts.values())) if len(set(texts.values())) == 1 else
+                       "; ".join(f"{paper.TASK_NAMES.get(task, task)}: {text}"
+                                 for task, text in texts.items()))
+            lines += [f"## Variant `{variant}` ({changes}; preset `{on}`)", "",
+                      *split_table(records, tuple(records)), "", *runs_table(records), ""]
     return lines
 
 

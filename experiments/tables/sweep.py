@@ -64,6 +64,7 @@ VARIANTS = {
     "budget-blind-hiding": {},
     "budget-randomised": {},
     "long": {},
+    "stiff-handle": {},
     "randomised": {"task.randomize": shifts.TRAINING},
     # half the training episodes from a task's reverse curriculum of starts nearer the goal
     # (Hex-Screw's `curriculum_share`), evaluated from the task's own start
@@ -74,8 +75,10 @@ VARIANTS = {
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
 # 3-Exp-Features policies that experiments.studies.unseen_controllers evaluates on other banks;
 # `budget-randomised` trains over the shifts' training ranges, for experiments.studies.transfer;
-# `long` trains on a GPU preset for longer (Hex-Screw's from its start without a curriculum).
-TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised", "long")
+# `long` trains on a GPU preset for longer (Hex-Screw's from its start without a curriculum);
+# `stiff-handle` gives Door's lever a return spring twice as stiff.
+TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised", "long",
+                 "stiff-handle")
 
 
 def variant_settings(task: str, variant: str | None) -> dict[str, str]:

@@ -477,7 +477,10 @@ TASKS = (
              variants={"budget": dict(seeds="3", num_envs="32", num_steps="70",
                                       num_minibatches="16", total_env_steps="100800",
                                       value_clip="off", clip_decay_every="update",
-                                      eval_episodes="8")},
+                                      eval_episodes="8"),
+                       # ours: the lever's return spring doubled (1.15 N m at its stop),
+                       # which the scripted policy still turns on every configuration
+                       "stiff-handle": {"task.handle_stiffness": "0.6"}},
              bank_variants=panda.bank_variants(
                  spare=("align-x", "open"),
                  duplicated=("pos-grasp", "curl", "align-y", "close"))),

@@ -2,6 +2,8 @@
 of controllers"): hiding controllers per episode (`train.envs.HidingControllers`) and
 banks edited to other sizes (`tasks.bank.EditedBank`)."""
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -179,3 +181,19 @@ def test_the_distractors_follow_the_franka_bank_unchanged():
     np.testing.assert_array_equal(with_distractors[:plain.num_controllers], own)
     kinds = np.asarray(with_distractors[-2:, :4])  # one-hot: null, position, force, rotation
     np.testing.assert_array_equal(kinds, [[0, 0, 0, 1], [0, 0, 1, 0]])
+
+
+def test_a_banks_record_keeps_its_runs_configurations(tmp_path):
+    """`evaluate_run` writes beside each bank's success the run's configuration digest, by
+    which the report tells a record of today's configurations from a stale one."""
+    from experiments.studies.unseen_controllers import OWN, evaluate_run
+    from train import run as train_run
+
+    config = make_config("reach1d", "exp-features", "cpu", seeds=1, num_envs=8,
+                         num_steps=10, num_minibatches=2, total_env_steps=160,
+                         eval_episodes=1)
+    train_run.run(config, tmp_path / "run")
+    evaluate_run(tmp_path / "run", [OWN], 1, tmp_path / "unseen.json", log=lambda _: None)
+    saved = json.loads((tmp_path / "unseen.json").read_text())
+    assert saved["run"]["configurations"] == tasks.configuration_digest("reach1d")
+    assert OWN in saved["variants"]

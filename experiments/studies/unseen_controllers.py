@@ -62,16 +62,18 @@ def evaluate_run(run_dir: Path, variants: list[str], episodes: int, path: Path |
                  log=print) -> dict:
     """`variant_success` of each of `variants`, kept in `path` (default
     RUN/unseen_controllers.json) as each is done, beside the run's own record's config,
-    configuration digest and final success; those already there for this run at `episodes` are read, not
-    evaluated (a record of another run, a retrained one say, is started afresh)."""
+    configuration digest (None where it kept none) and final success; those already there
+    for this run at `episodes` are read, not evaluated (a record of another run, a
+    retrained one say, is started afresh)."""
     from train.envs import make_env
     from train.record import code_revision, load_config, write_record
 
     path = path or run_dir / RECORD
     saved = json.loads(path.read_text()) if path.exists() else {}
     record = json.loads((run_dir / "results.json").read_text())
-    run = {key: record.get(key) for key in ("config", "task_config", "revision", "device",
-                                            "configurations", "final", "final_sampled")}
+    run = {**{key: record[key] for key in ("config", "task_config", "revision", "device",
+                                           "final", "final_sampled")},
+           "configurations": record.get("configurations")}
     if saved.get("episodes") != episodes or saved.get("run") != run:  # another run's
         saved = {"episodes": episodes, "variants": {}, "run": run}
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -7,6 +7,7 @@ import json
 import shlex
 
 from experiments.plan import artifacts
+from tasks import physics
 from train.cli import parse_overrides
 from train.config import RUN_OPTION_KEYS, make_config
 
@@ -17,7 +18,10 @@ def test_the_committed_manifest_is_the_kept_policies_byte_for_byte():
         "the kept policies changed: run python -m experiments.plan.artifacts and commit it")
 
 
-def test_each_kept_policys_command_trains_its_recorded_config():
+def test_each_kept_policys_command_trains_its_recorded_config(monkeypatch):
+    """Each kept policy's command makes its recorded config, on a machine with the physics
+    it names (a Warp policy's command here as where warp-lang is installed)."""
+    monkeypatch.setattr(physics, "warp_installed", lambda: True)
     for name, entry in json.loads(artifacts.MANIFEST.read_text()).items():
         words = shlex.split(entry["command"])
         assert words[:3] == ["python", "-m", "train"], name

@@ -183,7 +183,7 @@ def test_a_damaged_final_checkpoint_is_refused_where_a_policy_is_loaded(runs, tm
                           "--record", str(tmp_path / "t.json")]) == 2
     assert "is damaged" in capsys.readouterr().err
     for run_dir, message in ((tmp_path / "missing", "holds no run"),
-                             (runs[1] / "finished", "draws no path")):
+                             (runs[1] / "finished", "has no MuJoCo scene")):
         assert rollout.main(["--task", "reach1d", "--run", str(run_dir), "--no-frames",
                              "--out", str(tmp_path)]) == 2
         err = capsys.readouterr().err

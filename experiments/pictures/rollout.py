@@ -241,14 +241,18 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         env = agent.env  # the run's task, with the task settings it trained on and --set's
         advance, policy = trained_advance(agent, params, stats), f"{agent.method}-seed{args.seed}"
+    if not has_hook(env, "mj_model_for"):
+        print(f"error: task {args.task!r} has no MuJoCo scene (it gives no mj_model_for): "
+              f"experiments.pictures.rollout records a scene's joint positions", file=sys.stderr)
+        return 2
     name = args.config or env.config_names[env.split_ids("train")[0]]
     if name not in env.config_names:
         print(f"error: unknown configuration {name!r}; expected one of "
               f"{', '.join(env.config_names)}", file=sys.stderr)
         return 2
     config_id = env.config_names.index(name)
-    if args.frames and not (has_hook(env, "mj_model_for") and has_hook(env, "render_camera")):
-        print(f"error: task {args.task!r} has no MuJoCo model to render: pass --no-frames",
+    if args.frames and not has_hook(env, "render_camera"):
+        print(f"error: task {args.task!r} has no camera to render from: pass --no-frames",
               file=sys.stderr)
         return 2
     episode = rollout(env, advance, config_id, args.start)

@@ -23,11 +23,12 @@ SIZES = ("num_envs", "num_steps", "num_minibatches", "total_env_steps")  # alway
 def train_command(config: dict) -> str:
     """`python -m train` for the run whose recorded config is `config`: the task, method,
     seeds and physics, and under the cpu preset a `--set` for its batch sizes and for every
-    other value the preset does not give (`train.config.make_config`)."""
+    other value the preset does not give (`train.config.make_config`, built with this
+    machine's physics: the recorded one is always named, and may be absent here)."""
     from train.config import RUN_OPTION_KEYS, make_config
 
     sizes = {key: config[key] for key in SIZES}
-    base = make_config(config["task"], config["method"], "cpu", impl=config["impl"], **sizes)
+    base = make_config(config["task"], config["method"], "cpu", **sizes)
     sets = [f"{key}={value}" for key, value in sorted(config.items())
             if key not in ("task", "method", "seeds", "task_settings", *RUN_OPTION_KEYS)
             and (key in SIZES + ("impl",) or getattr(base, key) != value)]

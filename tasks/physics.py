@@ -40,10 +40,15 @@ def default_impl() -> str:
     return "warp" if on_nvidia and warp_installed() else "jax"
 
 
-def check_impl(impl: str) -> None:
-    """A one-line error for an unknown implementation or a missing warp-lang."""
+def check_impl_name(impl: str) -> None:
+    """A one-line error for an unknown implementation."""
     if impl not in IMPLS:
         raise ValueError(f"impl must be one of {IMPLS}, got {impl!r}")
+
+
+def check_impl(impl: str) -> None:
+    """A one-line error for an unknown implementation or a missing warp-lang."""
+    check_impl_name(impl)
     if impl == "warp" and not warp_installed():
         raise ValueError("impl=warp needs warp-lang: pip install '.[warp]'")
 

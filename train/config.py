@@ -130,8 +130,10 @@ class TrainConfig:
                               ("features_pool", FEATURE_POOLS)):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        if self.impl not in physics.IMPLS:  # whether this machine has it: make_config
-            raise ConfigError(f"impl must be one of {physics.IMPLS}, got {self.impl!r}")
+        try:  # the name alone: whether this machine has it is make_config's check
+            physics.check_impl_name(self.impl)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
         for name in ("seeds", "num_envs", "num_steps", "total_env_steps", "num_minibatches",
                      "update_epochs", "hidden", "eval_episodes", "progress_lines"):
             if getattr(self, name) < 1:

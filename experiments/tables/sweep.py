@@ -54,23 +54,6 @@ DISPLAY_ONLY_KEYS = ("progress_lines",)  # config keys that change no number of 
 # The `budget` variant (with --preset cpu: records under <task>/cpu_budget/) is each task's
 # own (tasks.TaskSpec.variants): every method with the same seeds, env steps and learning
 # settings, sized so that one method trains in well under an hour on 2 CPU cores.
-VARIANTS = {
-    "paper-horizon": {"task.episode_length": "120", "num_steps": "120",
-                      "total_env_steps": "10080000"},
-    "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
-            "total_env_steps": "300000"},
-    "budget": {},
-    "budget-blind": {},
-    "budget-blind-hiding": {},
-    "budget-randomised": {},
-    "long": {},
-    "stiff-handle": {},
-    "randomised": {"task.randomize": shifts.TRAINING},
-    # half the training episodes from a task's reverse curriculum of starts nearer the goal
-    # (Hex-Screw's `curriculum_share`), evaluated from the task's own start
-    "curriculum": {"task.curriculum_share": "0.5"},
-    "curriculum-randomised": {"task.curriculum_share": "0.5", "task.randomize": shifts.TRAINING},
-}
 # Variants that each task defines for itself; `budget-blind` (the walls out of the
 # observation) and `budget-blind-hiding` (and controllers hidden in training) train the
 # 3-Exp-Features policies that experiments.studies.unseen_controllers evaluates on other banks;
@@ -79,6 +62,18 @@ VARIANTS = {
 # `stiff-handle` gives Door's lever a return spring twice as stiff.
 TASK_VARIANTS = ("budget", "budget-blind", "budget-blind-hiding", "budget-randomised", "long",
                  "stiff-handle")
+VARIANTS = {
+    "paper-horizon": {"task.episode_length": "120", "num_steps": "120",
+                      "total_env_steps": "10080000"},
+    "t80": {"task.control_steps": "80", "task.episode_length": "15", "num_steps": "15",
+            "total_env_steps": "300000"},
+    **{name: {} for name in TASK_VARIANTS},  # each task's own settings
+    "randomised": {"task.randomize": shifts.TRAINING},
+    # half the training episodes from a task's reverse curriculum of starts nearer the goal
+    # (Hex-Screw's `curriculum_share`), evaluated from the task's own start
+    "curriculum": {"task.curriculum_share": "0.5"},
+    "curriculum-randomised": {"task.curriculum_share": "0.5", "task.randomize": shifts.TRAINING},
+}
 
 
 def variant_settings(task: str, variant: str | None) -> dict[str, str]:
